@@ -1,0 +1,1 @@
+//! Superquadric fitting on a TSDF (Marching-Primitives, DESIGN §6).

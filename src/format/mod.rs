@@ -1,0 +1,1 @@
+//! The `.prim` codec: bytes ↔ records, as spec/prim-format.md defines them.

@@ -1,0 +1,31 @@
+//! `prim` turns 3D meshes into a handful of parameterized primitives and back.
+//!
+//! # Pipeline
+//!
+//! ```text
+//! mesh file ─read─> TriMesh ─normalize─> TSDF grid ─marching primitives─> superquadrics
+//!    ─classify (ε1, ε2)─> nine types ─refit per type─> primitives ─map back─> .prim
+//! .prim ─tessellate (polar forms)─> TriMesh ─write─> OBJ / STL / glTF / GLB
+//! candidate (.prim or mesh) + reference mesh ─sample─> CD, IoU, F1, NC
+//! ```
+//!
+//! Layers point one way: [`format`] (bytes ↔ records) ← [`model`] (validated
+//! types, the nine shapes) ← [`tess`], [`io`], [`sdf`], [`fit`], [`metrics`].
+//! The `prim` binary is glue over these.
+//!
+//! The file format is specified normatively in `spec/prim-format.md`; code
+//! cites its sections as `spec §N.M`.
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod fit;
+pub mod format;
+pub mod io;
+pub mod limits;
+pub mod metrics;
+pub mod model;
+pub mod sdf;
+pub mod tess;
+
+pub use error::{Error, ErrorKind, Finding, Position, Report, Result};
+pub use limits::Limits;

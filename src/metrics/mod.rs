@@ -1,0 +1,1 @@
+//! Evaluation metrics: Chamfer, F1, normal consistency, volumetric IoU (DESIGN §7).

@@ -1,0 +1,17 @@
+//! Validated types: primitives, their shapes and poses, and triangle meshes.
+//!
+//! Everything downstream of [`crate::format`] works on these types, never on raw
+//! records: a [`Primitive`] has passed the value rules of spec §8.10–§8.14.
+
+mod mesh;
+mod pose;
+mod primitive;
+mod shape;
+
+pub use mesh::TriMesh;
+pub use pose::{euler_from_matrix, rotation_matrix, Pose};
+pub use primitive::{
+    ExponentClass, Field, FieldFinding, PrimType, Primitive, RawPrimitive, CLASS_HIGH, CLASS_LOW, EPS_MAX, EPS_MIN,
+    RESERVED_SUPERTOROID,
+};
+pub use shape::{superellipse, Combine, Gauge};

@@ -1,0 +1,1 @@
+//! Tessellation of primitives into triangle meshes.
