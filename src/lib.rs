@@ -9,7 +9,7 @@
 //! candidate (.prim or mesh) + reference mesh ─sample─> CD, IoU, F1, NC
 //! ```
 //!
-//! Layers point one way: [`format`] (bytes ↔ records) ← [`model`] (validated
+//! Layers point one way: [`format`](mod@format) (bytes ↔ records) ← [`model`] (validated
 //! types, the nine shapes) ← [`tess`], [`io`], [`sdf`], [`fit`], [`metrics`].
 //! The `prim` binary is glue over these.
 //!

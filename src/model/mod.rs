@@ -1,6 +1,6 @@
 //! Validated types: primitives, their shapes and poses, and triangle meshes.
 //!
-//! Everything downstream of [`crate::format`] works on these types, never on raw
+//! Everything downstream of [`crate::format`](mod@crate::format) works on these types, never on raw
 //! records: a [`Primitive`] has passed the value rules of spec §8.10–§8.14.
 
 mod mesh;
