@@ -1,1 +1,70 @@
-//! Mesh readers and writers: OBJ, STL, glTF / GLB.
+//! Files: mesh readers and writers (OBJ, STL, glTF / GLB), `.prim` files on
+//! disk, and atomic output.
+//!
+//! Every writer goes through [`atomic_write`]: output is written to a
+//! temporary file beside the target and renamed over it only when complete,
+//! so a failed run never leaves a half-written file.
+
+mod atomic;
+pub mod gltf;
+pub mod obj;
+pub mod stl;
+
+pub use atomic::atomic_write;
+
+use std::path::Path;
+
+/// A file format `prim` reads or writes, named by its extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum FileFormat {
+    /// `.prim`, the binary primitive format (spec/prim-format.md).
+    Prim,
+    /// `.prim.json`, its lossless JSON text form (spec §11).
+    PrimJson,
+    /// Wavefront `.obj`.
+    Obj,
+    /// `.stl`, binary or ASCII.
+    Stl,
+    /// `.gltf` (JSON with external or embedded buffers).
+    Gltf,
+    /// `.glb` (binary glTF).
+    Glb,
+    /// `.npy`, a float32 TSDF grid with its `.json` sidecar.
+    Npy,
+    /// `.csv`, Marching-Primitives grid or result rows.
+    Csv,
+}
+
+impl FileFormat {
+    /// The format named by a path's extension (case-insensitive); `.prim.json`
+    /// is recognised before `.json`.
+    pub fn from_path(path: &Path) -> Option<FileFormat> {
+        let name = path.file_name()?.to_str()?.to_ascii_lowercase();
+        if name.ends_with(".prim.json") {
+            return Some(FileFormat::PrimJson);
+        }
+        let ext = name.rsplit_once('.')?.1;
+        Some(match ext {
+            "prim" => FileFormat::Prim,
+            "obj" => FileFormat::Obj,
+            "stl" => FileFormat::Stl,
+            "gltf" => FileFormat::Gltf,
+            "glb" => FileFormat::Glb,
+            "npy" => FileFormat::Npy,
+            "csv" => FileFormat::Csv,
+            _ => return None,
+        })
+    }
+    /// True for the mesh formats (OBJ, STL, glTF, GLB).
+    pub fn is_mesh(self) -> bool {
+        matches!(
+            self,
+            FileFormat::Obj | FileFormat::Stl | FileFormat::Gltf | FileFormat::Glb
+        )
+    }
+    /// True for `.prim` and `.prim.json`.
+    pub fn is_prim(self) -> bool {
+        matches!(self, FileFormat::Prim | FileFormat::PrimJson)
+    }
+}

@@ -1,0 +1,1 @@
+//! glTF 2.0 and GLB: reading (default scene, node transforms) and writing.

@@ -1,0 +1,1 @@
+//! Wavefront OBJ: reading (polygons triangulated, every object and group) and writing.

@@ -1,0 +1,1 @@
+//! STL, binary and ASCII: reading (sniffed by the size rule 84 + 50·n) and writing.
