@@ -432,3 +432,35 @@ fn bench_100k() {
         r.cd_l1
     );
 }
+
+fn write_obj(path: &std::path::Path, m: &TriMesh) {
+    use std::fmt::Write;
+    let mut s = String::new();
+    for p in m.positions() {
+        writeln!(s, "v {} {} {}", p[0], p[1], p[2]).unwrap();
+    }
+    for t in m.triangles() {
+        writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1).unwrap();
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+/// Writes a box, a sphere and the report of one against the other for
+/// `tools/crosscheck_metrics.py --report` (run with `--ignored`; it prints the command).
+#[test]
+#[ignore]
+fn dump_crosscheck_fixture() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("metrics-crosscheck");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (c, r) = ([0.1, 0.0, 0.05], 0.55);
+    let ball = sphere_shape(c, r);
+    let cube = box_shape([-0.5, -0.45, -0.4], [0.5, 0.45, 0.4]);
+    let report = evaluate(&ball, &cube, &EvalOptions::DEFAULT).unwrap();
+    write_obj(&dir.join("candidate.obj"), ball.parts()[0].surface());
+    write_obj(&dir.join("reference.obj"), cube.parts()[0].surface());
+    std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&report).unwrap()).unwrap();
+    println!(
+        "tools/crosscheck_metrics.py --report {0}/report.json --pair {0}/candidate.obj {0}/reference.obj",
+        dir.display()
+    );
+}
