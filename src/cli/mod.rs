@@ -1,6 +1,10 @@
 //! Argument parsing and dispatch for the `prim` binary. Exit codes: 0 ok,
 //! 1 a check failed (validation, metric threshold), 2 error.
 
+mod convert;
+mod info;
+mod validate;
+
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
@@ -13,12 +17,18 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
-enum Command {}
+enum Command {
+    /// Check .prim / .prim.json files against every rule of the spec (exit 1 if any is invalid).
+    Validate(validate::Args),
+    /// Show what a .prim / .prim.json file holds: counts per type, bounding box, bytes, metadata.
+    Info(info::Args),
+    /// Convert between formats by extension (.prim <-> .prim.json).
+    Convert(convert::Args),
+}
 
 /// Exit code for success.
 pub const EXIT_OK: u8 = 0;
 /// Exit code for a failed check.
-#[allow(dead_code)]
 pub const EXIT_CHECK_FAILED: u8 = 1;
 /// Exit code for an error.
 pub const EXIT_ERROR: u8 = 2;
@@ -33,5 +43,16 @@ pub fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    match cli.command {}
+    let result = match cli.command {
+        Command::Validate(a) => validate::run(a),
+        Command::Info(a) => info::run(a),
+        Command::Convert(a) => convert::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
 }

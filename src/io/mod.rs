@@ -8,9 +8,13 @@
 mod atomic;
 pub mod gltf;
 pub mod obj;
+mod prim;
 pub mod stl;
 
 pub use atomic::atomic_write;
+pub use prim::{read_model, read_model_with, write_model};
+
+pub use crate::format::{Compression, ReadOptions, WriteOptions};
 
 use std::path::Path;
 

@@ -1,0 +1,132 @@
+//! `prim validate FILE...`: check `.prim` / `.prim.json` files against every
+//! rule of spec §8 and report each finding with its byte offset and §.
+
+use super::{EXIT_CHECK_FAILED, EXIT_ERROR, EXIT_OK};
+use prim::format::{self, json, ReadOptions};
+use prim::io::FileFormat;
+use prim::{Finding, Report};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Arguments of `prim validate`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Files to check (`.prim` or `.prim.json`).
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Print a machine-readable JSON report of every finding.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(serde::Serialize)]
+struct FileReport {
+    path: PathBuf,
+    /// `valid`, `invalid`, or `error` (could not be read).
+    status: &'static str,
+    findings: Vec<Finding>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+}
+
+/// Validates one file: `Ok(report)` (empty = valid) or an I/O / usage error.
+fn check(path: &Path) -> Result<Report, String> {
+    let opts = ReadOptions::DEFAULT;
+    let format = FileFormat::from_path(path);
+    let bytes = match format {
+        Some(FileFormat::Prim | FileFormat::PrimJson) => std::fs::read(path).map_err(|e| format!("{e}"))?,
+        _ => return Err("not a .prim or .prim.json file name".into()),
+    };
+    Ok(if format == Some(FileFormat::Prim) {
+        format::validate(&bytes, &opts)
+    } else {
+        match json::from_slice(&bytes, &opts) {
+            Ok(_) => Report::default(),
+            Err(e) => match e.into_kind() {
+                prim::ErrorKind::Validation(r) => r,
+                kind => {
+                    let mut r = Report::default();
+                    r.findings.push(format::error_finding(&prim::Error::new(kind)));
+                    r
+                }
+            },
+        }
+    })
+}
+
+/// Runs `prim validate`: exit 0 when every file is valid, 1 when any is
+/// invalid, 2 when a file cannot be read.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let mut reports = Vec::new();
+    for path in &args.files {
+        let r = match check(path) {
+            Ok(mut report) => {
+                for f in &mut report.findings {
+                    f.position.path = None;
+                }
+                FileReport {
+                    path: path.clone(),
+                    status: if report.is_empty() { "valid" } else { "invalid" },
+                    findings: report.findings,
+                    error: None,
+                }
+            }
+            Err(e) => FileReport {
+                path: path.clone(),
+                status: "error",
+                findings: Vec::new(),
+                error: Some(e),
+            },
+        };
+        if !args.json {
+            print_text(&r);
+        }
+        reports.push(r);
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "files": reports }))?
+        );
+    }
+    let code = if reports.iter().any(|r| r.status == "error") {
+        EXIT_ERROR
+    } else if reports.iter().any(|r| r.status == "invalid") {
+        EXIT_CHECK_FAILED
+    } else {
+        EXIT_OK
+    };
+    Ok(ExitCode::from(code))
+}
+
+fn print_text(r: &FileReport) {
+    let name = r.path.display();
+    match r.status {
+        "valid" => println!("{name}: valid"),
+        "error" => eprintln!("{name}: error: {}", r.error.as_deref().unwrap_or("")),
+        _ => {
+            println!("{name}: invalid, {} finding(s)", r.findings.len());
+            for f in &r.findings {
+                println!("  {}", describe(f));
+            }
+        }
+    }
+}
+
+/// `byte 73 (0x49), record 0 (§8.11): semi-axis -0.5 is not positive`.
+fn describe(f: &Finding) -> String {
+    let mut where_ = Vec::new();
+    if let Some(b) = f.position.byte {
+        where_.push(format!("byte {b} (0x{b:x})"));
+    }
+    if let Some(r) = f.position.record {
+        where_.push(format!("record {r}"));
+    }
+    if let Some(l) = f.position.line {
+        where_.push(format!("line {l}"));
+    }
+    if where_.is_empty() {
+        return format!("{}: {}", f.section, f.message);
+    }
+    format!("{} ({}): {}", where_.join(", "), f.section, f.message)
+}
