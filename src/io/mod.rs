@@ -8,9 +8,11 @@
 mod atomic;
 pub mod gltf;
 pub mod obj;
+mod read;
 pub mod stl;
 
 pub use atomic::atomic_write;
+pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
 
 use std::path::Path;
 

@@ -1,1 +1,4 @@
 //! Wavefront OBJ: reading (polygons triangulated, every object and group) and writing.
+
+mod reader;
+pub use reader::read_obj;

@@ -1,0 +1,599 @@
+//! glTF 2.0 and GLB reading: the scene flattened into one triangle mesh.
+//!
+//! # What is read
+//! - The default scene (`scene`); without one, the first scene; without any
+//!   scene, every root node (a node that is nobody's child).
+//! - Node transforms, nested, as `matrix` or translation/rotation/scale; a
+//!   mesh instanced by several nodes appears once per node. A transform with
+//!   a negative determinant reverses the triangles' order, as the glTF spec
+//!   asks, so orientation (and the winding number) stays right.
+//! - Primitives of mode TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN, indexed or
+//!   not; POINTS and LINE* primitives are skipped with a warning.
+//! - Accessors of any component type (normalized integers per spec §3.11),
+//!   with byte strides and sparse substitution; buffers from the GLB `BIN`
+//!   chunk, `data:` URIs (base64) or files next to the `.gltf` (percent-
+//!   decoded relative URIs).
+//!
+//! # What is checked before it is trusted
+//! The GLB container (magic, version, header length, chunk lengths against the
+//! file) is parsed here, with byte offsets; the JSON by `gltf-json` (line and
+//! column) and `gltf`'s validation (JSON paths). Then, independently of the
+//! `gltf` crate's readers: every buffer's size against its `byteLength` and
+//! the limits, every accessor's extent against its buffer view and the view's
+//! against its buffer, every sparse index, and every vertex index against the
+//! POSITION count.
+
+use std::path::Path;
+
+use gltf::accessor::{DataType, Dimensions};
+use gltf::mesh::Mode;
+
+use crate::error::{Error, Position, Result};
+use crate::io::read::{check_counts, finish, MeshRead, MeshReadOptions, Soup};
+use crate::io::FileFormat;
+use crate::limits::Limits;
+
+const GLB_MAGIC: &[u8; 4] = b"glTF";
+const CHUNK_JSON: u32 = 0x4E4F_534A;
+const CHUNK_BIN: u32 = 0x004E_4942;
+/// Deepest node hierarchy followed; deeper (or cyclic) hierarchies are an error.
+const MAX_DEPTH: usize = 256;
+
+/// Reads a `.glb` file from memory: like [`read_gltf`], but a file without
+/// the GLB magic is an error at byte 0 instead of being tried as JSON.
+pub fn read_glb(bytes: &[u8], base_dir: Option<&Path>, options: &MeshReadOptions) -> Result<MeshRead> {
+    if !bytes.starts_with(GLB_MAGIC) {
+        let head = &bytes[..bytes.len().min(4)];
+        return Err(Error::format(
+            Position::byte(0),
+            Some("glTF 2.0 §4.4.2"),
+            format!("GLB magic must be `glTF` (67 6c 54 46), found {head:02x?}"),
+        ));
+    }
+    read_gltf(bytes, base_dir, options)
+}
+
+/// Reads a `.gltf` (JSON) or `.glb` (binary) file from memory; which one is
+/// decided by the GLB magic. `base_dir` resolves external buffer URIs.
+pub fn read_gltf(bytes: &[u8], base_dir: Option<&Path>, options: &MeshReadOptions) -> Result<MeshRead> {
+    let limits = &options.limits;
+    let (json, bin, json_at, format) = if bytes.starts_with(GLB_MAGIC) {
+        let g = parse_glb(bytes)?;
+        (g.json, g.bin, g.json_at, FileFormat::Glb)
+    } else {
+        (bytes, None, 0u64, FileFormat::Gltf)
+    };
+    let root = gltf::json::Root::from_slice(json).map_err(|e| {
+        let mut pos = Position::line(e.line() as u64);
+        if json_at > 0 {
+            pos.byte = Some(json_at);
+        }
+        Error::format(
+            pos,
+            Some("glTF 2.0 §3"),
+            format!("invalid glTF JSON (column {}): {e}", e.column()),
+        )
+    })?;
+    let doc = gltf::Document::from_json(root).map_err(|e| match e {
+        gltf::Error::Validation(list) => {
+            let shown: Vec<String> = list.iter().take(5).map(|(p, err)| format!("{p}: {err}")).collect();
+            Error::format(
+                Position::default(),
+                Some("glTF 2.0"),
+                format!("{} validation error(s): {}", list.len(), shown.join("; ")),
+            )
+        }
+        other => Error::format(Position::default(), Some("glTF 2.0"), other.to_string()),
+    })?;
+    let buffers = load_buffers(&doc, bin, base_dir, limits)?;
+
+    let mut soup = Soup::new();
+    let roots: Vec<gltf::Node> = if let Some(s) = doc.default_scene().or_else(|| doc.scenes().next()) {
+        s.nodes().collect()
+    } else {
+        let mut is_child = vec![false; doc.nodes().len()];
+        for n in doc.nodes() {
+            for c in n.children() {
+                is_child[c.index()] = true;
+            }
+        }
+        doc.nodes().filter(|n| !is_child[n.index()]).collect()
+    };
+    let mut stack: Vec<usize> = Vec::new();
+    for node in roots {
+        visit(&node, IDENTITY, &buffers, limits, &mut soup, &mut stack)?;
+    }
+    finish(soup, format, options)
+}
+
+type Mat4 = [[f64; 4]; 4];
+const IDENTITY: Mat4 = [
+    [1.0, 0.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0, 0.0],
+    [0.0, 0.0, 1.0, 0.0],
+    [0.0, 0.0, 0.0, 1.0],
+];
+
+/// Column-major product a·b.
+fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
+    let mut m = [[0.0; 4]; 4];
+    for (c, col) in m.iter_mut().enumerate() {
+        for (r, e) in col.iter_mut().enumerate() {
+            *e = (0..4).map(|k| a[k][r] * b[c][k]).sum();
+        }
+    }
+    m
+}
+
+fn det3(m: &Mat4) -> f64 {
+    m[0][0] * (m[1][1] * m[2][2] - m[2][1] * m[1][2]) - m[1][0] * (m[0][1] * m[2][2] - m[2][1] * m[0][2])
+        + m[2][0] * (m[0][1] * m[1][2] - m[1][1] * m[0][2])
+}
+
+fn visit(
+    node: &gltf::Node,
+    parent: Mat4,
+    buffers: &[Vec<u8>],
+    limits: &Limits,
+    soup: &mut Soup,
+    stack: &mut Vec<usize>,
+) -> Result<()> {
+    let at = || Position::record(node.index() as u64, None);
+    if stack.contains(&node.index()) || stack.len() >= MAX_DEPTH {
+        return Err(Error::format(
+            at(),
+            Some("glTF 2.0 §3.5.1"),
+            format!(
+                "nodes[{}]: the node hierarchy is cyclic or deeper than {MAX_DEPTH}",
+                node.index()
+            ),
+        ));
+    }
+    let local = node.transform().matrix().map(|c| c.map(f64::from));
+    let world = mul(&parent, &local);
+    if let Some(mesh) = node.mesh() {
+        for prim in mesh.primitives() {
+            add_primitive(&prim, mesh.index(), &world, buffers, limits, soup)?;
+        }
+    }
+    stack.push(node.index());
+    for child in node.children() {
+        visit(&child, world, buffers, limits, soup, stack)?;
+    }
+    stack.pop();
+    Ok(())
+}
+
+fn add_primitive(
+    prim: &gltf::Primitive,
+    mesh: usize,
+    world: &Mat4,
+    buffers: &[Vec<u8>],
+    limits: &Limits,
+    soup: &mut Soup,
+) -> Result<()> {
+    let name = format!("meshes[{mesh}].primitives[{}]", prim.index());
+    let at = || Position::record(mesh as u64, None);
+    let mode = prim.mode();
+    if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+        soup.warn(at(), format!("{name}: skipped, mode {mode:?} has no triangles"));
+        return Ok(());
+    }
+    let Some(pos_acc) = prim.get(&gltf::Semantic::Positions) else {
+        soup.warn(at(), format!("{name}: skipped, no POSITION attribute"));
+        return Ok(());
+    };
+    if pos_acc.dimensions() != Dimensions::Vec3 {
+        return Err(Error::format(
+            at(),
+            Some("glTF 2.0 §3.7.2.1"),
+            format!("{name}: POSITION accessor {} is not VEC3", pos_acc.index()),
+        ));
+    }
+    let nv = pos_acc.count() as u64;
+    let base = soup.positions.len() as u64;
+    check_counts(limits, &at(), base + nv, soup.triangles.len() as u64)?;
+    let flat = read_accessor(&pos_acc, buffers, limits)?;
+    for (i, p) in flat.chunks_exact(3).enumerate() {
+        let q = [0, 1, 2].map(|r| world[0][r] * p[0] + world[1][r] * p[1] + world[2][r] * p[2] + world[3][r]);
+        let q = q.map(|c| c as f32);
+        if !q.iter().all(|c| c.is_finite()) {
+            return Err(Error::format(
+                Position::record(i as u64, None),
+                Some("glTF 2.0"),
+                format!(
+                    "{name}: vertex {i} of accessor {} is not finite after its node transform",
+                    pos_acc.index()
+                ),
+            ));
+        }
+        soup.positions.push(q);
+    }
+    let indices: Vec<u32> = match prim.indices() {
+        Some(acc) => {
+            if acc.dimensions() != Dimensions::Scalar
+                || !matches!(acc.data_type(), DataType::U8 | DataType::U16 | DataType::U32)
+            {
+                return Err(Error::format(
+                    at(),
+                    Some("glTF 2.0 §3.7.2.1"),
+                    format!("{name}: index accessor {} is not an unsigned SCALAR", acc.index()),
+                ));
+            }
+            let raw = read_accessor(&acc, buffers, limits)?;
+            let mut out = Vec::new();
+            for (k, &v) in raw.iter().enumerate() {
+                if v >= nv as f64 {
+                    return Err(Error::format(
+                        Position::record(k as u64, None),
+                        Some("glTF 2.0 §3.7.2.1"),
+                        format!(
+                            "{name}: index {k} of accessor {} is {v}, but POSITION has {nv} vertices",
+                            acc.index()
+                        ),
+                    ));
+                }
+                out.push(v as u32);
+            }
+            out
+        }
+        None => (0..nv as u32).collect(),
+    };
+    let n = indices.len();
+    let tris: Vec<[u32; 3]> = match mode {
+        Mode::Triangles => {
+            if n % 3 != 0 {
+                soup.warn(
+                    at(),
+                    format!("{name}: {n} indices is not a multiple of 3; the last {} ignored", n % 3),
+                );
+            }
+            indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect()
+        }
+        Mode::TriangleStrip => (0..n.saturating_sub(2))
+            .map(|i| {
+                // glTF 2.0 §3.7.2.1: p_i, p_{i+1+i%2}, p_{i+2−i%2}.
+                let o = i % 2;
+                [indices[i], indices[i + 1 + o], indices[i + 2 - o]]
+            })
+            .collect(),
+        _ => (0..n.saturating_sub(2))
+            .map(|i| [indices[i + 1], indices[i + 2], indices[0]])
+            .collect(),
+    };
+    check_counts(limits, &at(), base + nv, (soup.triangles.len() + tris.len()) as u64)?;
+    let flip = det3(world) < 0.0;
+    for t in tris {
+        let t = t.map(|i| (base + i as u64) as u32);
+        soup.triangles.push(if flip { [t[0], t[2], t[1]] } else { t });
+    }
+    Ok(())
+}
+
+/// The chunks of a GLB container.
+struct GlbChunks<'a> {
+    json: &'a [u8],
+    bin: Option<&'a [u8]>,
+    /// Byte offset of the JSON chunk's data.
+    json_at: u64,
+}
+
+/// Parses the GLB container (glTF 2.0 §4.4): returns the JSON chunk, the BIN
+/// chunk if present, and the JSON chunk's byte offset.
+fn parse_glb(bytes: &[u8]) -> Result<GlbChunks<'_>> {
+    const SEC: Option<&str> = Some("glTF 2.0 §4.4");
+    let u32_at = |o: usize| -> Option<u32> {
+        let b = bytes.get(o..o + 4)?;
+        Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    };
+    let file_len = bytes.len() as u64;
+    let (Some(version), Some(length)) = (u32_at(4), u32_at(8)) else {
+        return Err(Error::format(
+            Position::byte(file_len),
+            SEC,
+            "GLB file shorter than its 12-byte header",
+        ));
+    };
+    if version != 2 {
+        return Err(Error::unsupported(
+            Position::byte(4),
+            format!("GLB version {version} (only 2 is read)"),
+        ));
+    }
+    let mut json = None;
+    let mut bin = None;
+    let mut off = 12u64;
+    let mut index = 0;
+    while off < file_len {
+        let (Some(clen), Some(ctype)) = (u32_at(off as usize), u32_at(off as usize + 4)) else {
+            return Err(Error::format(
+                Position::byte(off),
+                SEC,
+                format!("chunk {index} header is cut off by the end of the file"),
+            ));
+        };
+        let data = off + 8;
+        let end = data + clen as u64;
+        if end > file_len {
+            return Err(Error::format(
+                Position::byte(off),
+                SEC,
+                format!(
+                    "chunk {index} declares {clen} bytes at byte {data}, but the file ends {} bytes short",
+                    end - file_len
+                ),
+            ));
+        }
+        let slice = &bytes[data as usize..end as usize];
+        match (index, ctype) {
+            (0, CHUNK_JSON) => json = Some((slice, data)),
+            (0, _) => {
+                return Err(Error::format(
+                    Position::byte(off + 4),
+                    SEC,
+                    format!("the first chunk must be JSON (type 0x{CHUNK_JSON:08x}), found 0x{ctype:08x}"),
+                ))
+            }
+            (1, CHUNK_BIN) => bin = Some(slice),
+            _ => {} // Unknown chunks are skipped (§4.4.3.1).
+        }
+        off = end;
+        index += 1;
+    }
+    if length as u64 != file_len {
+        return Err(Error::format(
+            Position::byte(8),
+            SEC,
+            format!("GLB header length is {length} bytes, but the file has {file_len}"),
+        ));
+    }
+    let Some((json, at)) = json else {
+        return Err(Error::format(Position::byte(12), SEC, "GLB has no JSON chunk"));
+    };
+    Ok(GlbChunks { json, bin, json_at: at })
+}
+
+fn load_buffers(
+    doc: &gltf::Document,
+    bin: Option<&[u8]>,
+    base_dir: Option<&Path>,
+    limits: &Limits,
+) -> Result<Vec<Vec<u8>>> {
+    let mut out = Vec::new();
+    let mut total = 0u64;
+    for buf in doc.buffers() {
+        let i = buf.index();
+        let at = || Position::record(i as u64, None);
+        let need = buf.length() as u64;
+        total = total.saturating_add(need);
+        limits.check_alloc(at(), "glTF buffer bytes", total, 1)?;
+        let data: Vec<u8> = match buf.source() {
+            gltf::buffer::Source::Bin => match bin {
+                Some(b) => b.to_vec(),
+                None => {
+                    return Err(Error::format(
+                        at(),
+                        Some("glTF 2.0 §4.4.3.3"),
+                        format!("buffers[{i}] refers to the GLB BIN chunk, which is missing"),
+                    ))
+                }
+            },
+            gltf::buffer::Source::Uri(uri) => {
+                if let Some(rest) = uri.strip_prefix("data:") {
+                    let Some((_, payload)) = rest.split_once(";base64,") else {
+                        return Err(Error::unsupported(
+                            at(),
+                            format!("buffers[{i}]: data URI is not base64"),
+                        ));
+                    };
+                    decode_base64(payload).ok_or_else(|| {
+                        Error::format(
+                            at(),
+                            Some("glTF 2.0 §3.6.1"),
+                            format!("buffers[{i}]: invalid base64 data URI"),
+                        )
+                    })?
+                } else {
+                    let Some(dir) = base_dir else {
+                        return Err(Error::unsupported(
+                            at(),
+                            format!("buffers[{i}]: external URI `{uri}` but no base directory"),
+                        ));
+                    };
+                    let rel = percent_decode(uri);
+                    if rel.contains("://") {
+                        return Err(Error::unsupported(at(), format!("buffers[{i}]: remote URI `{uri}`")));
+                    }
+                    let path = dir.join(&rel);
+                    crate::io::read::read_file_limited(&path, limits).map_err(|e| {
+                        Error::format(at(), Some("glTF 2.0 §3.6.1"), format!("buffers[{i}] (`{uri}`): {e}"))
+                    })?
+                }
+            }
+        };
+        if (data.len() as u64) < need {
+            return Err(Error::format(
+                at(),
+                Some("glTF 2.0 §3.6.1"),
+                format!(
+                    "buffers[{i}] has byteLength {need} but only {} bytes of data",
+                    data.len()
+                ),
+            ));
+        }
+        out.push(data);
+    }
+    Ok(out)
+}
+
+/// One accessor's components as f64, `count × dimensions` values, after
+/// checking every byte it reads lies inside its view and buffer.
+fn read_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>], limits: &Limits) -> Result<Vec<f64>> {
+    let i = acc.index();
+    let at = || Position::record(i as u64, None);
+    let dims = acc.dimensions().multiplicity() as u64;
+    let comp = acc.data_type().size() as u64;
+    let count = acc.count() as u64;
+    let elem = dims * comp;
+    limits.check_alloc(at(), "accessor values", count.saturating_mul(dims), 8)?;
+    let mut out = vec![0.0f64; (count * dims) as usize];
+    let bad = |what: String| Error::format(at(), Some("glTF 2.0 §3.6.2"), format!("accessors[{i}]: {what}"));
+    if let Some(view) = acc.view() {
+        let stride = view.stride().map(|s| s as u64).unwrap_or(elem);
+        if stride < elem {
+            return Err(bad(format!(
+                "byteStride {stride} is smaller than the element size {elem}"
+            )));
+        }
+        let data = view_bytes(&view, buffers).map_err(bad)?;
+        let span = if count == 0 {
+            0
+        } else {
+            acc.offset() as u64 + stride * (count - 1) + elem
+        };
+        if span > data.len() as u64 {
+            return Err(bad(format!(
+                "{count} elements need {span} bytes of bufferViews[{}], which has {}",
+                view.index(),
+                data.len()
+            )));
+        }
+        for e in 0..count as usize {
+            let start = acc.offset() + e * stride as usize;
+            for d in 0..dims as usize {
+                out[e * dims as usize + d] = component(data, start + d * comp as usize, acc);
+            }
+        }
+    }
+    if let Some(sparse) = acc.sparse() {
+        let n = sparse.count() as u64;
+        if n > count {
+            return Err(bad(format!("sparse count {n} exceeds count {count}")));
+        }
+        let iv = sparse.indices();
+        let it = match iv.index_type() {
+            gltf::accessor::sparse::IndexType::U8 => DataType::U8,
+            gltf::accessor::sparse::IndexType::U16 => DataType::U16,
+            gltf::accessor::sparse::IndexType::U32 => DataType::U32,
+        };
+        let idata = view_bytes(&iv.view(), buffers).map_err(bad)?;
+        let isz = it.size() as u64;
+        if iv.offset() as u64 + n * isz > idata.len() as u64 {
+            return Err(bad(format!("{n} sparse indices overrun their bufferView")));
+        }
+        let vv = sparse.values();
+        let vdata = view_bytes(&vv.view(), buffers).map_err(bad)?;
+        if vv.offset() as u64 + n * elem > vdata.len() as u64 {
+            return Err(bad(format!("{n} sparse values overrun their bufferView")));
+        }
+        for k in 0..n as usize {
+            let target = raw_uint(idata, iv.offset() + k * isz as usize, it);
+            if target >= count {
+                return Err(bad(format!("sparse index {k} is {target}, past count {count}")));
+            }
+            for d in 0..dims as usize {
+                out[target as usize * dims as usize + d] =
+                    component(vdata, vv.offset() + k * elem as usize + d * comp as usize, acc);
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn view_bytes<'a>(view: &gltf::buffer::View, buffers: &'a [Vec<u8>]) -> std::result::Result<&'a [u8], String> {
+    let b = &buffers[view.buffer().index()];
+    let (o, l) = (view.offset() as u64, view.length() as u64);
+    if o + l > b.len() as u64 {
+        return Err(format!(
+            "bufferViews[{}] spans bytes {o}..{} of buffers[{}], which has {}",
+            view.index(),
+            o + l,
+            view.buffer().index(),
+            b.len()
+        ));
+    }
+    Ok(&b[o as usize..(o + l) as usize])
+}
+
+/// Reads one component at `at` (bounds already checked by the caller).
+fn component(data: &[u8], at: usize, acc: &gltf::Accessor) -> f64 {
+    let t = acc.data_type();
+    let norm = acc.normalized();
+    let b = &data[at..at + t.size()];
+    match t {
+        DataType::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+        DataType::I8 => {
+            let v = b[0] as i8 as f64;
+            if norm {
+                (v / 127.0).max(-1.0)
+            } else {
+                v
+            }
+        }
+        DataType::U8 => b[0] as f64 / if norm { 255.0 } else { 1.0 },
+        DataType::I16 => {
+            let v = i16::from_le_bytes([b[0], b[1]]) as f64;
+            if norm {
+                (v / 32767.0).max(-1.0)
+            } else {
+                v
+            }
+        }
+        DataType::U16 => u16::from_le_bytes([b[0], b[1]]) as f64 / if norm { 65535.0 } else { 1.0 },
+        DataType::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+    }
+}
+
+fn raw_uint(data: &[u8], at: usize, t: DataType) -> u64 {
+    let b = &data[at..at + t.size()];
+    match t {
+        DataType::U8 => b[0] as u64,
+        DataType::U16 => u16::from_le_bytes([b[0], b[1]]) as u64,
+        _ => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64,
+    }
+}
+
+fn decode_base64(s: &str) -> Option<Vec<u8>> {
+    let mut out = Vec::new();
+    let mut acc = 0u32;
+    let mut bits = 0;
+    for c in s.bytes() {
+        let v = match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' | b'-' => 62,
+            b'/' | b'_' => 63,
+            b'=' => break,
+            b' ' | b'\n' | b'\r' | b'\t' => continue,
+            _ => return None,
+        };
+        acc = (acc << 6) | v as u32;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((acc >> bits) as u8);
+            acc &= (1 << bits) - 1;
+        }
+    }
+    Some(out)
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let hex = |c: u8| (c as char).to_digit(16);
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2])) {
+                out.push((h * 16 + l) as u8);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}

@@ -1,0 +1,198 @@
+//! Wavefront OBJ reading through `tobj`, behind a pre-scan that gives every
+//! error a line number.
+//!
+//! # What is accepted
+//! - Every object (`o`) and group (`g`) is kept; polygons are fan-triangulated
+//!   by `tobj`; negative (relative) indices are resolved against the vertices
+//!   defined so far, positive ones against all vertices of the file.
+//! - Faces with fewer than three corners (and `l`, `p` elements) are skipped
+//!   with a warning. Materials (`mtllib`) are not loaded.
+//!
+//! # Why a pre-scan
+//! `tobj` reports errors without a line and can index out of range on faces
+//! that point past the vertex list. The pre-scan checks, with line numbers,
+//! every number it will parse, every index (`v`, `vt`, `vn`) and the counts
+//! against [`crate::Limits`]; only a file that passes is handed to `tobj`.
+
+use std::io::Cursor;
+
+use crate::error::{Error, Position, Result};
+use crate::io::read::{check_counts, finish, MeshRead, MeshReadOptions, Soup};
+use crate::io::FileFormat;
+
+/// Reads an OBJ file from memory and flattens every object and group into
+/// one mesh.
+pub fn read_obj(bytes: &[u8], options: &MeshReadOptions) -> Result<MeshRead> {
+    let mut soup = Soup::new();
+    if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+        return Err(Error::format(Position::byte(0), None, "the OBJ file is empty"));
+    }
+    let (triangles, vertices, lines) = prescan(bytes, options, &mut soup)?;
+    if triangles == 0 {
+        return Err(Error::format(
+            Position::line(lines),
+            None,
+            format!("the OBJ file ends at line {lines} with {vertices} vertices but no face of three or more"),
+        ));
+    }
+    let load = tobj::LoadOptions {
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    let mut cursor = Cursor::new(bytes);
+    // The pre-scan has checked every index tobj will use; catch_unwind is a
+    // last line of defence so a tobj bug cannot take the caller down.
+    let loaded = std::panic::catch_unwind(move || {
+        tobj::load_obj_buf(&mut cursor, &load, |_| Err(tobj::LoadError::OpenFileFailed))
+    })
+    .map_err(|_| Error::internal("tobj panicked on an OBJ file that passed the pre-scan"))?;
+    let (models, _materials) = loaded.map_err(|e| Error::format(Position::default(), None, format!("tobj: {e}")))?;
+    for model in &models {
+        let m = &model.mesh;
+        let base = soup.positions.len() as u64;
+        let nv = (m.positions.len() / 3) as u64;
+        check_counts(
+            &options.limits,
+            &Position::default(),
+            base + nv,
+            soup.triangles.len() as u64 + (m.indices.len() / 3) as u64,
+        )?;
+        soup.positions
+            .extend(m.positions.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+        for t in m.indices.chunks_exact(3) {
+            if t.iter().any(|&i| i as u64 >= nv) {
+                return Err(Error::internal(format!(
+                    "tobj produced index {t:?} past the {nv} vertices of object {:?}",
+                    model.name
+                )));
+            }
+            soup.triangles
+                .push([t[0], t[1], t[2]].map(|i| (base + i as u64) as u32));
+        }
+    }
+    finish(soup, FileFormat::Obj, options)
+}
+
+/// Checks the file line by line; returns the number of triangles it will
+/// give, the number of vertices and the number of lines.
+fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<(u64, u64, u64)> {
+    let mut lines = 0u64;
+    let (mut nv, mut nvt, mut nvn) = (0u64, 0u64, 0u64);
+    let mut triangles = 0u64;
+    // The largest positive `v`/`vt`/`vn` index and its line: forward
+    // references are legal, so they are checked once all vertices are known.
+    let mut max_pos: [(u64, u64); 3] = [(0, 0); 3];
+    let mut short_faces = 0u64;
+    let mut first_short = 0u64;
+    for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line_no = i as u64 + 1;
+        lines = line_no;
+        let at = || Position::line(line_no);
+        let line = std::str::from_utf8(raw).map_err(|e| {
+            Error::format(
+                at(),
+                None,
+                format!("not UTF-8 text (byte {} of the line)", e.valid_up_to()),
+            )
+        })?;
+        let mut words = line.split_whitespace();
+        let Some(key) = words.next() else { continue };
+        match key {
+            "v" => {
+                let mut xyz = [0f32; 3];
+                for (k, c) in xyz.iter_mut().enumerate() {
+                    let w = words
+                        .next()
+                        .ok_or_else(|| Error::format(at(), None, format!("`v` has {k} coordinates, needs 3")))?;
+                    let v: f64 = w
+                        .parse()
+                        .map_err(|_| Error::format(at(), None, format!("`{w}` is not a number")))?;
+                    *c = v as f32;
+                    if !c.is_finite() {
+                        return Err(Error::format(
+                            at(),
+                            None,
+                            format!("vertex {} has a non-finite coordinate `{w}`", nv + 1),
+                        ));
+                    }
+                }
+                nv += 1;
+                check_counts(&options.limits, &at(), nv, triangles)?;
+            }
+            "vt" => nvt += 1,
+            "vn" => nvn += 1,
+            "f" => {
+                let mut corners = 0u64;
+                for w in words {
+                    corners += 1;
+                    let mut parts = w.split('/');
+                    for (slot, count) in [nv, nvt, nvn].into_iter().enumerate() {
+                        let part = parts.next().unwrap_or("");
+                        if part.is_empty() {
+                            if slot == 0 {
+                                return Err(Error::format(
+                                    at(),
+                                    None,
+                                    format!("face corner `{w}` has no vertex index"),
+                                ));
+                            }
+                            continue;
+                        }
+                        let idx: i64 = part
+                            .parse()
+                            .map_err(|_| Error::format(at(), None, format!("`{part}` in `{w}` is not an index")))?;
+                        let kind = ["vertex", "texture", "normal"][slot];
+                        if idx == 0 {
+                            return Err(Error::format(
+                                at(),
+                                None,
+                                format!("{kind} index 0 (OBJ indices start at 1)"),
+                            ));
+                        }
+                        if idx < 0 {
+                            if idx.unsigned_abs() > count {
+                                return Err(Error::format(
+                                    at(),
+                                    None,
+                                    format!("relative {kind} index {idx} reaches before the first of {count} defined so far"),
+                                ));
+                            }
+                        } else if idx as u64 > max_pos[slot].0 {
+                            max_pos[slot] = (idx as u64, line_no);
+                        }
+                    }
+                }
+                if corners < 3 {
+                    short_faces += 1;
+                    if short_faces == 1 {
+                        first_short = line_no;
+                    }
+                } else {
+                    triangles += corners - 2;
+                    check_counts(&options.limits, &at(), nv, triangles)?;
+                }
+            }
+            _ => {}
+        }
+    }
+    for (slot, count) in [nv, nvt, nvn].into_iter().enumerate() {
+        let (idx, line) = max_pos[slot];
+        if idx > count {
+            let kind = ["vertex", "texture", "normal"][slot];
+            return Err(Error::format(
+                Position::line(line),
+                None,
+                format!("{kind} index {idx} is past the {count} {kind} entries of the file"),
+            ));
+        }
+    }
+    if short_faces > 0 {
+        soup.warn(
+            Position::line(first_short),
+            format!("skipped {short_faces} face(s) with fewer than 3 vertices"),
+        );
+    }
+    Ok((triangles, nv, lines))
+}
