@@ -9,10 +9,12 @@ mod atomic;
 pub mod gltf;
 pub mod obj;
 mod prim;
+mod read;
 pub mod stl;
 
 pub use atomic::atomic_write;
 pub use prim::{read_model, read_model_with, write_model};
+pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
 
 pub use crate::format::{Compression, ReadOptions, WriteOptions};
 
