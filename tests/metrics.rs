@@ -2,7 +2,8 @@
 //! and closed-form answers.
 
 use prim::metrics::{
-    compare_samples, evaluate, sample_surface, EvalOptions, EvalPart, EvalReport, EvalShape, Frame, SurfaceSamples,
+    compare_samples, evaluate, sample_surface, EvalOptions, EvalPart, EvalReport, EvalShape, Frame, NearestTree,
+    SurfaceSamples,
 };
 use prim::model::TriMesh;
 use prim::ErrorKind;
@@ -372,6 +373,31 @@ fn moved_box(lo: [f64; 3], hi: [f64; 3], s: f64, t: [f64; 3]) -> EvalShape<'stat
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    // The tree's answer is the brute-force nearest distance, also for queries far
+    // outside the point cloud and for clouds with repeated points.
+    #[test]
+    fn nearest_tree_matches_brute_force(
+        pts in prop::collection::vec(prop::array::uniform3(-1.0f64..1.0), 1..400),
+        queries in prop::collection::vec(prop::array::uniform3(-5.0f64..5.0), 1..50),
+        flat in any::<bool>(),
+    ) {
+        let mut pts = pts;
+        if flat {
+            // A flat, partly duplicated cloud: the degenerate case for split choices.
+            for p in &mut pts { p[2] = 0.0; }
+            let copy = pts.clone();
+            pts.extend(copy);
+        }
+        let tree = NearestTree::new(&pts).unwrap();
+        for q in &queries {
+            let (d2, i) = tree.nearest(q).unwrap();
+            let brute = pts.iter().map(|p| (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>()).fold(f64::INFINITY, f64::min);
+            prop_assert_eq!(d2, brute);
+            let p = pts[i];
+            prop_assert_eq!((0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f64>(), d2);
+        }
+    }
 
     // In the reference frame, moving and scaling both shapes together changes nothing.
     #[test]

@@ -19,6 +19,10 @@ shares in [0, 1] (precision, recall, F1, NC, IoU), when they differ by at most 0
 (3 % of a share near 0 is below the sampling error).
 
 Usage:
+  crosscheck_metrics.py --prim target/release/prim --corpus DIR --workdir DIR
+        (the standard pairs: corpus references against candidates derived from them
+        by a small scale, shift or rotation, written to --workdir, plus one pair of
+        two unrelated corpus meshes)
   crosscheck_metrics.py --prim target/release/prim --pair CAND REF [--pair CAND REF ...]
   crosscheck_metrics.py --report report.json --pair CAND REF   (compare a saved report)
   crosscheck_metrics.py --self-test                             (analytic checks of this script)
@@ -140,6 +144,42 @@ def compare(rust, python, label):
     return bad
 
 
+def transformed(src, dst, scale=1.0, shift=(0.0, 0.0, 0.0), angle_deg=0.0, axis=1):
+    """Writes src moved about its bounding-box centre: scaled, rotated about `axis`, shifted
+    by `shift` times its longest edge. The format follows dst's extension (trimesh export)."""
+    import trimesh
+
+    V, F = load_mesh(src)
+    used = V[F.reshape(-1)]
+    lo, hi = used.min(axis=0), used.max(axis=0)
+    c, edge = 0.5 * (lo + hi), float((hi - lo).max())
+    a = math.radians(angle_deg)
+    i, j = [k for k in range(3) if k != axis]
+    R = np.eye(3)
+    R[i, i], R[i, j], R[j, i], R[j, j] = math.cos(a), -math.sin(a), math.sin(a), math.cos(a)
+    W = (V - c) @ R.T * scale + c + np.asarray(shift) * edge
+    trimesh.Trimesh(vertices=W, faces=F, process=False).export(dst)
+    return dst
+
+
+def corpus_pairs(corpus, workdir):
+    """The standard cross-check pairs: one per reader (OBJ, STL, GLB) with a derived,
+    overlapping candidate, and one pair of unrelated shapes (the far-apart regime)."""
+    import os
+
+    os.makedirs(workdir, exist_ok=True)
+    teapot = os.path.join(corpus, "obj/teapot.obj")
+    csg = os.path.join(corpus, "stl/openscad_CSG_ascii.stl")
+    duck = os.path.join(corpus, "glb/Duck.glb")
+    return [
+        # Open, self-intersecting mesh (|w| reaches 1.78): the winding-number inside test.
+        (transformed(teapot, os.path.join(workdir, "teapot_scaled.obj"), scale=1.03, shift=(0.01, 0.0, 0.0)), teapot),
+        (transformed(csg, os.path.join(workdir, "csg_shifted.obj"), shift=(0.015, -0.01, 0.02)), csg),
+        (transformed(duck, os.path.join(workdir, "duck_rotated.stl"), angle_deg=6.0, axis=1), duck),
+        (os.path.join(corpus, "obj/torus.obj"), os.path.join(corpus, "obj/wingnut.obj")),
+    ]
+
+
 def run_prim(prim, cand, ref, points, iou_points):
     cmd = [prim, "eval", "--json", "--points", str(points), "--iou-points", str(iou_points), cand, ref]
     res = subprocess.run(cmd, capture_output=True, text=True)
@@ -200,14 +240,20 @@ def main():
     ap.add_argument("--prim", help="the prim binary to cross-check")
     ap.add_argument("--report", help="a saved `prim eval --json` report to compare (one --pair)")
     ap.add_argument("--pair", nargs=2, action="append", metavar=("CANDIDATE", "REFERENCE"), default=[])
+    ap.add_argument("--corpus", help="add the standard pairs from this corpus folder (needs --workdir)")
+    ap.add_argument("--workdir", help="where the derived candidates of --corpus are written")
     ap.add_argument("--points", type=int, default=100_000)
     ap.add_argument("--iou-points", type=int, default=100_000)
     ap.add_argument("--self-test", action="store_true")
     args = ap.parse_args()
     if args.self_test:
         return 1 if self_test() else 0
+    if args.corpus:
+        if not (args.workdir and args.prim):
+            ap.error("--corpus needs --workdir and --prim")
+        args.pair += corpus_pairs(args.corpus, args.workdir)
     if not args.pair or bool(args.prim) == bool(args.report) or (args.report and len(args.pair) != 1):
-        ap.error("give --prim with one or more --pair, or --report with exactly one --pair")
+        ap.error("give --prim with --corpus or one or more --pair, or --report with exactly one --pair")
     bad = 0
     for cand, ref in args.pair:
         if args.report:

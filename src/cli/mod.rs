@@ -2,6 +2,7 @@
 //! 1 a check failed (validation, metric threshold), 2 error.
 
 mod convert;
+mod eval;
 mod info;
 mod validate;
 
@@ -24,6 +25,8 @@ enum Command {
     Info(info::Args),
     /// Convert between formats by extension (.prim <-> .prim.json).
     Convert(convert::Args),
+    /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
+    Eval(eval::Args),
 }
 
 /// Exit code for success.
@@ -47,6 +50,7 @@ pub fn main() -> ExitCode {
         Command::Validate(a) => validate::run(a),
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
+        Command::Eval(a) => eval::run(a),
     };
     match result {
         Ok(code) => code,

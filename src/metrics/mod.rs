@@ -57,12 +57,16 @@
 //! # Ok::<(), prim::Error>(())
 //! ```
 
+mod adapt;
+mod nn;
 mod options;
 mod report;
 mod sample;
 mod shape;
 mod surface;
 
+pub use adapt::{WindingInside, MESH_OCCUPANCY};
+pub use nn::NearestTree;
 pub use options::EvalOptions;
 pub use report::{Conventions, EvalReport, SampleCounts};
 pub use sample::{sample_surface, uniform_cube, SplitMix64, SurfaceSamples, CHUNK};

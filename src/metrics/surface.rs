@@ -1,8 +1,8 @@
 //! Surface metrics between two sample sets: Chamfer, F1, normal consistency.
 
+use super::nn::NearestTree;
 use super::sample::SurfaceSamples;
 use crate::error::{Error, Result};
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
 /// One direction of the nearest-neighbour matching, P → Q: for every sample of P
@@ -53,17 +53,16 @@ pub struct SurfaceMetrics {
 
 /// Squared distance and index of each query's nearest neighbour in `targets`.
 fn nearest(queries: &[[f64; 3]], targets: &[[f64; 3]]) -> Result<Vec<(f64, usize)>> {
-    let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(targets)
-        .map_err(|e| Error::internal(format!("k-d tree construction failed: {e:?}")))?;
+    let tree = NearestTree::new(targets)?;
     // An exact search, so the answer does not depend on how rayon splits the work.
-    Ok(queries
+    queries
         .par_iter()
         .with_min_len(1024)
         .map(|q| {
-            let nn = tree.query(q).nearest_one::<SquaredEuclidean<f64>>().execute();
-            (nn.distance, nn.item as usize)
+            tree.nearest(q)
+                .ok_or_else(|| Error::internal("nearest-neighbour query on an empty tree"))
         })
-        .collect())
+        .collect()
 }
 
 fn mean(values: impl Iterator<Item = f64>, n: usize) -> f64 {

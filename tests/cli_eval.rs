@@ -1,0 +1,226 @@
+//! `prim eval` end to end: files in, figures, gates and exit codes out; and
+//! `tools/eval-folder` on a small folder.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const PRIM: &str = env!("CARGO_BIN_EXE_prim");
+
+/// The shared corpus (`PRIM_CORPUS` overrides the CI location, for worktrees).
+fn corpus() -> Option<PathBuf> {
+    let p = std::env::var_os("PRIM_CORPUS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus")));
+    if p.is_dir() {
+        Some(p)
+    } else {
+        eprintln!("notice: no corpus at {}, test skipped", p.display());
+        None
+    }
+}
+
+/// Writes the box [lo, hi] as an OBJ of 12 outward triangles.
+fn write_box(path: &Path, lo: [f64; 3], hi: [f64; 3]) {
+    let mut s = String::new();
+    for i in 0..8 {
+        let v = [0, 1, 2].map(|k| if (i >> k) & 1 == 1 { hi[k] } else { lo[k] });
+        s += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+    }
+    for t in [
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ] {
+        s += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+fn eval(args: &[&str]) -> Output {
+    Command::new(PRIM).arg("eval").args(args).output().unwrap()
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "not JSON ({e}): {}\nstderr: {}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    })
+}
+
+fn two_boxes(dir: &Path) -> (String, String) {
+    let (a, b) = (dir.join("cand.obj"), dir.join("ref.obj"));
+    write_box(&a, [0.1, 0.0, 0.0], [1.1, 1.0, 1.0]);
+    write_box(&b, [0.0; 3], [1.0; 3]);
+    (a.display().to_string(), b.display().to_string())
+}
+
+#[test]
+fn boxes_from_obj_files_give_the_closed_form_iou() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = two_boxes(dir.path());
+    let out = eval(&["--json", "--points", "20000", "--iou-points", "50000", &a, &b]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&out);
+    // In the frame the candidate spans x ∈ [−0.4, 0.6], clipped by the IoU cube to
+    // [−0.4, 0.55]: overlap 0.9, union 1 + 0.95 − 0.9 = 1.05.
+    let iou = r["iou"].as_f64().unwrap();
+    assert!((iou - 0.9 / 1.05).abs() < 0.02 * 0.9 / 1.05, "IoU {iou}");
+    assert_eq!(r["conventions"]["surface_points"], 20000);
+    assert_eq!(r["conventions"]["frame_transform"]["scale"], 1.0);
+    assert!(r["conventions"]["reference_occupancy"]
+        .as_str()
+        .unwrap()
+        .contains("winding"));
+    assert_eq!(r["samples"]["candidate"], 20000);
+    assert_eq!(r["f1"].as_array().unwrap().len(), 3);
+    assert_eq!(r["checks"].as_array().unwrap().len(), 0);
+    assert_eq!(r["candidate"].as_str().unwrap(), a);
+    // The same run again: the same bytes.
+    let again = eval(&["--json", "--points", "20000", "--iou-points", "50000", &a, &b]);
+    assert_eq!(out.stdout, again.stdout);
+}
+
+#[test]
+fn text_report_prints_figures_and_conventions() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = two_boxes(dir.path());
+    let out = eval(&["--points", "5000", "--iou-points", "5000", "--tau", "0.01,0.1", &a, &b]);
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8(out.stdout).unwrap();
+    for needle in [
+        "CD-L1",
+        "CD-L2 (x1e3)",
+        "F1@0.01",
+        "F1@0.1",
+        "IoU",
+        "conventions:",
+        "winding number",
+    ] {
+        assert!(text.contains(needle), "missing {needle} in\n{text}");
+    }
+}
+
+#[test]
+fn gates_exit_1_and_name_the_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = two_boxes(dir.path());
+    let base = ["--json", "--points", "5000", "--iou-points", "5000"];
+    let out = eval(&[&base[..], &["--min-iou", "0.99", &a, &b]].concat());
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("below --min-iou"));
+    let r = json(&out);
+    assert_eq!(r["checks"][0]["name"], "min_iou");
+    assert_eq!(r["checks"][0]["passed"], false);
+
+    let out = eval(&[&base[..], &["--max-cd", "1e-9", &a, &b]].concat());
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("CD-L2 x1e3"));
+    assert_eq!(json(&out)["checks"][0]["figure"], "cd_l2_x1e3");
+
+    let out = eval(&[&base[..], &["--min-iou", "0.5", "--max-cd", "100", &a, &b]].concat());
+    assert_eq!(out.status.code(), Some(0));
+    let r = json(&out);
+    assert!(r["checks"].as_array().unwrap().iter().all(|c| c["passed"] == true));
+}
+
+#[test]
+fn errors_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = two_boxes(dir.path());
+    let missing = dir.path().join("missing.obj").display().to_string();
+    for args in [
+        vec![a.as_str(), missing.as_str()],
+        vec!["--tau", "-0.1", &a, &b],
+        vec!["--points", "0", &a, &b],
+    ] {
+        let out = eval(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.starts_with("error: "), "{err}");
+    }
+    let garbage = dir.path().join("garbage.stl");
+    std::fs::write(&garbage, b"not an stl at all").unwrap();
+    let out = eval(&[garbage.to_str().unwrap(), &b]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn a_corpus_mesh_against_itself() {
+    let Some(corpus) = corpus() else { return };
+    let torus = corpus.join("obj/torus.obj").display().to_string();
+    let out = eval(&["--json", &torus, &torus]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&out);
+    assert_eq!(r["iou"], 1.0);
+    assert!(r["f1"][0]["f1"].as_f64().unwrap() > 0.95, "{}", r["f1"]);
+    assert!(r["normal_consistency"].as_f64().unwrap() > 0.95);
+}
+
+#[test]
+fn eval_folder_writes_category_means() {
+    if Command::new("python3").arg("--version").output().is_err() {
+        eprintln!("notice: no python3, test skipped");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (res, refs, out_dir) = (dir.path().join("res"), dir.path().join("ref"), dir.path().join("out"));
+    // Category "a" has two shapes, "b" one: the overall mean weighs the categories equally.
+    for (cat, name, shift) in [("a", "one", 0.1), ("a", "two", 0.3), ("b", "three", 0.0)] {
+        std::fs::create_dir_all(res.join(cat)).unwrap();
+        std::fs::create_dir_all(refs.join(cat)).unwrap();
+        write_box(
+            &res.join(cat).join(format!("{name}.obj")),
+            [shift, 0.0, 0.0],
+            [1.0 + shift, 1.0, 1.0],
+        );
+        write_box(&refs.join(cat).join(format!("{name}.obj")), [0.0; 3], [1.0; 3]);
+    }
+    let tool = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/eval-folder");
+    let out = Command::new("python3")
+        .args([tool, res.to_str().unwrap(), refs.to_str().unwrap()])
+        .args(["--out", out_dir.to_str().unwrap(), "--prim", PRIM])
+        .args(["--", "--points", "5000", "--iou-points", "20000"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(out_dir.join("eval-categories.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    let col = rows[0].iter().position(|&h| h == "iou").unwrap();
+    let get = |cat: &str| -> f64 { rows.iter().find(|r| r[0] == cat).unwrap()[col].parse().unwrap() };
+    let (a, b, overall) = (get("a"), get("b"), get("overall"));
+    assert!((overall - 0.5 * (a + b)).abs() < 1e-5, "{a} {b} {overall}");
+    assert_eq!(b, 1.0);
+    // Category a: IoU 0.9/1.05 and 0.7/1.05 (the candidates clipped at x = 0.55).
+    assert!((a - 0.5 * (0.9 / 1.05 + 0.7 / 1.05)).abs() < 0.02, "{a}");
+    assert_eq!(rows.iter().find(|r| r[0] == "a").unwrap()[1], "2");
+    let md = std::fs::read_to_string(out_dir.join("eval-summary.md")).unwrap();
+    assert!(
+        md.contains("| **overall** | 3 |") && md.contains("## Conventions"),
+        "{md}"
+    );
+    let shapes = std::fs::read_to_string(out_dir.join("eval-shapes.csv")).unwrap();
+    assert_eq!(shapes.lines().count(), 4);
+
+    // A result without a reference is reported and makes the exit status 2.
+    write_box(&res.join("b").join("orphan.obj"), [0.0; 3], [1.0; 3]);
+    let out = Command::new("python3")
+        .args([tool, res.to_str().unwrap(), refs.to_str().unwrap()])
+        .args(["--out", out_dir.to_str().unwrap(), "--prim", PRIM])
+        .args(["--", "--points", "2000", "--iou-points", "2000"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("orphan"));
+}
