@@ -20,6 +20,7 @@
 pub mod error;
 pub mod fit;
 pub mod format;
+pub mod import;
 pub mod io;
 pub mod limits;
 pub mod metrics;

@@ -1,0 +1,726 @@
+//! Nine-type matching: each fitted superquadric is replaced by the primitive
+//! type its exponents name (spec §5.3), refitted under that type's exact
+//! gauge against the same TSDF.
+//!
+//! How:
+//! 1. Candidates. The type of (ε1, ε2) by the intervals (0, 0.5), [0.5, 2],
+//!    (2, ∞); when an exponent lies within [`MatchOptions::boundary_margin`]
+//!    of 0.5 or 2, the neighbouring class too; and when ε2 is near 2 with
+//!    a ≈ b, the 45°-rotated dual with ε2 → 2 − ε2 (a rhombus-like profile is
+//!    a square turned 45°, DESIGN §3).
+//! 2. Data. Grid voxels within [`MatchOptions::band`] truncations of the source
+//!    superquadric's surface (by radial distance), subsampled deterministically
+//!    to at most [`MatchOptions::max_samples`]. Weights: 1 where the TSDF is
+//!    outside (the primitive must not cover empty space); inside, a Gaussian
+//!    in the source's residual, so interior voxels of *other* parts, which the
+//!    source does not explain, do not drag the refit into them (the same role
+//!    the EM outlier weights play in the fit).
+//! 3. Refit. Levenberg–Marquardt on r = √w·(clip(d, ±trunc) − TSDF) with the
+//!    exact gauge of the candidate type (max-norms for the Rect and Prism
+//!    classes), over log-sizes, the free exponents (bounded to the type's
+//!    interval), a rotation increment and the translation. Forward-difference
+//!    Jacobian: the exact Rect / Prism gauges are not differentiable on their
+//!    ridges, and with at most 11 parameters and a few thousand residuals a
+//!    column-wise difference costs a few milliseconds.
+//! 4. Choice. The candidate with the lowest cost on the same data and weights;
+//!    among candidates within [`MatchOptions::tie_tolerance`] of it, the one
+//!    with the fewest free exponents (an exact rectangle beats a superellipse
+//!    at ε2 = 2 that draws the same rhombus: the square leg turned 45°).
+
+use crate::error::Result;
+use crate::model::{
+    euler_from_matrix, rotation_matrix, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH, CLASS_LOW, EPS_MIN,
+};
+use crate::sdf::Tsdf;
+use rayon::prelude::*;
+
+/// Options of [`match_primitives`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct MatchOptions {
+    /// Exponents within this distance of a class boundary (0.5 or 2) also try
+    /// the neighbouring class. Default: 0.1.
+    pub boundary_margin: f32,
+    /// Try the 45° dual when ε2 ≥ 2 − this and a/b is within
+    /// [`MatchOptions::dual_ratio`]. Default: 0.5.
+    pub dual_margin: f32,
+    /// a/b ratio range (low, high) in which the 45° dual is plausible. Default: (0.8, 1.25).
+    pub dual_ratio: (f64, f64),
+    /// Levenberg–Marquardt iterations per candidate. Default: 12.
+    pub max_iterations: u32,
+    /// Residual voxels per primitive, at most. Default: 2000.
+    pub max_samples: usize,
+    /// Half-width of the residual band around the source surface, in
+    /// truncations. Default: 3.
+    pub band: f64,
+    /// Upper bound of exponents in the Star classes. Default: 4.
+    pub eps_max: f32,
+    /// Relative cost margin within which the simpler candidate (fewer free
+    /// exponents) is preferred. Default: 0.02.
+    pub tie_tolerance: f64,
+}
+
+impl MatchOptions {
+    /// The defaults.
+    pub const DEFAULT: MatchOptions = MatchOptions {
+        boundary_margin: 0.1,
+        dual_margin: 0.5,
+        dual_ratio: (0.8, 1.25),
+        max_iterations: 12,
+        max_samples: 2000,
+        band: 3.0,
+        eps_max: 4.0,
+        tie_tolerance: 0.02,
+    };
+}
+
+impl Default for MatchOptions {
+    fn default() -> Self {
+        MatchOptions::DEFAULT
+    }
+}
+
+/// One refitted candidate and its cost.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Candidate {
+    /// The candidate type.
+    #[serde(serialize_with = "ser_type")]
+    pub kind: PrimType,
+    /// Whether this candidate is the 45° dual of the source.
+    pub dual: bool,
+    /// Weighted sum of squared residuals after the refit.
+    pub cost: f64,
+}
+
+fn ser_type<S: serde::Serializer>(t: &PrimType, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(t.name())
+}
+
+/// The outcome for one superquadric.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Matched {
+    /// The chosen primitive, in the grid's frame.
+    pub primitive: Primitive,
+    /// Cost of the source superquadric on the same data.
+    pub source_cost: f64,
+    /// Every candidate tried, in the order tried.
+    pub candidates: Vec<Candidate>,
+}
+
+/// Matches every superquadric (in the grid's normalized frame) to a type and
+/// refits it. Primitives are processed in parallel; the result does not
+/// depend on the thread count.
+pub fn match_primitives(sources: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Vec<Matched>> {
+    sources.par_iter().map(|s| match_one(s, grid, opts)).collect()
+}
+
+/// Samples of the residual: positions, TSDF values and √weights.
+struct Data {
+    points: Vec<[f64; 3]>,
+    sdf: Vec<f64>,
+    sqrt_w: Vec<f64>,
+    truncation: f64,
+}
+
+/// A primitive under refit: centre, rotation, sizes, exponents.
+#[derive(Debug, Clone, Copy)]
+struct State {
+    kind: PrimType,
+    size: [f64; 3],
+    eps: [f64; 2],
+    r: [[f64; 3]; 3],
+    t: [f64; 3],
+}
+
+impl State {
+    fn from_primitive(p: &Primitive) -> State {
+        State {
+            kind: p.kind(),
+            size: p.size().map(|v| v as f64),
+            eps: p.eps().map(|v| v as f64),
+            r: rotation_matrix(p.rotation()),
+            t: p.translation().map(|v| v as f64),
+        }
+    }
+
+    fn to_primitive(self) -> Result<Primitive> {
+        let e = euler_from_matrix(&self.r);
+        Primitive::new(
+            self.kind,
+            self.size.map(|v| v as f32),
+            self.eps.map(|v| v as f32),
+            self.t.map(|v| v as f32),
+            e.map(|v| v as f32),
+        )
+    }
+
+    /// Signed radial distance at a grid-frame point (spec §5.6).
+    fn distance(&self, gauge: &Gauge, p: [f64; 3]) -> f64 {
+        let d = [p[0] - self.t[0], p[1] - self.t[1], p[2] - self.t[2]];
+        let r = &self.r;
+        let q = [
+            r[0][0] * d[0] + r[1][0] * d[1] + r[2][0] * d[2],
+            r[0][1] * d[0] + r[1][1] * d[1] + r[2][1] * d[2],
+            r[0][2] * d[0] + r[1][2] * d[1] + r[2][2] * d[2],
+        ];
+        let norm = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+        let g = gauge.eval([q[0] / self.size[0], q[1] / self.size[1], q[2] / self.size[2]]);
+        if g <= 0.0 || norm == 0.0 {
+            return -self.size[0].min(self.size[1]).min(self.size[2]);
+        }
+        norm * (1.0 - 1.0 / g)
+    }
+
+    fn gauge(&self) -> Gauge {
+        Gauge::new(self.kind, [self.eps[0] as f32, self.eps[1] as f32])
+    }
+
+    fn cost(&self, data: &Data) -> f64 {
+        let gauge = self.gauge();
+        let t = data.truncation;
+        let mut acc = 0.0;
+        for i in 0..data.points.len() {
+            let r = data.sqrt_w[i] * (self.distance(&gauge, data.points[i]).clamp(-t, t) - data.sdf[i]);
+            acc += r * r;
+        }
+        acc
+    }
+
+    fn residuals(&self, data: &Data, out: &mut [f64]) {
+        let gauge = self.gauge();
+        let t = data.truncation;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = data.sqrt_w[i] * (self.distance(&gauge, data.points[i]).clamp(-t, t) - data.sdf[i]);
+        }
+    }
+}
+
+/// Which exponents a type lets vary, and their bounds.
+fn free_exponents(kind: PrimType, eps_max: f64) -> [Option<(f64, f64)>; 2] {
+    let bounds = |c: ExponentClass| match c {
+        ExponentClass::Low => None,
+        ExponentClass::Mid => Some((CLASS_LOW as f64, CLASS_HIGH as f64)),
+        // Strictly above 2 so the stored value stays in the Star interval.
+        ExponentClass::High => Some((CLASS_HIGH as f64 + 1e-3, eps_max)),
+    };
+    match kind.classes() {
+        None => [Some((EPS_MIN as f64, CLASS_HIGH as f64)); 2],
+        Some((c1, c2)) => [bounds(c1), bounds(c2)],
+    }
+}
+
+/// An exponent value inside a class interval, closest to `e`. For the exact
+/// Low classes the value only records provenance, kept below 0.5.
+fn clamp_to_class(e: f64, class: ExponentClass, eps_max: f64) -> f64 {
+    match class {
+        ExponentClass::Low => e.clamp(EPS_MIN as f64, CLASS_LOW as f64 - 1e-3),
+        ExponentClass::Mid => e.clamp(CLASS_LOW as f64, CLASS_HIGH as f64),
+        ExponentClass::High => e.clamp(CLASS_HIGH as f64 + 1e-3, eps_max),
+    }
+}
+
+fn neighbours(e: f32, margin: f32) -> Vec<ExponentClass> {
+    let mut out = vec![ExponentClass::of(e)];
+    for (edge, below, above) in [
+        (CLASS_LOW, ExponentClass::Low, ExponentClass::Mid),
+        (CLASS_HIGH, ExponentClass::Mid, ExponentClass::High),
+    ] {
+        if (e - edge).abs() < margin {
+            for c in [below, above] {
+                if !out.contains(&c) {
+                    out.push(c);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn class_code(c: ExponentClass) -> u8 {
+    c.index()
+}
+
+fn type_of(c1: ExponentClass, c2: ExponentClass) -> PrimType {
+    PrimType::ALL[(3 * class_code(c1) + class_code(c2) + 1) as usize]
+}
+
+/// The candidate starting states for a source superquadric.
+fn candidates(src: &State, opts: &MatchOptions) -> Vec<(State, bool)> {
+    let eps_max = opts.eps_max as f64;
+    let mut out = Vec::new();
+    let e = [src.eps[0] as f32, src.eps[1] as f32];
+    for c1 in neighbours(e[0], opts.boundary_margin) {
+        for c2 in neighbours(e[1], opts.boundary_margin) {
+            let mut s = *src;
+            s.kind = type_of(c1, c2);
+            s.eps = [
+                clamp_to_class(src.eps[0], c1, eps_max),
+                clamp_to_class(src.eps[1], c2, eps_max),
+            ];
+            out.push((s, false));
+        }
+    }
+    // The 45° dual about z: ε2 → 2 − ε2, semi-axes k·min(a, b) (DESIGN §3).
+    let ratio = src.size[0] / src.size[1];
+    if e[1] >= CLASS_HIGH - opts.dual_margin && ratio > opts.dual_ratio.0 && ratio < opts.dual_ratio.1 {
+        let eps2 = (2.0 - src.eps[1]).max(EPS_MIN as f64);
+        let k = if src.eps[1] <= 1.0 {
+            (1.0 - std::f64::consts::SQRT_2) * src.eps[1] + std::f64::consts::SQRT_2
+        } else {
+            (std::f64::consts::FRAC_1_SQRT_2 - 1.0) * src.eps[1] + 2.0 - std::f64::consts::FRAC_1_SQRT_2
+        };
+        let side = k * src.size[0].min(src.size[1]);
+        let turn = rotation_matrix([0.0, 0.0, std::f32::consts::FRAC_PI_4]);
+        let r = matmul(&src.r, &turn);
+        let c2 = ExponentClass::of(eps2 as f32);
+        for c1 in neighbours(e[0], opts.boundary_margin) {
+            let mut s = *src;
+            s.kind = type_of(c1, c2);
+            s.eps = [
+                clamp_to_class(src.eps[0], c1, eps_max),
+                clamp_to_class(eps2, c2, eps_max),
+            ];
+            s.size = [side, side, src.size[2]];
+            s.r = r;
+            out.push((s, true));
+        }
+    }
+    out
+}
+
+fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut m = [[0.0; 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    m
+}
+
+/// exp of a rotation vector (Rodrigues).
+fn rodrigues(w: [f64; 3]) -> [[f64; 3]; 3] {
+    let th = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    if th < 1e-15 {
+        return [[1.0, -w[2], w[1]], [w[2], 1.0, -w[0]], [-w[1], w[0], 1.0]];
+    }
+    let k = [w[0] / th, w[1] / th, w[2] / th];
+    let (s, c) = th.sin_cos();
+    let v = 1.0 - c;
+    [
+        [
+            c + k[0] * k[0] * v,
+            k[0] * k[1] * v - k[2] * s,
+            k[0] * k[2] * v + k[1] * s,
+        ],
+        [
+            k[1] * k[0] * v + k[2] * s,
+            c + k[1] * k[1] * v,
+            k[1] * k[2] * v - k[0] * s,
+        ],
+        [
+            k[2] * k[0] * v - k[1] * s,
+            k[2] * k[1] * v + k[0] * s,
+            c + k[2] * k[2] * v,
+        ],
+    ]
+}
+
+/// The refit's parameter vector around a base state: log-sizes, free
+/// exponents, rotation increment, translation.
+struct Param {
+    base: State,
+    free: [Option<(f64, f64)>; 2],
+}
+
+impl Param {
+    fn dim(&self) -> usize {
+        9 + self.free.iter().filter(|f| f.is_some()).count()
+    }
+    fn initial(&self) -> Vec<f64> {
+        let mut x = vec![self.base.size[0].ln(), self.base.size[1].ln(), self.base.size[2].ln()];
+        for (i, f) in self.free.iter().enumerate() {
+            if f.is_some() {
+                x.push(self.base.eps[i]);
+            }
+        }
+        x.extend_from_slice(&[0.0, 0.0, 0.0]);
+        x.extend_from_slice(&self.base.t);
+        x
+    }
+    fn project(&self, x: &mut [f64]) {
+        for (k, (lo, hi)) in (3..).zip(self.free.iter().flatten()) {
+            x[k] = x[k].clamp(*lo, *hi);
+        }
+    }
+    fn state(&self, x: &[f64]) -> State {
+        let mut s = self.base;
+        s.size = [x[0].exp(), x[1].exp(), x[2].exp()];
+        let mut k = 3;
+        for i in 0..2 {
+            if self.free[i].is_some() {
+                s.eps[i] = x[k];
+                k += 1;
+            }
+        }
+        s.r = matmul(&self.base.r, &rodrigues([x[k], x[k + 1], x[k + 2]]));
+        s.t = [x[k + 3], x[k + 4], x[k + 5]];
+        s
+    }
+}
+
+/// Solves the symmetric positive definite system `a·x = b` by Cholesky;
+/// `None` if `a` is not positive definite.
+fn cholesky_solve(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
+    let mut l = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..=i {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= l[i * n + k] * l[j * n + k];
+            }
+            if i == j {
+                if s <= 0.0 || !s.is_finite() {
+                    return None;
+                }
+                l[i * n + i] = s.sqrt();
+            } else {
+                l[i * n + j] = s / l[j * n + j];
+            }
+        }
+    }
+    let mut y = vec![0.0; n];
+    for i in 0..n {
+        let s: f64 = (0..i).map(|k| l[i * n + k] * y[k]).sum();
+        y[i] = (b[i] - s) / l[i * n + i];
+    }
+    let mut x = vec![0.0; n];
+    for i in (0..n).rev() {
+        let s: f64 = (i + 1..n).map(|k| l[k * n + i] * x[k]).sum();
+        x[i] = (y[i] - s) / l[i * n + i];
+    }
+    Some(x)
+}
+
+/// Levenberg–Marquardt from `start`; returns the refitted state and its cost.
+fn refit(start: State, data: &Data, opts: &MatchOptions) -> (State, f64) {
+    let param = Param {
+        base: start,
+        free: free_exponents(start.kind, opts.eps_max as f64),
+    };
+    let n = param.dim();
+    let m = data.points.len();
+    let mut x = param.initial();
+    param.project(&mut x);
+    let mut cost = param.state(&x).cost(data);
+    let mut lambda = 1e-3;
+    let mut r0 = vec![0.0; m];
+    let mut r1 = vec![0.0; m];
+    let mut jac = vec![0.0; m * n];
+    for _ in 0..opts.max_iterations {
+        param.state(&x).residuals(data, &mut r0);
+        for k in 0..n {
+            let h = 1e-6 * x[k].abs().max(1e-2);
+            let mut xk = x.clone();
+            xk[k] += h;
+            param.state(&xk).residuals(data, &mut r1);
+            for i in 0..m {
+                jac[i * n + k] = (r1[i] - r0[i]) / h;
+            }
+        }
+        let mut jtj = vec![0.0; n * n];
+        let mut jtr = vec![0.0; n];
+        for i in 0..m {
+            let row = &jac[i * n..(i + 1) * n];
+            for a in 0..n {
+                jtr[a] += row[a] * r0[i];
+                for b in 0..=a {
+                    jtj[a * n + b] += row[a] * row[b];
+                }
+            }
+        }
+        for a in 0..n {
+            for b in 0..a {
+                jtj[b * n + a] = jtj[a * n + b];
+            }
+        }
+        let mut improved = false;
+        for _ in 0..6 {
+            let mut damped = jtj.clone();
+            for a in 0..n {
+                damped[a * n + a] += lambda * jtj[a * n + a].max(1e-12);
+            }
+            let neg: Vec<f64> = jtr.iter().map(|v| -v).collect();
+            let Some(step) = cholesky_solve(&damped, &neg, n) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let mut trial: Vec<f64> = x.iter().zip(&step).map(|(a, b)| a + b).collect();
+            param.project(&mut trial);
+            let c = param.state(&trial).cost(data);
+            if c.is_finite() && c < cost {
+                let rel = (cost - c) / cost.max(1e-300);
+                x = trial;
+                cost = c;
+                lambda = (lambda / 3.0).max(1e-9);
+                improved = rel > 1e-6;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (param.state(&x), cost)
+}
+
+/// Gathers the residual voxels around a source superquadric (grid frame).
+fn gather(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Data {
+    let trunc = grid.truncation();
+    let band = opts.band * trunc;
+    let gauge = src.gauge();
+    // World AABB of the source's oriented box, dilated by the band.
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for k in 0..3 {
+        let ext: f64 = (0..3).map(|j| (src.r[k][j] * src.size[j]).abs()).sum();
+        lo[k] = src.t[k] - ext - band;
+        hi[k] = src.t[k] + ext + band;
+    }
+    let n = grid.n();
+    let sp = grid.spacing();
+    let idx = |v: f64, up: bool| -> usize {
+        let f = (v - grid.lo()) / sp;
+        let i = if up { f.ceil() } else { f.floor() };
+        i.clamp(0.0, (n - 1) as f64) as usize
+    };
+    let mut points = Vec::new();
+    let mut sdf = Vec::new();
+    for ix in idx(lo[0], false)..=idx(hi[0], true) {
+        for iy in idx(lo[1], false)..=idx(hi[1], true) {
+            for iz in idx(lo[2], false)..=idx(hi[2], true) {
+                let p = grid.point(ix, iy, iz);
+                let v = grid.get(ix, iy, iz) as f64;
+                if !v.is_finite() {
+                    continue;
+                }
+                if src.distance(&gauge, p).abs() <= band {
+                    points.push(p);
+                    sdf.push(v);
+                }
+            }
+        }
+    }
+    if points.len() > opts.max_samples {
+        // Deterministic even thinning in index order.
+        let m = points.len();
+        let keep: Vec<usize> = (0..opts.max_samples).map(|i| i * m / opts.max_samples).collect();
+        points = keep.iter().map(|&i| points[i]).collect();
+        sdf = keep.iter().map(|&i| sdf[i]).collect();
+    }
+    let sigma = 0.5 * trunc;
+    let sqrt_w = points
+        .iter()
+        .zip(&sdf)
+        .map(|(p, s)| {
+            if *s >= 0.0 {
+                1.0
+            } else {
+                let r = src.distance(&gauge, *p).clamp(-trunc, trunc) - s;
+                (-(r * r) / (4.0 * sigma * sigma)).exp()
+            }
+        })
+        .collect();
+    Data {
+        points,
+        sdf,
+        sqrt_w,
+        truncation: trunc,
+    }
+}
+
+fn match_one(source: &Primitive, grid: &Tsdf, opts: &MatchOptions) -> Result<Matched> {
+    let src = State::from_primitive(source);
+    let data = gather(&src, grid, opts);
+    let source_cost = src.cost(&data);
+    if data.points.is_empty() {
+        // Nothing to refit against: classify only.
+        let mut s = src;
+        let [c1, c2] = [ExponentClass::of(s.eps[0] as f32), ExponentClass::of(s.eps[1] as f32)];
+        s.kind = type_of(c1, c2);
+        return Ok(Matched {
+            primitive: s.to_primitive()?,
+            source_cost,
+            candidates: vec![Candidate {
+                kind: s.kind,
+                dual: false,
+                cost: source_cost,
+            }],
+        });
+    }
+    let mut fits = Vec::new();
+    let mut tried = Vec::new();
+    for (start, dual) in candidates(&src, opts) {
+        let (s, c) = refit(start, &data, opts);
+        tried.push(Candidate {
+            kind: s.kind,
+            dual,
+            cost: c,
+        });
+        fits.push((s, c));
+    }
+    let lowest = fits.iter().map(|f| f.1).fold(f64::INFINITY, f64::min);
+    let complexity = |s: &State| free_exponents(s.kind, opts.eps_max as f64).iter().flatten().count();
+    // First the simplest among the near-best, then the lowest cost; ties keep
+    // the earlier candidate, so the choice is deterministic.
+    let state = fits
+        .iter()
+        .filter(|(_, c)| *c <= lowest * (1.0 + opts.tie_tolerance))
+        .min_by(|a, b| {
+            complexity(&a.0)
+                .cmp(&complexity(&b.0))
+                .then(a.1.partial_cmp(&b.1).unwrap_or(std::cmp::Ordering::Equal))
+        })
+        .map(|f| f.0)
+        .unwrap_or(src);
+    Ok(Matched {
+        primitive: state.to_primitive()?,
+        source_cost,
+        candidates: tried,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn neighbours_near_boundaries() {
+        assert_eq!(neighbours(1.0, 0.1), vec![ExponentClass::Mid]);
+        assert_eq!(neighbours(0.45, 0.1), vec![ExponentClass::Low, ExponentClass::Mid]);
+        assert_eq!(neighbours(1.95, 0.1), vec![ExponentClass::Mid, ExponentClass::High]);
+    }
+
+    #[test]
+    fn cholesky_solves() {
+        let a = [4.0, 2.0, 2.0, 3.0];
+        let x = cholesky_solve(&a, &[2.0, 1.0], 2).unwrap();
+        assert!((4.0 * x[0] + 2.0 * x[1] - 2.0).abs() < 1e-12);
+        assert!((2.0 * x[0] + 3.0 * x[1] - 1.0).abs() < 1e-12);
+        assert!(cholesky_solve(&[0.0, 0.0, 0.0, 0.0], &[1.0, 1.0], 2).is_none());
+    }
+
+    #[test]
+    fn rodrigues_is_a_rotation() {
+        let r = rodrigues([0.3, -0.2, 0.9]);
+        let rt_r = matmul(
+            &[
+                [r[0][0], r[1][0], r[2][0]],
+                [r[0][1], r[1][1], r[2][1]],
+                [r[0][2], r[1][2], r[2][2]],
+            ],
+            &r,
+        );
+        for (i, row) in rt_r.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                assert!((v - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
+    }
+
+    use crate::sdf::Normalization;
+
+    /// A TSDF on linspace(−1, 1, n) from an exact signed distance function.
+    fn grid_from(n: usize, sdf: impl Fn([f64; 3]) -> f64) -> Tsdf {
+        let sp = 2.0 / (n - 1) as f64;
+        let trunc = 1.2 * sp;
+        let mut v = Vec::with_capacity(n * n * n);
+        for ix in 0..n {
+            for iy in 0..n {
+                for iz in 0..n {
+                    let p = [-1.0 + ix as f64 * sp, -1.0 + iy as f64 * sp, -1.0 + iz as f64 * sp];
+                    v.push(sdf(p).clamp(-trunc, trunc) as f32);
+                }
+            }
+        }
+        Tsdf::new(n, -1.0, 1.0, trunc, Normalization::IDENTITY, v).unwrap()
+    }
+
+    fn box_sdf(p: [f64; 3], h: [f64; 3]) -> f64 {
+        let q = [p[0].abs() - h[0], p[1].abs() - h[1], p[2].abs() - h[2]];
+        let out = (q[0].max(0.0).powi(2) + q[1].max(0.0).powi(2) + q[2].max(0.0).powi(2)).sqrt();
+        out + q[0].max(q[1]).max(q[2]).min(0.0)
+    }
+
+    #[test]
+    fn a_boxy_superquadric_becomes_an_exact_cuboid() {
+        let h = [0.5, 0.3, 0.2];
+        let grid = grid_from(60, |p| box_sdf(p, h));
+        let sq = Primitive::new(
+            PrimType::Superquadric,
+            [0.47, 0.31, 0.19],
+            [0.15, 0.2],
+            [0.01, 0.0, -0.01],
+            [0.0; 3],
+        )
+        .unwrap();
+        let m = match_primitives(&[sq], &grid, &MatchOptions::DEFAULT).unwrap();
+        let p = m[0].primitive;
+        assert_eq!(p.kind(), PrimType::Cuboid);
+        for (k, hk) in h.iter().enumerate() {
+            assert!((p.size()[k] as f64 - hk).abs() < 0.01, "{:?}", p.size());
+            assert!(p.translation()[k].abs() < 0.01);
+        }
+        assert!(m[0].candidates[0].cost <= m[0].source_cost);
+    }
+
+    #[test]
+    fn a_round_superquadric_becomes_an_ellipsoid() {
+        let grid = grid_from(50, |p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - 0.5);
+        let sq = Primitive::new(
+            PrimType::Superquadric,
+            [0.48, 0.5, 0.52],
+            [0.95, 1.05],
+            [0.0; 3],
+            [0.2, 0.1, 0.0],
+        )
+        .unwrap();
+        let m = match_primitives(&[sq], &grid, &MatchOptions::DEFAULT).unwrap();
+        let p = m[0].primitive;
+        assert_eq!(p.kind(), PrimType::Superellipsoid);
+        for k in 0..3 {
+            assert!((p.size()[k] - 0.5).abs() < 0.01, "{:?}", p.size());
+        }
+        for e in p.eps() {
+            assert!((e - 1.0).abs() < 0.1, "{:?}", p.eps());
+        }
+    }
+
+    #[test]
+    fn the_45_degree_dual_of_a_square_leg_is_a_cuboid() {
+        // A square column turned 45° about z, fitted as ε2 ≈ 1.9 unrotated.
+        let c = std::f64::consts::FRAC_1_SQRT_2;
+        let grid = grid_from(60, |p| {
+            let q = [c * p[0] + c * p[1], -c * p[0] + c * p[1], p[2]];
+            box_sdf(q, [0.2, 0.2, 0.6])
+        });
+        let sq = Primitive::new(
+            PrimType::Superquadric,
+            [0.28, 0.28, 0.6],
+            [0.2, 1.9],
+            [0.0; 3],
+            [0.0; 3],
+        )
+        .unwrap();
+        let m = match_primitives(&[sq], &grid, &MatchOptions::DEFAULT).unwrap();
+        let p = m[0].primitive;
+        assert_eq!(p.kind(), PrimType::Cuboid, "{:?}", m[0].candidates);
+        assert!(m[0].candidates.iter().any(|c| c.dual));
+        assert!(
+            (p.size()[0] - 0.2).abs() < 0.01 && (p.size()[1] - 0.2).abs() < 0.01,
+            "{:?}",
+            p.size()
+        );
+    }
+}

@@ -1,0 +1,3 @@
+//! The importer: mesh → TSDF → superquadric fit → nine-type match → `.prim`.
+
+pub mod matching;
