@@ -1,0 +1,345 @@
+//! One test per normative rule of `spec/prim-format.md`, named after its
+//! section, each quoting the rule. Negative cases are the files of
+//! `corpus/invalid/` (built by `tools/corpus/gen.rs`); each test asserts the
+//! exact error kind, section and byte offset.
+
+#[path = "../tools/corpus/gen.rs"]
+mod gen;
+
+use prim::format::{self, ReadOptions, WriteOptions};
+use prim::model::{Model, PrimType, Primitive};
+
+const SPEC: &str = include_str!("../spec/prim-format.md");
+
+/// Asserts that every corpus file for `section` fails as expected, and that
+/// there is at least one.
+fn rule(section: &str) {
+    let files: Vec<_> = gen::invalid().into_iter().filter(|d| d.section == section).collect();
+    assert!(!files.is_empty(), "no negative file for {section}");
+    for d in files {
+        let err = format::from_bytes(&d.bytes, &ReadOptions::DEFAULT).expect_err(d.name);
+        assert_eq!(err.kind_name(), d.kind, "{}: {err}", d.name);
+        assert_eq!(err.position().and_then(|p| p.byte), Some(d.byte), "{}: {err}", d.name);
+        let report = format::validate(&d.bytes, &ReadOptions::DEFAULT);
+        assert_eq!(report.findings[0].section, section, "{}", d.name);
+        assert_eq!(report.findings[0].position.byte, Some(d.byte), "{}", d.name);
+    }
+    // The rule is stated in the spec under its number.
+    assert!(
+        SPEC.contains(&format!("**{section} ")),
+        "{section} missing from the spec"
+    );
+}
+
+fn valid_bytes() -> Vec<u8> {
+    format::to_vec(&gen::two_primitives(), &WriteOptions::DEFAULT).unwrap()
+}
+
+// spec §8.1: "The first 8 bytes MUST be the magic `89 50 52 49 4D 0D 0A 1A`."
+#[test]
+fn s8_1_magic() {
+    rule("§8.1");
+    assert_eq!(&valid_bytes()[..8], &[0x89, 0x50, 0x52, 0x49, 0x4D, 0x0D, 0x0A, 0x1A]);
+}
+
+// spec §8.2: "Every structure the file declares ... MUST lie inside the file."
+#[test]
+fn s8_2_truncation() {
+    rule("§8.2");
+    let b = valid_bytes();
+    for (len, at) in [(30, 0), (50, 40)] {
+        let e = format::from_bytes(&b[..len], &ReadOptions::DEFAULT).unwrap_err();
+        assert_eq!((e.section(), e.position().unwrap().byte), (Some("§8.2"), Some(at)));
+    }
+}
+
+// spec §8.3: "`header_crc` MUST equal the CRC-32 of bytes 0..36, and `table_crc` the CRC-32 of the chunk table."
+#[test]
+fn s8_3_header_and_table_crc() {
+    rule("§8.3");
+    let b = valid_bytes();
+    // Any single flipped bit in bytes 12..40 (after the version) or in the table is caught.
+    for i in (12..68).filter(|i| !(32..36).contains(i)) {
+        let mut c = b.clone();
+        c[i] ^= 0x10;
+        let e = format::from_bytes(&c, &ReadOptions::DEFAULT).unwrap_err();
+        assert_eq!(e.section(), Some("§8.3"), "byte {i}: {e}");
+    }
+}
+
+// spec §8.4: "`major` MUST be 1 and `minor` MUST NOT exceed the highest minor the reader knows."
+#[test]
+fn s8_4_version() {
+    rule("§8.4");
+}
+
+// spec §8.5: "`flags` and `reserved` in the header MUST be 0, bits 1–31 of every chunk's `flags` MUST be 0, and `record_size` MUST be at least 45."
+#[test]
+fn s8_5_reserved_fields() {
+    rule("§8.5");
+    let mut h = gen::Head::v1(2);
+    h.reserved = 7;
+    let b = gen::build(
+        h,
+        &[gen::Chunk {
+            tag: *b"RECS",
+            flags: 1,
+            data: gen::two_records(),
+        }],
+    );
+    let e = format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap_err();
+    assert_eq!((e.section(), e.position().unwrap().byte), (Some("§8.5"), Some(20)));
+}
+
+// spec §8.6: "`record_size` MUST NOT exceed 1024, `chunk_count` MUST be 1–64, and `primitive_count` MUST NOT exceed the reader's limit (§10)."
+#[test]
+fn s8_6_limits() {
+    rule("§8.6");
+    let mut h = gen::Head::v1(2);
+    h.record_size = 1025;
+    let b = gen::build(h, &[]);
+    let e = format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap_err();
+    assert_eq!(e.position().unwrap().byte, Some(16), "{e}");
+    let e = format::from_bytes(&gen::build(gen::Head::v1(0), &[]), &ReadOptions::DEFAULT).unwrap_err();
+    assert_eq!(e.position().unwrap().byte, Some(18), "{e}");
+    // A lower reader limit applies too.
+    let opts = ReadOptions::DEFAULT.with_limits(prim::Limits::DEFAULT.with_max_primitives(1));
+    let e = format::from_bytes(&valid_bytes(), &opts).unwrap_err();
+    assert_eq!((e.kind_name(), e.position().unwrap().byte), ("limits", Some(24)));
+}
+
+// spec §8.7: "Chunks MUST be contiguous and in table order, the first starting right after the table, and the file MUST end where the last chunk ends."
+#[test]
+fn s8_7_layout() {
+    rule("§8.7");
+}
+
+// spec §8.8: "Each chunk's `crc` MUST equal the CRC-32 of its stored data."
+#[test]
+fn s8_8_chunk_crc() {
+    rule("§8.8");
+}
+
+// spec §8.9: "A file MUST have exactly one record chunk ..., MUST NOT repeat a known chunk, MUST mark each known chunk required or optional as §3.2 says, and MUST NOT contain a required chunk the reader does not know."
+#[test]
+fn s8_9_chunk_set() {
+    rule("§8.9");
+    // An unknown *optional* chunk is skipped (§3.1).
+    let b = gen::build(
+        gen::Head::v1(2),
+        &[
+            gen::Chunk {
+                tag: *b"RECS",
+                flags: 1,
+                data: gen::two_records(),
+            },
+            gen::Chunk {
+                tag: *b"qzzz",
+                flags: 0,
+                data: vec![9; 5],
+            },
+        ],
+    );
+    assert_eq!(
+        format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap(),
+        gen::two_primitives()
+    );
+}
+
+// spec §8.10: "Every f32 field of a record MUST be finite (not NaN, not ±∞)."
+#[test]
+fn s8_10_finite() {
+    rule("§8.10");
+}
+
+// spec §8.11: "`a`, `b` and `c` MUST be greater than 0."
+#[test]
+fn s8_11_size_positive() {
+    rule("§8.11");
+}
+
+// spec §8.12: "`ε1` and `ε2` MUST lie within [0.001, 8]."
+#[test]
+fn s8_12_eps_bounds() {
+    rule("§8.12");
+}
+
+// spec §8.13: "For types 1–9, `ε1` MUST lie in the interval of the type's z combination class and `ε2` in that of its profile class."
+#[test]
+fn s8_13_eps_in_type_class() {
+    rule("§8.13");
+}
+
+// spec §8.14: "`type` MUST be 0–9; 10 is reserved for the supertoroid, 11–255 are undefined."
+#[test]
+fn s8_14_type_code() {
+    rule("§8.14");
+}
+
+// spec §8.15: "`RECS` MUST hold exactly `primitive_count` · `record_size` bytes; `RECZ` MUST be a complete zlib stream that inflates to exactly that many bytes and ends at the end of the chunk."
+#[test]
+fn s8_15_record_data_size() {
+    rule("§8.15");
+    // Trailing bytes after a complete zlib stream are refused too.
+    let mut m = gen::two_primitives();
+    m.set_compressed(true);
+    let b = format::to_vec(&m, &WriteOptions::DEFAULT).unwrap();
+    let mut z = b[68..].to_vec();
+    z.push(0);
+    let bad = gen::build(
+        gen::Head::v1(2),
+        &[gen::Chunk {
+            tag: *b"RECZ",
+            flags: 1,
+            data: z,
+        }],
+    );
+    let e = format::from_bytes(&bad, &ReadOptions::DEFAULT).unwrap_err();
+    assert_eq!(e.section(), Some("§8.15"), "{e}");
+}
+
+// spec §8.16: "The `META` chunk MUST follow §7.2: ... keys ... in strictly ascending byte order, values valid UTF-8 ..."
+#[test]
+fn s8_16_metadata() {
+    rule("§8.16");
+}
+
+// spec §8.17: "The `NAME` chunk MUST follow §7.3: `name_count` equal to `primitive_count`, ... each name valid UTF-8 of at most 255 bytes."
+#[test]
+fn s8_17_names() {
+    rule("§8.17");
+}
+
+// spec §8.18: "`source.sha256` MUST be 64 lower-case hexadecimal digits, and every `fidelity.*` value MUST be a finite number in JSON number syntax."
+#[test]
+fn s8_18_well_known_values() {
+    rule("§8.18");
+    let mut m = Model::new(Vec::new());
+    assert!(m.set_metadata("fidelity.iou", "0.9").is_ok());
+    assert!(m.set_metadata("fidelity.iou", "1e-3").is_ok());
+    for bad in ["", ".9", "1.", "NaN", "inf", "1e999", "0x10", "+1", "01"] {
+        assert!(m.set_metadata("fidelity.iou", bad).is_err(), "{bad:?} accepted");
+    }
+}
+
+// spec §9.2: "A v1.0 file MAY have `record_size` > 45; a v1.0 reader ignores the extra bytes."
+#[test]
+fn s9_2_longer_records_are_skipped() {
+    let mut data = Vec::new();
+    let recs = gen::two_records();
+    for r in recs.chunks(45) {
+        data.extend_from_slice(r);
+        data.extend_from_slice(&[0xAB; 7]);
+    }
+    let mut h = gen::Head::v1(2);
+    h.record_size = 52;
+    let b = gen::build(
+        h,
+        &[gen::Chunk {
+            tag: *b"RECS",
+            flags: 1,
+            data,
+        }],
+    );
+    assert_eq!(
+        format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap(),
+        gen::two_primitives()
+    );
+}
+
+// spec §3.3: "Chunks MAY come in any order in the table."
+#[test]
+fn s3_3_chunk_order_is_free() {
+    let names = {
+        let mut d = 2u32.to_le_bytes().to_vec();
+        for n in ["box", ""] {
+            d.extend_from_slice(&(n.len() as u16).to_le_bytes());
+            d.extend_from_slice(n.as_bytes());
+        }
+        d
+    };
+    let b = gen::build(
+        gen::Head::v1(2),
+        &[
+            gen::Chunk {
+                tag: *b"NAME",
+                flags: 0,
+                data: names,
+            },
+            gen::Chunk {
+                tag: *b"RECS",
+                flags: 1,
+                data: gen::two_records(),
+            },
+        ],
+    );
+    let m = format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap();
+    assert_eq!((m.name(0), m.name(1)), (Some("box"), None));
+}
+
+// spec §1.3: "The CRC of the ASCII bytes `123456789` is 0xCBF43926."
+#[test]
+fn s1_3_crc32_check_value() {
+    assert_eq!(format::crc32(b"123456789"), 0xCBF4_3926);
+}
+
+// spec §5.5: "every primitive lies inside its local box [−a, a] × [−b, b] × [−c, c] and touches each of its six faces."
+#[test]
+fn s5_5_extent_is_the_local_box() {
+    for (i, t) in PrimType::ALL.iter().enumerate() {
+        let m = gen::all_types();
+        let p = m.primitives()[i];
+        assert_eq!(p.kind(), *t);
+        let s = p.size().map(f64::from);
+        // Touches the six faces: the axis points are on the surface (g = 1).
+        for axis in 0..3 {
+            let mut q = [0.0; 3];
+            q[axis] = s[axis];
+            assert!((p.gauge_local(q) - 1.0).abs() < 1e-9, "{t}");
+        }
+        // Inside the box: a grid of points in the box's shell is never inside.
+        for k in 0..1000 {
+            let f = |j: u32| ((k * 7919 + j * 104_729) % 1000) as f64 / 999.0 * 2.0 - 1.0;
+            let mut q = [f(1) * s[0], f(2) * s[1], f(3) * s[2]];
+            q[k as usize % 3] = s[k as usize % 3] * 1.000_001;
+            assert!(p.gauge_local(q) >= 1.0, "{t} has a point outside its box");
+        }
+        let (lo, hi) = p.world_aabb();
+        let c = p.translation().map(f64::from);
+        for j in 0..3 {
+            assert!(lo[j] <= c[j] && c[j] <= hi[j]);
+        }
+    }
+    // Axis-aligned: exact.
+    let p = Primitive::new(PrimType::Cuboid, [1.0, 2.0, 3.0], [0.1, 0.1], [1.0, 0.0, 0.0], [0.0; 3]).unwrap();
+    assert_eq!(p.world_aabb(), ([0.0, -2.0, -3.0], [2.0, 2.0, 3.0]));
+}
+
+/// `xxd`-like dump: offset, 16 bytes in hex.
+fn hexdump(b: &[u8]) -> String {
+    b.chunks(16)
+        .enumerate()
+        .map(|(i, row)| {
+            let hex: Vec<String> = row.iter().map(|x| format!("{x:02x}")).collect();
+            format!("{:08x}  {}\n", i * 16, hex.join(" "))
+        })
+        .collect()
+}
+
+// spec §12: the worked hex dump is exactly what the encoder writes.
+#[test]
+fn s12_worked_example_hexdump() {
+    let b = valid_bytes();
+    assert_eq!(b.len(), 158);
+    let dump = hexdump(&b);
+    let marker = "<!-- hexdump:two-primitives -->\n```text\n";
+    let start = SPEC.find(marker).expect("marker") + marker.len();
+    let end = start + SPEC[start..].find("```").unwrap();
+    assert_eq!(
+        &SPEC[start..end],
+        dump,
+        "spec §12 hex dump is stale; the encoder writes:\n{dump}"
+    );
+    let committed = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/valid/two-primitives.prim")).unwrap();
+    assert_eq!(committed, b);
+}
