@@ -176,3 +176,358 @@ fn winding_empty_mesh_is_zero() {
     let m = TriMesh::new(vec![], vec![]).unwrap();
     assert_eq!(WindingNumber::new(&m).winding([0.0; 3]), 0.0);
 }
+
+// ---------------------------------------------------------------------------
+// TSDF against exact signed distances of analytic shapes.
+
+use prim::sdf::{compute_tsdf, read_grid, write_grid, GridFormat, Tsdf, TsdfOptions};
+use prim::Limits;
+
+/// A closed cylinder of radius r and half-height hz about the z axis.
+fn cylinder(r: f64, hz: f64, slices: usize) -> TriMesh {
+    let mut pos = vec![[0.0, 0.0, -hz as f32], [0.0, 0.0, hz as f32]];
+    for j in 0..slices {
+        let a = 2.0 * std::f64::consts::PI * j as f64 / slices as f64;
+        let (x, y) = ((r * a.cos()) as f32, (r * a.sin()) as f32);
+        pos.push([x, y, -hz as f32]);
+        pos.push([x, y, hz as f32]);
+    }
+    let mut tris = Vec::new();
+    for j in 0..slices {
+        let k = (j + 1) % slices;
+        let (b0, t0, b1, t1) = (2 + 2 * j as u32, 3 + 2 * j as u32, 2 + 2 * k as u32, 3 + 2 * k as u32);
+        tris.push([b0, b1, t1]);
+        tris.push([b0, t1, t0]);
+        tris.push([0, b1, b0]);
+        tris.push([1, t0, t1]);
+    }
+    TriMesh::new(pos, tris).unwrap()
+}
+
+fn box_sdf(p: [f64; 3], c: [f64; 3], half: [f64; 3]) -> f64 {
+    let q: Vec<f64> = (0..3).map(|k| (p[k] - c[k]).abs() - half[k]).collect();
+    let outside = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+    outside + q.iter().cloned().fold(f64::NEG_INFINITY, f64::max).min(0.0)
+}
+
+fn sphere_sdf(p: [f64; 3], c: [f64; 3], r: f64) -> f64 {
+    ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt() - r
+}
+
+fn cylinder_sdf(p: [f64; 3], r: f64, hz: f64) -> f64 {
+    let dr = (p[0] * p[0] + p[1] * p[1]).sqrt() - r;
+    let dz = p[2].abs() - hz;
+    (dr.max(0.0).powi(2) + dz.max(0.0).powi(2)).sqrt() + dr.max(dz).min(0.0)
+}
+
+/// Compares every voxel with the exact SDF (given in input units): the
+/// magnitude within `tol_voxels` everywhere, the sign wherever the surface is
+/// more than one voxel away.
+fn check_tsdf(tsdf: &Tsdf, exact: impl Fn([f64; 3]) -> f64, tol_voxels: f64) {
+    let n = tsdf.n();
+    let h = tsdf.spacing();
+    let t = tsdf.truncation();
+    let norm = tsdf.normalization();
+    let (mut worst, mut sign_errors, mut band) = (0.0f64, 0, 0);
+    for ix in 0..n {
+        for iy in 0..n {
+            for iz in 0..n {
+                let p = tsdf.point(ix, iy, iz);
+                let d = exact(norm.inverse(p)) * norm.scale;
+                let v = tsdf.get(ix, iy, iz) as f64;
+                worst = worst.max((v.abs() - d.abs().min(t)).abs());
+                if d.abs() < t {
+                    band += 1;
+                }
+                if d.abs() > h && (v < 0.0) != (d < 0.0) {
+                    sign_errors += 1;
+                }
+            }
+        }
+    }
+    assert!(band > 100, "only {band} voxels in the band");
+    assert!(worst < tol_voxels * h, "worst magnitude error {} voxels", worst / h);
+    assert_eq!(
+        sign_errors, 0,
+        "voxels with the wrong sign beyond one voxel of the surface"
+    );
+}
+
+#[test]
+fn tsdf_box_matches_exact_sdf() {
+    let (lo, hi) = ([-1.0, 0.5, 2.0], [3.0, 2.0, 3.0]);
+    let m = grid_box(lo, hi, 3, false);
+    let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(40)).unwrap();
+    let c = [1.0, 1.25, 2.5];
+    check_tsdf(&tsdf, |p| box_sdf(p, c, [2.0, 0.75, 0.5]), 0.05);
+    // The normalization of DESIGN §5: bbox centred, longest edge 1.6.
+    let norm = tsdf.normalization();
+    assert_eq!(norm.centre, c);
+    assert!((norm.scale - 0.4).abs() < 1e-12);
+    assert!((tsdf.truncation() - 1.2 * 2.0 / 39.0).abs() < 1e-12);
+}
+
+#[test]
+fn tsdf_sphere_matches_exact_sdf() {
+    // Fine enough that the chord error (≈ 0.0006 normalized) is far below 0.05 voxel.
+    let m = uv_sphere([0.3, -0.1, 0.2], 2.0, 96, 192, false);
+    let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(32)).unwrap();
+    check_tsdf(&tsdf, |p| sphere_sdf(p, [0.3, -0.1, 0.2], 2.0), 0.05);
+}
+
+#[test]
+fn tsdf_cylinder_matches_exact_sdf() {
+    let m = cylinder(1.0, 0.7, 400);
+    let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(32)).unwrap();
+    check_tsdf(&tsdf, |p| cylinder_sdf(p, 1.0, 0.7), 0.05);
+}
+
+#[test]
+fn tsdf_seam_split_sphere_has_right_sign() {
+    let m = uv_sphere([0.0; 3], 1.0, 96, 192, true);
+    let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(28)).unwrap();
+    check_tsdf(&tsdf, |p| sphere_sdf(p, [0.0; 3], 1.0), 0.05);
+}
+
+#[test]
+fn tsdf_open_box_has_closed_box_sign() {
+    // Without its bottom face the box's distances change near the hole, but
+    // the sign (winding number ≥ ½) is that of the closed box.
+    let m = grid_box([-1.0; 3], [1.0; 3], 2, true);
+    let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(30)).unwrap();
+    let h = tsdf.spacing();
+    let n = tsdf.n();
+    let mut wrong = 0;
+    for ix in 0..n {
+        for iy in 0..n {
+            for iz in 0..n {
+                let p = tsdf.point(ix, iy, iz);
+                let d = box_sdf(p, [0.0; 3], [0.8; 3]);
+                if d.abs() > h && (tsdf.get(ix, iy, iz) < 0.0) != (d < 0.0) {
+                    wrong += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(wrong, 0);
+}
+
+#[test]
+fn tsdf_cube_no_bottom_from_corpus() {
+    let candidates = [
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/corpus"),
+    ];
+    let Some(root) = candidates.iter().map(std::path::PathBuf::from).find(|p| p.is_dir()) else {
+        eprintln!("notice: shared corpus not found; skipped");
+        return;
+    };
+    let read = prim::io::read_mesh(&root.join("obj/cube_no_bottom.obj"), &Default::default()).unwrap();
+    let tsdf = compute_tsdf(&read.mesh, &TsdfOptions::DEFAULT.with_resolution(24)).unwrap();
+    let c = tsdf.n() / 2;
+    // The centre and every voxel well inside are negative, the corners positive.
+    assert!(tsdf.get(c, c, c) < 0.0);
+    let inside = tsdf.values().iter().filter(|&&v| v < 0.0).count();
+    // The box fills (1.6/2)³ of [−1, 1]³: about (0.8·23)³ ≈ 6,200 voxels, minus the band.
+    assert!((3000..8000).contains(&inside), "{inside} voxels inside");
+    assert!(tsdf.get(0, 0, 0) > 0.0 && tsdf.get(23, 23, 23) > 0.0);
+}
+
+#[test]
+fn tsdf_options_reject_bad_values() {
+    let m = grid_box([0.0; 3], [1.0; 3], 1, false);
+    for o in [
+        TsdfOptions::DEFAULT.with_resolution(1),
+        TsdfOptions::DEFAULT.with_truncation_voxels(0.0),
+        TsdfOptions::DEFAULT.with_truncation_voxels(f64::NAN),
+        TsdfOptions::DEFAULT.with_longest_edge(-1.0),
+        TsdfOptions::DEFAULT.with_range(1.0, -1.0),
+        TsdfOptions::DEFAULT.with_beta(0.0),
+    ] {
+        assert_eq!(compute_tsdf(&m, &o).unwrap_err().kind_name(), "parameter");
+    }
+    let tight = TsdfOptions::DEFAULT.with_limits(Limits::DEFAULT.with_max_sdf_voxels(1000));
+    assert_eq!(compute_tsdf(&m, &tight).unwrap_err().kind_name(), "limits");
+    let empty = TriMesh::new(vec![], vec![]).unwrap();
+    assert!(compute_tsdf(&empty, &TsdfOptions::DEFAULT).is_err());
+}
+
+#[test]
+fn tsdf_is_deterministic_across_thread_counts() {
+    let m = uv_sphere([0.0; 3], 1.0, 12, 24, true);
+    let o = TsdfOptions::DEFAULT.with_resolution(24);
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let a = one.install(|| compute_tsdf(&m, &o).unwrap());
+    let b = compute_tsdf(&m, &o).unwrap();
+    assert_eq!(a, b);
+}
+
+// ---------------------------------------------------------------------------
+// Invariance: the normalized grid does not care where the mesh is, how big it
+// is, or (for a sphere) how it is turned.
+
+fn transformed(m: &TriMesh, rot: [f64; 3], scale: f64, t: [f64; 3]) -> TriMesh {
+    let r = prim::model::rotation_matrix(rot.map(|a| a as f32));
+    let mut out = m.clone();
+    out.map_positions(|p| {
+        let q = [0, 1, 2].map(|i| (0..3).map(|j| r[i][j] * p[j]).sum::<f64>());
+        [0, 1, 2].map(|k| q[k] * scale + t[k])
+    });
+    out
+}
+
+fn max_diff(a: &Tsdf, b: &Tsdf) -> f64 {
+    a.values()
+        .iter()
+        .zip(b.values())
+        .map(|(x, y)| (x - y).abs() as f64)
+        .fold(0.0, f64::max)
+}
+
+use proptest::prelude::*;
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(8))]
+
+    #[test]
+    fn tsdf_invariant_under_translation_and_scale(
+        t in prop::array::uniform3(-50.0f64..50.0),
+        s in 0.05f64..20.0,
+    ) {
+        // An asymmetric shape: an open box, so a mistake in any axis shows.
+        let m = grid_box([0.0, 0.0, 0.0], [1.0, 0.6, 0.3], 3, true);
+        let o = TsdfOptions::DEFAULT.with_resolution(20);
+        let a = compute_tsdf(&m, &o).unwrap();
+        let b = compute_tsdf(&transformed(&m, [0.0; 3], s, t), &o).unwrap();
+        // f32 vertex rounding at |t| ≤ 50 is ~4e-6 input units, far below 0.01 voxel.
+        prop_assert!(max_diff(&a, &b) < 0.01 * a.spacing(), "max diff {}", max_diff(&a, &b));
+    }
+
+    #[test]
+    fn tsdf_sphere_invariant_under_rotation(rot in prop::array::uniform3(-3.2f64..3.2)) {
+        let m = uv_sphere([0.0; 3], 1.0, 48, 96, false);
+        let o = TsdfOptions::DEFAULT.with_resolution(20);
+        let a = compute_tsdf(&m, &o).unwrap();
+        let b = compute_tsdf(&transformed(&m, rot, 1.0, [0.0; 3]), &o).unwrap();
+        // The polygon's chord error (≈ 0.0004 normalized) plus its bbox change.
+        prop_assert!(max_diff(&a, &b) < 0.05 * a.spacing(), "max diff {}", max_diff(&a, &b) / a.spacing());
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Grid files.
+
+#[test]
+fn grid_files_round_trip() {
+    let m = grid_box([-1.0, 0.0, 0.0], [1.0, 0.5, 0.25], 2, false);
+    let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(12)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let npy = dir.path().join("GRID.npy");
+    write_grid(&npy, &tsdf, GridFormat::Npy).unwrap();
+    assert_eq!(read_grid(&npy, &Limits::DEFAULT).unwrap(), tsdf);
+    let bytes = std::fs::read(&npy).unwrap();
+    assert!(bytes.starts_with(b"\x93NUMPY\x01\x00"));
+    let hlen = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    assert_eq!((10 + hlen) % 64, 0);
+    assert_eq!(bytes.len(), 10 + hlen + 4 * 12 * 12 * 12);
+    // The data are [ix][iy][iz] with z fastest.
+    let at = |i: usize| f32::from_le_bytes(bytes[10 + hlen + 4 * i..14 + hlen + 4 * i].try_into().unwrap());
+    assert_eq!(at((3 * 12 + 5) * 12 + 7), tsdf.get(3, 5, 7));
+    let side: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("GRID.json")).unwrap()).unwrap();
+    assert_eq!(side["grid"]["n"], 12);
+    assert_eq!(side["normalization"]["scale"], tsdf.normalization().scale);
+
+    // Marching-Primitives CSV: N, six range values, samples with x fastest.
+    let csv = dir.path().join("grid.csv");
+    write_grid(&csv, &tsdf, GridFormat::MpCsv).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 7 + 12 * 12 * 12);
+    assert_eq!(lines[..7], ["12", "-1", "1", "-1", "1", "-1", "1"]);
+    assert_eq!(lines[7 + 1].parse::<f32>().unwrap(), tsdf.get(1, 0, 0));
+    assert_eq!(lines[7 + 12].parse::<f32>().unwrap(), tsdf.get(0, 1, 0));
+    let back = read_grid(&csv, &Limits::DEFAULT).unwrap();
+    assert_eq!(back.values(), tsdf.values());
+    assert_eq!(back.n(), 12);
+}
+
+#[test]
+fn grid_readers_reject_bad_files() {
+    let m = grid_box([0.0; 3], [1.0; 3], 1, false);
+    let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(6)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let npy = dir.path().join("g.npy");
+    write_grid(&npy, &tsdf, GridFormat::Npy).unwrap();
+    let good = std::fs::read(&npy).unwrap();
+    let side = std::fs::read_to_string(dir.path().join("g.json")).unwrap();
+    let err = |bytes: &[u8], side: &str| {
+        std::fs::write(&npy, bytes).unwrap();
+        std::fs::write(dir.path().join("g.json"), side).unwrap();
+        read_grid(&npy, &Limits::DEFAULT).unwrap_err()
+    };
+    // Truncated data, bad magic, wrong dtype, non-cubic shape.
+    assert!(err(&good[..good.len() - 3], &side).position().unwrap().byte.is_some());
+    assert_eq!(
+        err(&[b"\x93NUMPX", &good[6..]].concat(), &side)
+            .position()
+            .unwrap()
+            .byte,
+        Some(0)
+    );
+    // Replaces text inside the (ASCII) header, keeping the header length.
+    let swap = |from: &str, to: &str| {
+        let at = good.windows(from.len()).position(|w| w == from.as_bytes()).unwrap();
+        let mut b = good.clone();
+        let mut to = to.as_bytes().to_vec();
+        // Absorb a length change in the header's padding spaces.
+        if to.len() > from.len() {
+            let extra = to.len() - from.len();
+            let pad = b.iter().rposition(|&c| c == b' ').unwrap();
+            b.drain(pad + 1 - extra..=pad);
+        } else {
+            to.resize(from.len(), b' ');
+        }
+        b.splice(at..at + from.len(), to);
+        b
+    };
+    assert_eq!(err(&swap("<f4", "<i4"), &side).kind_name(), "unsupported");
+    assert_eq!(err(&swap("(6, 6, 6)", "(6, 6, 7)"), &side).kind_name(), "format");
+    // A shape too large for the limits is refused before allocation.
+    assert_eq!(
+        err(&swap("(6, 6, 6)", "(9999, 9999, 9999)"), &side).kind_name(),
+        "limits"
+    );
+    // Sidecar fields.
+    assert!(err(&good, &side.replace("\"n\": 6", "\"n\": 7"))
+        .to_string()
+        .contains("grid.n"));
+    assert!(
+        err(&good, &side.replace("\"truncation\":", "\"truncation\": -1, \"x\":"))
+            .to_string()
+            .contains("truncation -1")
+    );
+    assert!(err(&good, "{").position().unwrap().line.is_some());
+    std::fs::write(&npy, &good).unwrap();
+    std::fs::remove_file(dir.path().join("g.json")).unwrap();
+    assert_eq!(read_grid(&npy, &Limits::DEFAULT).unwrap_err().kind_name(), "io");
+
+    // CSV: a bad number names its line; too few samples; a non-cubic range.
+    let csv = dir.path().join("g.csv");
+    write_grid(&csv, &tsdf, GridFormat::MpCsv).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    lines[20] = "abc".into();
+    std::fs::write(&csv, lines.join("\n")).unwrap();
+    assert_eq!(
+        read_grid(&csv, &Limits::DEFAULT).unwrap_err().position().unwrap().line,
+        Some(21)
+    );
+    std::fs::write(&csv, text.lines().take(100).collect::<Vec<_>>().join("\n")).unwrap();
+    assert!(read_grid(&csv, &Limits::DEFAULT).is_err());
+    std::fs::write(&csv, text.replacen("-1\n1\n-1", "-1\n1\n-2", 1)).unwrap();
+    assert_eq!(
+        read_grid(&csv, &Limits::DEFAULT).unwrap_err().kind_name(),
+        "unsupported"
+    );
+}

@@ -4,6 +4,8 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod tsdf;
+
 /// Turn 3D meshes into parameterized primitives (.prim) and back.
 #[derive(Parser, Debug)]
 #[command(name = "prim", version, about)]
@@ -13,7 +15,10 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
-enum Command {}
+enum Command {
+    /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
+    Tsdf(tsdf::TsdfArgs),
+}
 
 /// Exit code for success.
 pub const EXIT_OK: u8 = 0;
@@ -33,5 +38,14 @@ pub fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    match cli.command {}
+    let result = match cli.command {
+        Command::Tsdf(args) => tsdf::run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
 }

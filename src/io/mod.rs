@@ -8,7 +8,7 @@
 mod atomic;
 pub mod gltf;
 pub mod obj;
-mod read;
+pub(crate) mod read;
 pub mod stl;
 
 pub use atomic::atomic_write;

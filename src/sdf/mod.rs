@@ -1,14 +1,19 @@
 //! Mesh → truncated signed distance field (DESIGN §5).
 //!
+//! - [`compute_tsdf`] with [`TsdfOptions`]: normalize, then sample exact
+//!   distances in the truncation band, signed by the winding number.
 //! - [`WindingNumber`]: the fast generalized winding number (inside test for
 //!   open, seam-split and soup meshes).
+//! - [`write_grid`] / [`read_grid`]: `.npy` + `GRID.json` sidecar, or the
+//!   Marching-Primitives CSV grid.
 
-// The distance half of the BVH is used by the TSDF builder (next commit).
-#[allow(dead_code)]
 mod bvh;
+mod file;
 mod grid;
-#[allow(dead_code)]
+mod tsdf;
 mod winding;
 
+pub use file::{read_grid, sidecar_path, write_grid, GridFormat, GridSidecar};
 pub use grid::{Normalization, Tsdf};
+pub use tsdf::{bbox_normalization, compute_tsdf, compute_tsdf_with_progress, TsdfOptions, SIGN_BLOCK, SIGN_MARGIN};
 pub use winding::{winding_exact, WindingNumber};

@@ -79,8 +79,9 @@ impl WindingNumber {
         Ok(Self::build(Bvh::new(mesh), beta))
     }
 
-    pub(crate) fn from_bvh(bvh: Bvh) -> WindingNumber {
-        Self::build(bvh, Self::DEFAULT_BETA)
+    /// Takes over a BVH (whose β the caller has validated).
+    pub(crate) fn from_bvh(bvh: Bvh, beta: f64) -> WindingNumber {
+        Self::build(bvh, beta)
     }
 
     /// The accuracy parameter β in use.

@@ -1,0 +1,451 @@
+//! Mesh → TSDF (DESIGN §5): normalize, then sample the truncated signed
+//! distance on a vertex-centred grid.
+//!
+//! # How
+//! 1. **Normalize**: centre the mesh's bounding box and scale it uniformly so
+//!    its longest edge is [`TsdfOptions::longest_edge`] (1.6, inside
+//!    [−1, 1]³), unless [`TsdfOptions::normalization`] fixes the map.
+//! 2. **Band**: every triangle's bounding box, dilated by the truncation, is
+//!    rasterized into the grid; only the voxels it covers can be nearer to the
+//!    surface than the truncation, so only they get a distance query. Every
+//!    other voxel's magnitude is the truncation.
+//! 3. **Distance**: the exact point–triangle distance to the nearest triangle,
+//!    through a BVH, searched within the truncation radius only.
+//! 4. **Sign**: negative where the generalized winding number is ≥ 0.5
+//!    ([`super::WindingNumber`]), so open, seam-split and soup meshes get the
+//!    right inside. Band voxels are evaluated one by one. Away from the band
+//!    the winding number is harmonic (no surface passes between the voxels),
+//!    so the grid is split into blocks of [`SIGN_BLOCK`]³ voxels, each solved
+//!    by recursive bisection: a box without band voxels whose eight corner
+//!    values all lie on one side of ½ by more than [`SIGN_MARGIN`] takes that
+//!    sign wholesale; any other box is halved, down to single voxels, which
+//!    are evaluated. Near the surface this evaluates little more than the
+//!    band; far from it, one corner per block.
+//!
+//! Voxels are computed independently in parallel (rayon) and the result does
+//! not depend on the thread count.
+
+use rayon::prelude::*;
+
+use super::bvh::Bvh;
+use super::grid::{Normalization, Tsdf};
+use super::winding::WindingNumber;
+use crate::error::{Error, Position, Result};
+use crate::limits::Limits;
+use crate::model::TriMesh;
+
+/// Edge of the blocks whose sign is decided from their corners (voxels).
+pub const SIGN_BLOCK: usize = 8;
+/// How far from ½ every corner winding number of a band-free block must be
+/// for the block to take one sign without per-voxel evaluation.
+pub const SIGN_MARGIN: f64 = 0.15;
+
+/// Options of [`compute_tsdf`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct TsdfOptions {
+    /// Grid points per axis, N (≥ 2). Default: [`TsdfOptions::DEFAULT_RESOLUTION`] = 100.
+    pub resolution: usize,
+    /// Truncation distance in voxel spacings. Default: 1.2.
+    pub truncation_voxels: f64,
+    /// Longest bounding-box edge after normalization, normalized units.
+    /// Default: 1.6 (DESIGN §5). Ignored when [`TsdfOptions::normalization`] is set.
+    pub longest_edge: f64,
+    /// The grid spans `[lo, hi]` on every axis. Default: [−1, 1].
+    pub range: [f64; 2],
+    /// A fixed input → normalized map instead of the bounding-box one (to put
+    /// several meshes on one grid). Default: `None`.
+    pub normalization: Option<Normalization>,
+    /// Winding-number accuracy β ([`WindingNumber::DEFAULT_BETA`]). Default: 2.
+    pub beta: f64,
+    /// Resource budget: N³ must fit `max_sdf_voxels` and `max_alloc`. Default: [`Limits::DEFAULT`].
+    pub limits: Limits,
+}
+
+impl TsdfOptions {
+    /// Default N.
+    pub const DEFAULT_RESOLUTION: usize = 100;
+    /// Default truncation, in voxel spacings.
+    pub const DEFAULT_TRUNCATION_VOXELS: f64 = 1.2;
+    /// Default longest edge after normalization.
+    pub const DEFAULT_LONGEST_EDGE: f64 = 1.6;
+    /// The defaults (DESIGN §5, matching Marching-Primitives).
+    pub const DEFAULT: TsdfOptions = TsdfOptions {
+        resolution: Self::DEFAULT_RESOLUTION,
+        truncation_voxels: Self::DEFAULT_TRUNCATION_VOXELS,
+        longest_edge: Self::DEFAULT_LONGEST_EDGE,
+        range: [-1.0, 1.0],
+        normalization: None,
+        beta: WindingNumber::DEFAULT_BETA,
+        limits: Limits::DEFAULT,
+    };
+    /// Sets [`TsdfOptions::resolution`].
+    pub const fn with_resolution(mut self, n: usize) -> Self {
+        self.resolution = n;
+        self
+    }
+    /// Sets [`TsdfOptions::truncation_voxels`].
+    pub const fn with_truncation_voxels(mut self, k: f64) -> Self {
+        self.truncation_voxels = k;
+        self
+    }
+    /// Sets [`TsdfOptions::longest_edge`].
+    pub const fn with_longest_edge(mut self, edge: f64) -> Self {
+        self.longest_edge = edge;
+        self
+    }
+    /// Sets [`TsdfOptions::range`].
+    pub const fn with_range(mut self, lo: f64, hi: f64) -> Self {
+        self.range = [lo, hi];
+        self
+    }
+    /// Sets [`TsdfOptions::normalization`].
+    pub const fn with_normalization(mut self, n: Option<Normalization>) -> Self {
+        self.normalization = n;
+        self
+    }
+    /// Sets [`TsdfOptions::beta`].
+    pub const fn with_beta(mut self, beta: f64) -> Self {
+        self.beta = beta;
+        self
+    }
+    /// Sets [`TsdfOptions::limits`].
+    pub const fn with_limits(mut self, limits: Limits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    fn validate(&self) -> Result<()> {
+        let n = self.resolution;
+        if n < 2 {
+            return Err(Error::parameter(
+                "resolution",
+                format!("N = {n}; at least 2 points per axis"),
+            ));
+        }
+        let voxels = (n as u64).saturating_pow(3);
+        Limits::check(Position::default(), "SDF voxels", voxels, self.limits.max_sdf_voxels)?;
+        // values (f32) + band mask (u8)
+        self.limits.check_alloc(Position::default(), "SDF bytes", voxels, 5)?;
+        let k = self.truncation_voxels;
+        if !(k.is_finite() && k > 0.0) {
+            return Err(Error::parameter(
+                "truncation",
+                format!("{k} voxels is not positive and finite"),
+            ));
+        }
+        let e = self.longest_edge;
+        if !(e.is_finite() && e > 0.0) {
+            return Err(Error::parameter(
+                "longest_edge",
+                format!("{e} is not positive and finite"),
+            ));
+        }
+        let [lo, hi] = self.range;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(Error::parameter(
+                "range",
+                format!("[{lo}, {hi}] is not a finite, non-empty range"),
+            ));
+        }
+        if self.beta.is_nan() || self.beta <= 0.0 {
+            return Err(Error::parameter("beta", format!("{} is not positive", self.beta)));
+        }
+        if let Some(m) = self.normalization {
+            if !(m.scale.is_finite() && m.scale > 0.0 && m.centre.iter().all(|c| c.is_finite())) {
+                return Err(Error::parameter("normalization", "scale must be positive and finite"));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for TsdfOptions {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// The bounding-box normalization of DESIGN §5: centre the box, scale its
+/// longest edge to `longest_edge`. Errors for an empty or single-point mesh.
+pub fn bbox_normalization(mesh: &TriMesh, longest_edge: f64) -> Result<Normalization> {
+    let (lo, hi) = mesh
+        .bounds()
+        .ok_or_else(|| Error::parameter("mesh", "has no triangle to take a distance field of"))?;
+    let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+    if !(extent > 0.0 && extent.is_finite()) {
+        return Err(Error::parameter(
+            "mesh",
+            "all its vertices coincide; no scale can be chosen",
+        ));
+    }
+    Ok(Normalization {
+        centre: [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k])),
+        scale: longest_edge / extent,
+    })
+}
+
+/// Computes the TSDF of `mesh` (see the module docs for how).
+///
+/// # Example
+/// ```
+/// use prim::model::TriMesh;
+/// use prim::sdf::{compute_tsdf, TsdfOptions};
+/// let p = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// let t = vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+/// let tsdf = compute_tsdf(&TriMesh::new(p, t)?, &TsdfOptions::DEFAULT.with_resolution(16))?;
+/// assert_eq!(tsdf.values().len(), 16 * 16 * 16);
+/// # Ok::<(), prim::Error>(())
+/// ```
+pub fn compute_tsdf(mesh: &TriMesh, options: &TsdfOptions) -> Result<Tsdf> {
+    compute_tsdf_with_progress(mesh, options, &|_, _| {})
+}
+
+/// [`compute_tsdf`], calling `progress(done, total)` as x-slabs of the grid
+/// finish (from several threads; `done` grows to `total`).
+pub fn compute_tsdf_with_progress(
+    mesh: &TriMesh,
+    options: &TsdfOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Tsdf> {
+    options.validate()?;
+    let norm = match options.normalization {
+        Some(m) => m,
+        None => bbox_normalization(mesh, options.longest_edge)?,
+    };
+    if mesh.is_empty() {
+        return Err(Error::parameter("mesh", "has no triangle to take a distance field of"));
+    }
+    let n = options.resolution;
+    let [lo, hi] = options.range;
+    let h = (hi - lo) / (n - 1) as f64;
+    let trunc = options.truncation_voxels * h;
+    let tris: Vec<[[f64; 3]; 3]> = (0..mesh.triangle_count())
+        .map(|i| mesh.corners(i).map(|p| norm.forward(p)))
+        .collect();
+    let band = band_mask(&tris, n, lo, h, trunc);
+    let bvh = Bvh::from_triangles(tris);
+    let wn = WindingNumber::from_bvh(bvh, options.beta);
+    let coord = |i: usize| lo + i as f64 * h;
+    let signs = sign_field(&wn, &band, n, &coord);
+
+    let mut values = vec![0f32; n * n * n];
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    values.par_chunks_mut(n * n).enumerate().for_each(|(ix, slab)| {
+        let x = coord(ix);
+        for iy in 0..n {
+            let y = coord(iy);
+            for iz in 0..n {
+                let i = iy * n + iz;
+                let g = (ix * n + iy) * n + iz;
+                let mag = if band[g] {
+                    let p = [x, y, coord(iz)];
+                    wn.bvh().nearest_dist2(p, trunc * trunc).sqrt().min(trunc)
+                } else {
+                    trunc
+                };
+                slab[i] = if signs[g] { -mag as f32 } else { mag as f32 };
+            }
+        }
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress(d, n);
+    });
+    Tsdf::new(n, lo, hi, trunc, norm, values)
+}
+
+/// Marks the voxels within `trunc` of some triangle's bounding box.
+fn band_mask(tris: &[[[f64; 3]; 3]], n: usize, lo: f64, h: f64, trunc: f64) -> Vec<bool> {
+    let mut band = vec![false; n * n * n];
+    let last = (n - 1) as f64;
+    for t in tris {
+        let mut r = [(0usize, 0usize); 3];
+        let mut empty = false;
+        for (k, rk) in r.iter_mut().enumerate() {
+            let mn = t[0][k].min(t[1][k]).min(t[2][k]) - trunc;
+            let mx = t[0][k].max(t[1][k]).max(t[2][k]) + trunc;
+            let a = ((mn - lo) / h).ceil().max(0.0);
+            let b = ((mx - lo) / h).floor().min(last);
+            if a > b {
+                empty = true;
+            }
+            *rk = (a as usize, b as usize);
+        }
+        if empty {
+            continue;
+        }
+        for ix in r[0].0..=r[0].1 {
+            for iy in r[1].0..=r[1].1 {
+                let row = (ix * n + iy) * n;
+                band[row + r[2].0..=row + r[2].1].fill(true);
+            }
+        }
+    }
+    band
+}
+
+/// Inside flags (winding number ≥ ½) for every voxel, by blocks (module docs).
+fn sign_field(wn: &WindingNumber, band: &[bool], n: usize, coord: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<bool> {
+    let nb = (n - 1).div_ceil(SIGN_BLOCK);
+    let blocks: Vec<[usize; 3]> = (0..nb * nb * nb)
+        .map(|i| [i / (nb * nb), (i / nb) % nb, i % nb])
+        .collect();
+    let solved: Vec<Block> = blocks
+        .par_iter()
+        .map(|b| {
+            let lo = b.map(|k| k * SIGN_BLOCK);
+            let hi = lo.map(|k| (k + SIGN_BLOCK).min(n - 1));
+            Block::solve(wn, band, n, coord, lo, hi)
+        })
+        .collect();
+    // Each block owns [lo, hi) on every axis, and the last block also hi = N − 1,
+    // so every voxel is written exactly once.
+    let mut inside = vec![false; n * n * n];
+    for blk in &solved {
+        let own = |k: usize| if blk.hi[k] == n - 1 { blk.hi[k] + 1 } else { blk.hi[k] };
+        for x in blk.lo[0]..own(0) {
+            for y in blk.lo[1]..own(1) {
+                for z in blk.lo[2]..own(2) {
+                    inside[(x * n + y) * n + z] = blk.get([x, y, z]);
+                }
+            }
+        }
+    }
+    inside
+}
+
+/// One block of the sign field, solved by recursive subdivision: a box whose
+/// voxels are all outside the band and whose corners agree (with margin)
+/// takes their sign; otherwise it is split in two along every axis longer
+/// than one voxel, down to single voxels, which are evaluated.
+struct Block {
+    lo: [usize; 3],
+    hi: [usize; 3],
+    /// Side lengths + 1 (the block includes both ends).
+    dim: [usize; 3],
+    /// Winding numbers computed so far (NaN: not yet).
+    memo: Vec<f64>,
+    /// 0 unknown, 1 inside, 2 outside.
+    sign: Vec<u8>,
+    /// Prefix sums of band flags over the block, (dim + 1)³.
+    band_sum: Vec<u32>,
+}
+
+impl Block {
+    fn solve(
+        wn: &WindingNumber,
+        band: &[bool],
+        n: usize,
+        coord: &(dyn Fn(usize) -> f64 + Sync),
+        lo: [usize; 3],
+        hi: [usize; 3],
+    ) -> Block {
+        let dim = [0, 1, 2].map(|k| hi[k] - lo[k] + 1);
+        let cells = dim[0] * dim[1] * dim[2];
+        let (sx, sy, sz) = (dim[0] + 1, dim[1] + 1, dim[2] + 1);
+        let mut band_sum = vec![0u32; sx * sy * sz];
+        for x in 1..sx {
+            for y in 1..sy {
+                for z in 1..sz {
+                    let g = ((lo[0] + x - 1) * n + lo[1] + y - 1) * n + lo[2] + z - 1;
+                    let at = |a: usize, b: usize, c: usize| band_sum[(a * sy + b) * sz + c];
+                    let v = band[g] as u32 + at(x - 1, y, z) + at(x, y - 1, z) + at(x, y, z - 1)
+                        - at(x - 1, y - 1, z)
+                        - at(x - 1, y, z - 1)
+                        - at(x, y - 1, z - 1)
+                        + at(x - 1, y - 1, z - 1);
+                    band_sum[(x * sy + y) * sz + z] = v;
+                }
+            }
+        }
+        let mut blk = Block {
+            lo,
+            hi,
+            dim,
+            memo: vec![f64::NAN; cells],
+            sign: vec![0; cells],
+            band_sum,
+        };
+        blk.recurse(wn, coord, [0; 3], [dim[0] - 1, dim[1] - 1, dim[2] - 1]);
+        blk
+    }
+
+    fn local(&self, p: [usize; 3]) -> usize {
+        (p[0] * self.dim[1] + p[1]) * self.dim[2] + p[2]
+    }
+
+    fn get(&self, g: [usize; 3]) -> bool {
+        self.sign[self.local([0, 1, 2].map(|k| g[k] - self.lo[k]))] == 1
+    }
+
+    fn winding(&mut self, wn: &WindingNumber, coord: &(dyn Fn(usize) -> f64 + Sync), p: [usize; 3]) -> f64 {
+        let i = self.local(p);
+        if self.memo[i].is_nan() {
+            let g = [0, 1, 2].map(|k| coord(self.lo[k] + p[k]));
+            self.memo[i] = wn.winding(g);
+        }
+        self.memo[i]
+    }
+
+    /// Number of band voxels in the inclusive local box [a, b].
+    fn band_count(&self, a: [usize; 3], b: [usize; 3]) -> u32 {
+        let (sy, sz) = (self.dim[1] + 1, self.dim[2] + 1);
+        let s = |x: usize, y: usize, z: usize| self.band_sum[(x * sy + y) * sz + z] as i64;
+        let (x0, y0, z0) = (a[0], a[1], a[2]);
+        let (x1, y1, z1) = (b[0] + 1, b[1] + 1, b[2] + 1);
+        let v = s(x1, y1, z1) - s(x0, y1, z1) - s(x1, y0, z1) - s(x1, y1, z0)
+            + s(x0, y0, z1)
+            + s(x0, y1, z0)
+            + s(x1, y0, z0)
+            - s(x0, y0, z0);
+        v as u32
+    }
+
+    fn recurse(&mut self, wn: &WindingNumber, coord: &(dyn Fn(usize) -> f64 + Sync), a: [usize; 3], b: [usize; 3]) {
+        let mut all_in = true;
+        let mut all_out = true;
+        for k in 0..8 {
+            let p = [0, 1, 2].map(|d| if (k >> d) & 1 == 1 { b[d] } else { a[d] });
+            let w = self.winding(wn, coord, p);
+            all_in &= w >= 0.5 + SIGN_MARGIN;
+            all_out &= w < 0.5 - SIGN_MARGIN;
+        }
+        let small = (0..3).all(|d| b[d] - a[d] <= 1);
+        if small || ((all_in || all_out) && self.band_count(a, b) == 0) {
+            for x in a[0]..=b[0] {
+                for y in a[1]..=b[1] {
+                    for z in a[2]..=b[2] {
+                        let i = self.local([x, y, z]);
+                        // A box of at most 2 per axis has only corners: exact values.
+                        let inside = if small { self.memo[i] >= 0.5 } else { all_in };
+                        self.sign[i] = if inside { 1 } else { 2 };
+                    }
+                }
+            }
+            return;
+        }
+        // Split every axis longer than one voxel at its middle.
+        let mids = [0, 1, 2].map(|d| {
+            if b[d] - a[d] >= 2 {
+                Some((a[d] + b[d]) / 2)
+            } else {
+                None
+            }
+        });
+        for k in 0..8 {
+            let mut sa = a;
+            let mut sb = b;
+            let mut skip = false;
+            for d in 0..3 {
+                match (mids[d], (k >> d) & 1) {
+                    (Some(m), 0) => sb[d] = m,
+                    (Some(m), _) => sa[d] = m,
+                    (None, 0) => {}
+                    (None, _) => skip = true,
+                }
+            }
+            if !skip {
+                self.recurse(wn, coord, sa, sb);
+            }
+        }
+    }
+}
