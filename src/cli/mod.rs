@@ -8,6 +8,8 @@ mod validate;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod tsdf;
+
 /// Turn 3D meshes into parameterized primitives (.prim) and back.
 #[derive(Parser, Debug)]
 #[command(name = "prim", version, about)]
@@ -24,6 +26,8 @@ enum Command {
     Info(info::Args),
     /// Convert between formats by extension (.prim <-> .prim.json).
     Convert(convert::Args),
+    /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
+    Tsdf(tsdf::TsdfArgs),
 }
 
 /// Exit code for success.
@@ -47,6 +51,7 @@ pub fn main() -> ExitCode {
         Command::Validate(a) => validate::run(a),
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
+        Command::Tsdf(args) => tsdf::run(args),
     };
     match result {
         Ok(code) => code,
