@@ -3,11 +3,13 @@
 //! Everything downstream of [`crate::format`](mod@crate::format) works on these types, never on raw
 //! records: a [`Primitive`] has passed the value rules of spec §8.10–§8.14.
 
+mod analytic;
 mod mesh;
 mod pose;
 mod primitive;
 mod shape;
 
+pub use analytic::{beta, meridian_integral, superellipse_area};
 pub use mesh::TriMesh;
 pub use pose::{euler_from_matrix, rotation_matrix, Pose};
 pub use primitive::{
