@@ -9,6 +9,8 @@ mod validate;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod tsdf;
+
 /// Turn 3D meshes into parameterized primitives (.prim) and back.
 #[derive(Parser, Debug)]
 #[command(name = "prim", version, about)]
@@ -27,6 +29,8 @@ enum Command {
     Convert(convert::Args),
     /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
     Eval(eval::Args),
+    /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
+    Tsdf(tsdf::TsdfArgs),
 }
 
 /// Exit code for success.
@@ -51,6 +55,7 @@ pub fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Tsdf(args) => tsdf::run(args),
     };
     match result {
         Ok(code) => code,

@@ -9,7 +9,7 @@ mod atomic;
 pub mod gltf;
 pub mod obj;
 mod prim;
-mod read;
+pub(crate) mod read;
 pub mod stl;
 
 pub use atomic::atomic_write;
