@@ -224,3 +224,91 @@ fn eval_folder_writes_category_means() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("orphan"));
 }
+
+fn write_prim(path: &Path, prims: Vec<prim::model::Primitive>) {
+    prim::io::write_model(path, &prim::model::Model::new(prims), &prim::io::WriteOptions::DEFAULT).unwrap();
+}
+
+fn ball(r: f32, t: [f32; 3]) -> prim::model::Primitive {
+    use prim::model::{PrimType, Primitive};
+    Primitive::new(PrimType::Superellipsoid, [r; 3], [1.0, 1.0], t, [0.0; 3]).unwrap()
+}
+
+/// Writes a UV sphere of radius r about the origin as an OBJ (outward).
+fn write_sphere(path: &Path, r: f64, nu: usize, nv: usize) {
+    use std::f64::consts::PI;
+    let mut s = format!("v 0 0 {}\n", -r);
+    for j in 1..nv {
+        let th = -PI / 2.0 + PI * j as f64 / nv as f64;
+        for i in 0..nu {
+            let ph = 2.0 * PI * i as f64 / nu as f64;
+            s += &format!(
+                "v {} {} {}\n",
+                r * th.cos() * ph.cos(),
+                r * th.cos() * ph.sin(),
+                r * th.sin()
+            );
+        }
+    }
+    s += &format!("v 0 0 {r}\n");
+    let top = 1 + (nv - 1) * nu + 1; // 1-based
+    let ring = |j: usize, i: usize| 2 + (j - 1) * nu + i % nu;
+    for i in 0..nu {
+        s += &format!("f 1 {} {}\n", ring(1, i + 1), ring(1, i));
+        s += &format!("f {top} {} {}\n", ring(nv - 1, i), ring(nv - 1, i + 1));
+    }
+    for j in 1..nv - 1 {
+        for i in 0..nu {
+            let (a, b, c, d) = (ring(j, i), ring(j, i + 1), ring(j + 1, i), ring(j + 1, i + 1));
+            s += &format!("f {a} {b} {d}\nf {a} {d} {c}\n");
+        }
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn a_prim_ball_against_a_larger_mesh_sphere() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cand, reference) = (dir.path().join("ball.prim"), dir.path().join("sphere.obj"));
+    write_prim(&cand, vec![ball(1.0, [0.0; 3])]);
+    write_sphere(&reference, 1.1, 256, 128);
+    let out = eval(&["--json", cand.to_str().unwrap(), reference.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = json(&out);
+    // Frame scale 1 / 2.2: the gap 0.1 becomes 0.04545; IoU = (1 / 1.1)³.
+    let gap = 0.1 / 2.2;
+    let cd = r["cd_l1"].as_f64().unwrap();
+    assert!((cd - gap).abs() < 0.02 * gap, "CD-L1 {cd} vs {gap}");
+    let iou = r["iou"].as_f64().unwrap();
+    let want = (1.0f64 / 1.1).powi(3);
+    assert!((iou - want).abs() < 0.02 * want, "IoU {iou} vs {want}");
+    let occ = r["conventions"]["candidate_occupancy"].as_str().unwrap();
+    assert!(occ.contains("gauge") && occ.contains("tessellated"), "{occ}");
+    assert!(r["conventions"]["reference_occupancy"]
+        .as_str()
+        .unwrap()
+        .contains("winding"));
+}
+
+#[test]
+fn a_prim_union_has_its_outer_surface_sampled() {
+    use prim::model::{PrimType, Primitive};
+    let dir = tempfile::tempdir().unwrap();
+    let (cand, reference) = (dir.path().join("two.prim.json"), dir.path().join("box.obj"));
+    // Two cuboids [0, 1]³ and [0.5, 1.5] × [0, 1]² make the box [0, 1.5] × [0, 1]².
+    let cuboid = |x: f32| Primitive::new(PrimType::Cuboid, [0.5; 3], [0.1, 0.1], [x, 0.5, 0.5], [0.0; 3]).unwrap();
+    write_prim(&cand, vec![cuboid(0.5), cuboid(1.0)]);
+    write_box(&reference, [0.0; 3], [1.5, 1.0, 1.0]);
+    let (c, r) = (cand.to_str().unwrap(), reference.to_str().unwrap());
+    let outer = json(&eval(&["--json", "--min-iou", "0.99", c, r]));
+    assert_eq!(outer["checks"][0]["passed"], true);
+    assert!(outer["f1"][0]["precision"].as_f64().unwrap() > 0.99, "{}", outer["f1"]);
+    let drawn = outer["samples"]["candidate_drawn"].as_f64().unwrap() / 100_000.0;
+    assert!((drawn - 1.2).abs() < 0.03, "draw ratio {drawn}");
+    let concat = json(&eval(&["--json", "--concatenated", c, r]));
+    let p = concat["f1"][0]["precision"].as_f64().unwrap();
+    assert!((0.83..0.86).contains(&p), "precision {p}");
+    // The .prim against itself: IoU exactly 1.
+    let same = json(&eval(&["--json", "--points", "5000", c, c]));
+    assert_eq!(same["iou"], 1.0);
+}

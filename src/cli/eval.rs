@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use prim::io::{read_mesh, FileFormat, MeshReadOptions};
-use prim::metrics::{evaluate, EvalOptions, EvalReport, EvalShape};
+use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalReport, EvalShape};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -71,15 +71,8 @@ fn load(path: &Path) -> anyhow::Result<EvalShape<'static>> {
     match FileFormat::from_path(path) {
         Some(f) if f.is_prim() => {
             let model = prim::io::read_model(path).with_context(|| format!("reading {}", path.display()))?;
-            // Until the tessellator is merged there is no surface to sample for a `.prim`.
-            Err(prim::Error::unsupported(
-                prim::Position::default().with_path(path),
-                format!(
-                    "evaluating a .prim ({} primitives) needs the tessellator (prim::tess), not in this build",
-                    model.len()
-                ),
-            )
-            .into())
+            EvalShape::from_primitives(model.primitives(), &tess_options_for(model.primitives()))
+                .with_context(|| format!("tessellating {}", path.display()))
         }
         _ => {
             let read =

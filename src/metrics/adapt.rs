@@ -1,9 +1,11 @@
-//! Ready-made [`EvalShape`]s: a mesh with the winding-number inside test.
+//! Ready-made [`EvalShape`]s: a mesh with the winding-number inside test, and a
+//! set of primitives tessellated, each with its exact gauge test.
 
 use super::shape::{EvalPart, EvalShape, Inside};
 use crate::error::Result;
-use crate::model::TriMesh;
+use crate::model::{Primitive, TriMesh};
 use crate::sdf::WindingNumber;
+use crate::tess::{tessellate, TessOptions};
 use std::borrow::Cow;
 
 /// The inside test of a mesh: |generalized winding number| ≥ 0.5. The absolute
@@ -26,6 +28,35 @@ impl Inside for WindingInside {
 
 /// The description of [`WindingInside`] in a report's conventions.
 pub const MESH_OCCUPANCY: &str = "|generalized winding number| >= 0.5 (mesh)";
+/// The description of the primitive inside test in a report's conventions.
+pub const PRIMITIVE_OCCUPANCY: &str = "exact gauge test g < 1, union of the primitives (.prim)";
+
+/// Chordal tolerance of [`tess_options_for`], as a share of the primitives' extent.
+pub const PRIMITIVE_TOLERANCE: f64 = 1e-4;
+
+/// Tessellation options for sampling `primitives`: a chordal tolerance of
+/// [`PRIMITIVE_TOLERANCE`] times the longest edge of a box that holds them all
+/// (each primitive lies within |u|, |v|, |w| ≤ 1 of its frame, so within
+/// √(a² + b² + c²) of its centre). In the evaluation frame that is at most about
+/// 10⁻⁴, far below the sampling floor (≈ 3·10⁻³ at 100k samples).
+pub fn tess_options_for(primitives: &[Primitive]) -> TessOptions {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in primitives {
+        let r = p.size().iter().map(|&s| (s as f64).powi(2)).sum::<f64>().sqrt();
+        let t = p.translation();
+        for k in 0..3 {
+            lo[k] = lo[k].min(t[k] as f64 - r);
+            hi[k] = hi[k].max(t[k] as f64 + r);
+        }
+    }
+    let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+    if extent.is_finite() && extent > 0.0 {
+        TessOptions::DEFAULT.with_tolerance(Some(PRIMITIVE_TOLERANCE * extent))
+    } else {
+        TessOptions::DEFAULT
+    }
+}
 
 impl<'a> EvalShape<'a> {
     /// A mesh as a one-part shape whose inside test is [`WindingInside`].
@@ -33,5 +64,24 @@ impl<'a> EvalShape<'a> {
         let mesh = mesh.into();
         let inside = WindingInside::new(&mesh);
         EvalShape::new(vec![EvalPart::new(mesh, inside)], MESH_OCCUPANCY)
+    }
+
+    /// Primitives as one part each: the surface is the primitive tessellated with
+    /// `tess` (watertight, outward), the inside test the exact gauge test
+    /// [`Primitive::contains`]. Fails with
+    /// [`ErrorKind::Parameter`](crate::ErrorKind::Parameter) for an empty list.
+    pub fn from_primitives(primitives: &[Primitive], tess: &TessOptions) -> Result<EvalShape<'static>> {
+        let parts = primitives
+            .iter()
+            .map(|p| Ok(EvalPart::new(tessellate(p, tess)?, *p)))
+            .collect::<Result<Vec<_>>>()?;
+        let surface = match tess.tolerance {
+            Some(t) => format!("chordal tolerance {t:.3e} model units"),
+            None => format!("{} segments", tess.segments),
+        };
+        EvalShape::new(
+            parts,
+            format!("{PRIMITIVE_OCCUPANCY}; surface tessellated with {surface}"),
+        )
     }
 }
