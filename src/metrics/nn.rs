@@ -114,20 +114,24 @@ impl NearestTree {
             return None;
         }
         let mut best = (f64::INFINITY, 0u32);
-        // (lower bound of the squared distance, node), searched depth first.
-        let mut stack: Vec<(f64, u32)> = vec![(0.0, 0)];
-        while let Some((d, n)) = stack.pop() {
+        // (lower bound of the squared distance, node), searched depth first. Median
+        // splits keep the depth below 34 even at 2³² points, and each level leaves at
+        // most one sibling on the stack, so 128 entries never overflow.
+        let mut stack = [(0.0f64, 0u32); 128];
+        let mut top = 1usize;
+        while top > 0 {
+            top -= 1;
+            let (d, n) = stack[top];
             if d >= best.0 {
                 continue;
             }
             let node = &self.nodes[n as usize];
             if node.count > 0 {
                 let s = node.start as usize;
-                for i in s..s + node.count as usize {
-                    let p = &self.points[i];
+                for (i, p) in self.points[s..s + node.count as usize].iter().enumerate() {
                     let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
                     if d2 < best.0 {
-                        best = (d2, i as u32);
+                        best = (d2, (s + i) as u32);
                     }
                 }
                 continue;
@@ -135,14 +139,18 @@ impl NearestTree {
             let (l, r) = (node.start, node.start + 1);
             let dl = box_distance2(&self.nodes[l as usize].lo, &self.nodes[l as usize].hi, q);
             let dr = box_distance2(&self.nodes[r as usize].lo, &self.nodes[r as usize].hi, q);
-            // Push the farther child first so the nearer one is searched first.
-            if dl <= dr {
-                stack.push((dr, r));
-                stack.push((dl, l));
+            // The nearer child goes on top so it is searched first.
+            let (near, far) = if dl <= dr {
+                ((dl, l), (dr, r))
             } else {
-                stack.push((dl, l));
-                stack.push((dr, r));
+                ((dr, r), (dl, l))
+            };
+            if far.0 < best.0 {
+                stack[top] = far;
+                top += 1;
             }
+            stack[top] = near;
+            top += 1;
         }
         Some((best.0, self.index[best.1 as usize] as usize))
     }
