@@ -70,6 +70,22 @@ impl<'a> EvalShape<'a> {
     /// `tess` (watertight, outward), the inside test the exact gauge test
     /// [`Primitive::contains`]. Fails with
     /// [`ErrorKind::Parameter`](crate::ErrorKind::Parameter) for an empty list.
+    ///
+    /// ```
+    /// use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalShape};
+    /// use prim::model::{PrimType, Primitive};
+    /// use prim::tess::{tessellate, TessOptions};
+    /// # fn main() -> Result<(), prim::Error> {
+    /// let ball = Primitive::new(PrimType::Superellipsoid, [1.0; 3], [1.0, 1.0], [0.0; 3], [0.0; 3])?;
+    /// let candidate = EvalShape::from_primitives(&[ball], &tess_options_for(&[ball]))?;
+    /// // The reference: the same ball as a coarse mesh, inside by winding number.
+    /// let reference = EvalShape::from_mesh(tessellate(&ball, &TessOptions::DEFAULT)?)?;
+    /// let opts = EvalOptions::DEFAULT.with_points(10_000).with_iou_points(10_000);
+    /// let report = evaluate(&candidate, &reference, &opts)?;
+    /// assert!(report.iou.unwrap() > 0.99 && report.f1[2].f1 > 0.99); // F1 at τ = 0.05
+    /// # Ok(())
+    /// # }
+    /// ```
     pub fn from_primitives(primitives: &[Primitive], tess: &TessOptions) -> Result<EvalShape<'static>> {
         let parts = primitives
             .iter()

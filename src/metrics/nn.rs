@@ -26,6 +26,13 @@ struct Node {
 }
 
 /// A k-d tree over a fixed point set, for exact nearest-neighbour queries.
+///
+/// ```
+/// use prim::metrics::NearestTree;
+/// let tree = NearestTree::new(&[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0]])?;
+/// assert_eq!(tree.nearest(&[1.0, 0.5, 0.0]), Some((0.25, 1)));
+/// # Ok::<(), prim::Error>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct NearestTree {
     nodes: Vec<Node>,
