@@ -47,6 +47,21 @@ fn validate_rejects_each_invalid_file_naming_offset_and_section() {
 }
 
 #[test]
+fn validate_rejects_each_invalid_json_file_naming_section_and_place() {
+    for f in corpus("invalid-json") {
+        let out = prim(&["validate", s(&f)]);
+        assert_eq!(out.status.code(), Some(1), "{}", f.display());
+        let text = String::from_utf8(out.stdout).unwrap();
+        let name = f.file_name().unwrap().to_str().unwrap();
+        let section = format!("§{}", name[1..name.find('-').unwrap()].replace('_', "."));
+        assert!(
+            text.contains(&format!("{section})")) || text.contains(&format!("{section}:")),
+            "{name}: {text}"
+        );
+    }
+}
+
+#[test]
 fn validate_json_lists_every_finding_and_exit_codes() {
     let invalid = corpus("invalid");
     let bad = invalid.iter().find(|p| s(p).contains("s8_11-negative")).unwrap();

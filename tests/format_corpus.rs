@@ -150,3 +150,27 @@ fn invalid_files_fail_with_the_expected_error() {
         );
     }
 }
+
+#[test]
+fn invalid_json_files_fail_with_the_expected_error() {
+    let mut names = Vec::new();
+    for d in gen::invalid_json() {
+        let path = corpus("invalid-json").join(d.name);
+        check_file(&path, d.text.as_bytes());
+        names.push(d.name.to_string());
+        let bytes = std::fs::read(&path).unwrap();
+        let err = json::from_slice(&bytes, &ReadOptions::DEFAULT).expect_err(d.name);
+        assert_eq!(err.kind_name(), d.kind, "{}: {err}", d.name);
+        assert_eq!(format::error_finding(&err).section, d.section, "{}: {err}", d.name);
+        let pos = err.position().cloned().unwrap_or_default();
+        assert_eq!((pos.line, pos.record), (d.line, d.record), "{}: {err}", d.name);
+    }
+    if !regen() {
+        names.sort();
+        assert_eq!(
+            listed("invalid-json"),
+            names,
+            "corpus/invalid-json/ holds files the generator does not define"
+        );
+    }
+}

@@ -343,3 +343,16 @@ fn s12_worked_example_hexdump() {
     let committed = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/valid/two-primitives.prim")).unwrap();
     assert_eq!(committed, b);
 }
+
+// Spec coverage: every rule of §8 has a test here named after it, and the
+// spec lists exactly the rules the library knows.
+#[test]
+fn every_rule_has_a_test_named_after_it() {
+    let me = include_str!("spec.rs");
+    for r in format::RULES {
+        let n = r.trim_start_matches('§').replace('.', "_");
+        assert!(me.contains(&format!("fn s{n}_")), "no test named s{n}_… for {r}");
+        assert!(me.contains(&format!("// spec {r}: \"")), "no quoted rule for {r}");
+    }
+    assert_eq!(SPEC.matches("\n- **§8.").count(), format::RULES.len());
+}

@@ -5,7 +5,7 @@
 # format change and needs an entry in spec/CHANGES.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-rm -f corpus/valid/*.prim corpus/valid/*.prim.json corpus/invalid/*.prim corpus/invalid/*.prim.json
+rm -f corpus/valid/*.prim corpus/valid/*.prim.json corpus/invalid/*.prim corpus/invalid-json/*.prim.json
 PRIM_REGEN_CORPUS=1 cargo test --release --test format_corpus
 cargo test --release --test format_corpus
 git status --short corpus/

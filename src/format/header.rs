@@ -197,7 +197,7 @@ pub fn check_version(major: u16, minor: u16, position: Position) -> Result<()> {
         return Err(Error::unsupported(
             position,
             format!(
-                "version {major}.{minor} (spec §8.4: this reader supports {VERSION_MAJOR}.0 to {VERSION_MAJOR}.{VERSION_MINOR})"
+                "version {major}.{minor}; this reader supports {VERSION_MAJOR}.0 to {VERSION_MAJOR}.{VERSION_MINOR} (spec §8.4)"
             ),
         ));
     }

@@ -638,3 +638,109 @@ pub fn invalid() -> Vec<Invalid> {
     );
     v
 }
+
+/// A `.prim.json` file that must fail, and where.
+pub struct InvalidJson {
+    /// File name, starting with the rule's section.
+    pub name: &'static str,
+    /// The text.
+    pub text: String,
+    /// Expected [`prim::Error::kind_name`].
+    pub kind: &'static str,
+    /// Expected section of the (first) finding.
+    pub section: &'static str,
+    /// Expected line (syntax errors).
+    pub line: Option<u64>,
+    /// Expected record (value rules).
+    pub record: Option<u64>,
+}
+
+/// Every `.prim.json` file that must fail: the JSON form of
+/// [`two_primitives`] with one rule broken.
+pub fn invalid_json() -> Vec<InvalidJson> {
+    let base = prim::format::json::to_string(&two_primitives());
+    let edit = |from: &str, to: &str| {
+        assert!(base.contains(from), "{from}");
+        base.replacen(from, to, 1)
+    };
+    let j = |name, text, kind, section, line, record| InvalidJson {
+        name,
+        text,
+        kind,
+        section,
+        line,
+        record,
+    };
+    vec![
+        j(
+            "s11-unknown-member.prim.json",
+            edit(
+                "\"compressed\": false,",
+                "\"compressed\": false,\n  \"colour\": \"red\",",
+            ),
+            "format",
+            "§11",
+            Some(5),
+            None,
+        ),
+        j(
+            "s11-trailing-comma.prim.json",
+            edit("]}\n  ]", "]},\n  ]"),
+            "format",
+            "§11",
+            Some(8),
+            None,
+        ),
+        j(
+            "s11-not-prim.prim.json",
+            edit("\"format\": \"prim\"", "\"format\": \"gltf\""),
+            "format",
+            "§11",
+            None,
+            None,
+        ),
+        j(
+            "s8_4-version-2.prim.json",
+            edit("\"version\": \"1.0\"", "\"version\": \"2.0\""),
+            "unsupported",
+            "§8.4",
+            None,
+            None,
+        ),
+        j(
+            "s8_11-negative-size.prim.json",
+            edit("\"size\": [1.0, 0.5, 0.25]", "\"size\": [1.0, -0.5, 0.25]"),
+            "validation",
+            "§8.11",
+            None,
+            Some(0),
+        ),
+        j(
+            "s8_13-eps-outside-type-class.prim.json",
+            edit("\"eps\": [1.0, 1.0]", "\"eps\": [1.0, 0.25]"),
+            "validation",
+            "§8.13",
+            None,
+            Some(1),
+        ),
+        j(
+            "s8_14-unknown-type.prim.json",
+            edit("\"type\": \"superellipsoid\"", "\"type\": \"supertoroid\""),
+            "validation",
+            "§8.14",
+            None,
+            Some(1),
+        ),
+        j(
+            "s8_18-sha256-short.prim.json",
+            edit(
+                "\"compressed\": false,",
+                "\"compressed\": false,\n  \"metadata\": {\"source.sha256\": \"abc\"},",
+            ),
+            "validation",
+            "§8.18",
+            None,
+            None,
+        ),
+    ]
+}
