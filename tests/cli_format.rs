@@ -174,6 +174,13 @@ fn convert_round_trips_byte_identically() {
     );
     let zc = Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/valid/all-types-compressed.prim");
     assert_eq!(std::fs::read(&z).unwrap(), std::fs::read(zc).unwrap());
+    let h = dir.path().join("h.prim");
+    assert_eq!(
+        prim(&["convert", "--records", "f16", s(&src), s(&h)]).status.code(),
+        Some(0)
+    );
+    let hc = Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/valid/all-types-f16.prim");
+    assert_eq!(std::fs::read(&h).unwrap(), std::fs::read(hc).unwrap());
     // Unsupported pair: exit 2 with a clear message, nothing written.
     let out = prim(&["convert", s(&src), s(&dir.path().join("x.csv"))]);
     assert_eq!(out.status.code(), Some(2));

@@ -5,8 +5,8 @@
 #[path = "../tools/corpus/gen.rs"]
 mod gen;
 
-use prim::format::{self, json, Compression, ReadOptions, WriteOptions};
-use prim::model::{ExponentClass, Model, PrimType, Primitive, EPS_MAX, EPS_MIN};
+use prim::format::{self, json, ReadOptions, Storage, WriteOptions};
+use prim::model::{ExponentClass, Model, PrimType, Primitive, RecordStorage, EPS_MAX, EPS_MIN};
 use proptest::prelude::*;
 
 /// Both entry points on the same bytes; their results must agree exactly.
@@ -76,7 +76,7 @@ fn flate2_compress(data: &[u8]) -> Vec<u8> {
 
 #[test]
 fn a_flipped_byte_anywhere_in_a_record_chunk_is_caught_by_its_crc() {
-    for stem in ["all-types", "all-types-compressed"] {
+    for stem in ["all-types", "all-types-compressed", "all-types-f16"] {
         let d = gen::valid().into_iter().find(|d| d.stem == stem).unwrap();
         let bytes = format::to_vec(&d.model, &WriteOptions::DEFAULT).unwrap();
         let n = u16::from_le_bytes([bytes[18], bytes[19]]) as usize;
@@ -103,15 +103,13 @@ fn a_flipped_byte_anywhere_in_a_record_chunk_is_caught_by_its_crc() {
 #[test]
 fn every_single_byte_change_anywhere_is_rejected() {
     // Not only record chunks: header, table, metadata and names too.
-    let d = gen::valid()
-        .into_iter()
-        .find(|d| d.stem == "all-types-metadata-compressed")
-        .unwrap();
-    let bytes = format::to_vec(&d.model, &WriteOptions::DEFAULT).unwrap();
-    for i in 0..bytes.len() {
-        let mut b = bytes.clone();
-        b[i] = b[i].wrapping_add(1);
-        assert!(read_both(&b).is_err(), "change at byte {i} accepted");
+    for d in gen::valid() {
+        let bytes = format::to_vec(&d.model, &WriteOptions::DEFAULT).unwrap();
+        for i in 0..bytes.len() {
+            let mut b = bytes.clone();
+            b[i] = b[i].wrapping_add(1);
+            assert!(read_both(&b).is_err(), "{}: change at byte {i} accepted", d.stem);
+        }
     }
 }
 
@@ -172,9 +170,9 @@ fn model() -> impl Strategy<Value = Model> {
     (
         proptest::collection::vec((primitive(), proptest::option::of("[^\\x00]{0,12}")), 0..12),
         proptest::collection::btree_map("[a-z][a-z0-9._-]{0,10}", "\\PC{0,20}", 0..5),
-        any::<bool>(),
+        prop_oneof![Just(RecordStorage::Plain), Just(RecordStorage::Deflate)],
     )
-        .prop_map(|(prims, meta, compressed)| {
+        .prop_map(|(prims, meta, storage)| {
             let mut m = Model::new(prims.iter().map(|(p, _)| *p).collect());
             for (i, (_, name)) in prims.iter().enumerate() {
                 if let Some(n) = name {
@@ -186,7 +184,7 @@ fn model() -> impl Strategy<Value = Model> {
                     m.set_metadata(k, v).unwrap();
                 }
             }
-            m.set_compressed(compressed);
+            m.set_storage(storage);
             m
         })
 }
@@ -205,10 +203,10 @@ proptest! {
         prop_assert_eq!(&from_json, &m);
         prop_assert_eq!(format::to_vec(&from_json, &WriteOptions::DEFAULT).unwrap(), bytes.clone());
         // Forcing the storage changes only the record chunk, never the model.
-        for c in [Compression::Plain, Compression::Deflate] {
-            let b = format::to_vec(&m, &WriteOptions::DEFAULT.with_compression(c)).unwrap();
+        for s in [RecordStorage::Plain, RecordStorage::Deflate] {
+            let b = format::to_vec(&m, &WriteOptions::DEFAULT.with_storage(Storage::Use(s))).unwrap();
             let mut expect = m.clone();
-            expect.set_compressed(c == Compression::Deflate);
+            expect.set_storage(s);
             prop_assert_eq!(read_both(&b).unwrap(), expect);
         }
     }
@@ -239,15 +237,41 @@ proptest! {
 }
 
 #[test]
+fn half_precision_records_round_trip_and_refuse_what_they_cannot_hold() {
+    // Quantized once, a model is stable: write -> read -> write is byte-identical.
+    let m = gen::halved(gen::all_types());
+    let b = format::to_vec(&m, &WriteOptions::DEFAULT).unwrap();
+    assert_eq!((&b[40..44], &b[56..64]), (&b"RECH"[..], &230u64.to_le_bytes()[..]));
+    let back = read_both(&b).unwrap();
+    assert_eq!(back, m);
+    assert_eq!(format::to_vec(&back, &WriteOptions::DEFAULT).unwrap(), b);
+    // Writing an f32 model as f16 rounds every value to the nearest binary16.
+    let f32_model = gen::all_types();
+    let opts = WriteOptions::DEFAULT.with_storage(Storage::Use(RecordStorage::Half));
+    assert_eq!(format::to_vec(&f32_model, &opts).unwrap(), b);
+    // Values that do not survive rounding make the write fail with a parameter error.
+    for (size, eps, t) in [
+        ([1e-9f32, 1.0, 1.0], [1.0, 1.0], [0.0; 3]),
+        ([1.0; 3], [1.0, 1.0], [70000.0, 0.0, 0.0]),
+        ([1.0; 3], [0.49995, 1.0], [0.0; 3]),
+    ] {
+        let kind = PrimType::classify(eps[0], eps[1]);
+        let p = Primitive::new(kind, size, eps, t, [0.0; 3]).unwrap();
+        let e = format::to_vec(&Model::new(vec![p]), &opts).unwrap_err();
+        assert_eq!(e.kind_name(), "parameter", "{e}");
+    }
+}
+
+#[test]
 fn json_rejects_unknown_members_and_repeated_keys() {
     let ok = json::to_string(&gen::two_primitives());
     assert!(json::from_slice(ok.as_bytes(), &ReadOptions::DEFAULT).is_ok());
-    let bad = ok.replace("\"compressed\": false,", "\"compressed\": false, \"extra\": 1,");
+    let bad = ok.replace("\"records\": \"plain\",", "\"records\": \"plain\", \"extra\": 1,");
     let e = json::from_slice(bad.as_bytes(), &ReadOptions::DEFAULT).unwrap_err();
     assert_eq!((e.kind_name(), e.section()), ("format", Some("§11")));
     let dup = ok.replace(
-        "\"compressed\": false,",
-        "\"compressed\": false, \"metadata\": {\"units\": \"m\", \"units\": \"mm\"},",
+        "\"records\": \"plain\",",
+        "\"records\": \"plain\", \"metadata\": {\"units\": \"m\", \"units\": \"mm\"},",
     );
     assert!(json::from_slice(dup.as_bytes(), &ReadOptions::DEFAULT).is_err());
     let v2 = ok.replace("\"1.0\"", "\"2.0\"");

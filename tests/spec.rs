@@ -146,7 +146,7 @@ fn s8_9_chunk_set() {
     );
 }
 
-// spec §8.10: "Every f32 field of a record MUST be finite (not NaN, not ±∞)."
+// spec §8.10: "Every real field of a record (f32, or f16 in `RECH`) MUST be finite (not NaN, not ±∞)."
 #[test]
 fn s8_10_finite() {
     rule("§8.10");
@@ -176,13 +176,13 @@ fn s8_14_type_code() {
     rule("§8.14");
 }
 
-// spec §8.15: "`RECS` MUST hold exactly `primitive_count` · `record_size` bytes; `RECZ` MUST be a complete zlib stream that inflates to exactly that many bytes and ends at the end of the chunk."
+// spec §8.15: "`RECS` MUST hold exactly `primitive_count` · `record_size` bytes; `RECZ` MUST be a complete zlib stream that inflates to exactly that many bytes and ends at the end of the chunk; `RECH` MUST hold exactly `primitive_count` · 23 bytes."
 #[test]
 fn s8_15_record_data_size() {
     rule("§8.15");
     // Trailing bytes after a complete zlib stream are refused too.
     let mut m = gen::two_primitives();
-    m.set_compressed(true);
+    m.set_storage(prim::model::RecordStorage::Deflate);
     let b = format::to_vec(&m, &WriteOptions::DEFAULT).unwrap();
     let mut z = b[68..].to_vec();
     z.push(0);
@@ -275,6 +275,19 @@ fn s3_3_chunk_order_is_free() {
     );
     let m = format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap();
     assert_eq!((m.name(0), m.name(1)), (Some("box"), None));
+}
+
+// spec §7.4: "each binary16 value converts exactly to an f32 ... writing it again gives the same bytes."
+#[test]
+fn s7_4_half_precision_profile() {
+    let b = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/valid/metadata-f16.prim")).unwrap();
+    assert_eq!(&b[40..44], b"RECH");
+    // Record 0 starts at 40 + 2·28 = 96: type 1, then a = 1.0 as binary16 (00 3C).
+    assert_eq!(&b[96..99], &[1, 0x00, 0x3C]);
+    let m = format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap();
+    // ε = 0.1 is stored as the nearest binary16, 0.0999755859375.
+    assert_eq!(m.primitives()[0].eps(), [0.099_975_586, 0.099_975_586]);
+    assert_eq!(format::to_vec(&m, &WriteOptions::DEFAULT).unwrap(), b);
 }
 
 // spec §1.3: "The CRC of the ASCII bytes `123456789` is 0xCBF43926."

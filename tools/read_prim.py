@@ -29,7 +29,9 @@ TYPE_NAMES = [  # §4.2
     "superquadric", "cuboid", "superelliptic_cylinder", "star_prism", "rectangular_dome",
     "superellipsoid", "round_star", "pinched_rectangle", "pinched_ellipse", "star",
 ]
-REQUIRED = {b"RECS": True, b"RECZ": True, b"META": False, b"NAME": False}  # §3.2
+REQUIRED = {b"RECS": True, b"RECZ": True, b"RECH": True, b"META": False, b"NAME": False}  # §3.2
+RECORDS = {b"RECS": "plain", b"RECZ": "deflate", b"RECH": "f16"}  # §3.2, §11
+HALF_RECORD_SIZE = 23  # §7.4
 KEY_RE = re.compile(rb"^[A-Za-z0-9._-]{1,255}$")  # §7.2
 JSON_NUMBER = re.compile(r"^-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?$")  # §8.18
 
@@ -47,18 +49,19 @@ def f32_class(e):
     return 0 if e < 0.5 else (1 if e <= 2.0 else 2)
 
 
-def check_record(values, at):
+def check_record(values, at, half=False):
     """§8.10-§8.14 on one record's 12 values; `at` is the record's file offset. Returns findings."""
     code, floats = values[0], values[1:]
     found = []
+    width = 2 if half else 4  # §4.1 f32 fields, §7.4 f16 fields
     if code > 9:
         found.append(Invalid("§8.14", at, f"type code {code} is not 0-9"))
     for i, v in enumerate(floats):
         if not math.isfinite(v):
-            found.append(Invalid("§8.10", at + 1 + 4 * i, f"value {v} is not finite"))
+            found.append(Invalid("§8.10", at + 1 + width * i, f"value {v} is not finite"))
     for i in range(3):
         if math.isfinite(floats[i]) and floats[i] <= 0:
-            found.append(Invalid("§8.11", at + 1 + 4 * i, "semi-axis not positive"))
+            found.append(Invalid("§8.11", at + 1 + width * i, "semi-axis not positive"))
     for i in range(2):
         e = floats[3 + i]
         if not math.isfinite(e):
@@ -66,12 +69,12 @@ def check_record(values, at):
         # The bounds are f32 constants: compare as f32 (0.001 is not exact).
         lo = struct.unpack("<f", struct.pack("<f", EPS_MIN))[0]
         if not (lo <= e <= EPS_MAX):
-            found.append(Invalid("§8.12", at + 13 + 4 * i, f"eps{i + 1} = {e} outside bounds"))
+            found.append(Invalid("§8.12", at + 1 + width * (3 + i), f"eps{i + 1} = {e} outside bounds"))
         elif 1 <= code <= 9:
             z_class, xy_class = (code - 1) // 3, (code - 1) % 3  # §5.3
             want = z_class if i == 0 else xy_class
             if f32_class(e) != want:
-                found.append(Invalid("§8.13", at + 13 + 4 * i, f"eps{i + 1} = {e} not in the type's class"))
+                found.append(Invalid("§8.13", at + 1 + width * (3 + i), f"eps{i + 1} = {e} not in the type's class"))
     return found
 
 
@@ -145,7 +148,7 @@ def read(data):
             continue
         if REQUIRED[tag] != required:
             raise Invalid("§8.9", at + 4, f"chunk {tag!r} has the wrong required bit")
-        kind = b"REC" if tag in (b"RECS", b"RECZ") else tag
+        kind = b"REC" if tag in RECORDS else tag
         if kind in seen:
             raise Invalid("§8.9", at, f"chunk {tag!r} repeated")
         seen.add(kind)
@@ -157,16 +160,18 @@ def read(data):
     for at, tag, required, offset, length, crc in chunks:
         if zlib.crc32(data[offset : offset + length]) != crc:
             findings.append(Invalid("§8.8", offset, f"chunk {tag!r} crc mismatch"))
-    records, metadata, names, compressed = [], {}, [None] * count, False
+    records, metadata, names, storage = [], {}, [None] * count, None
     for at, tag, required, offset, length, crc in chunks:
         body = data[offset : offset + length]
-        if tag in (b"RECS", b"RECZ"):
+        if tag in RECORDS:
+            storage = RECORDS[tag]
             compressed = tag == b"RECZ"
-            want = count * record_size
+            stride = HALF_RECORD_SIZE if tag == b"RECH" else record_size
+            want = count * stride
             raw = None
-            if tag == b"RECS":
+            if tag != b"RECZ":
                 if length != want:
-                    findings.append(Invalid("§8.15", at + 16, "RECS length != count * record_size"))
+                    findings.append(Invalid("§8.15", at + 16, f"{tag!r} length != count * record size"))
                 else:
                     raw = body
             else:
@@ -181,9 +186,9 @@ def read(data):
                     raw = None
             if raw is not None:
                 for i in range(count):
-                    values = struct.unpack_from("<B11f", raw, i * record_size)
-                    rec_at = (offset if compressed else offset + i * record_size)
-                    problems = check_record(values, rec_at)
+                    values = struct.unpack_from("<B11e" if tag == b"RECH" else "<B11f", raw, i * stride)
+                    rec_at = offset if compressed else offset + i * stride
+                    problems = check_record(values, rec_at, half=tag == b"RECH")
                     if compressed:
                         for p in problems:
                             p.byte = offset
@@ -207,7 +212,7 @@ def read(data):
     return {
         "bytes": n,
         "version": f"{major}.{minor}",
-        "compressed": compressed,
+        "records": storage,
         "primitive_count": count,
         "counts": counts,
         "bounding_box": {"min": lo, "max": hi} if records else None,

@@ -2,19 +2,22 @@
 //! `.prim` ↔ `.prim.json`; mesh branches join the one `match` in [`run`].
 
 use super::EXIT_ERROR;
-use prim::io::{read_model, write_model, Compression, FileFormat, WriteOptions};
+use prim::io::{read_model, write_model, FileFormat, Storage, WriteOptions};
+use prim::model::RecordStorage;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Record storage for a written `.prim` file.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Storage {
-    /// As the input was stored (plain or compressed).
+pub enum Records {
+    /// As the input was stored.
     Keep,
-    /// Plain records (`RECS`).
+    /// Plain f32 records (`RECS`).
     Plain,
     /// Deflate-compressed records (`RECZ`).
     Deflate,
+    /// Half-precision records (`RECH`, lossy: rounds to binary16).
+    F16,
 }
 
 /// Arguments of `prim convert`.
@@ -25,27 +28,24 @@ pub struct Args {
     /// Output file; its format comes from the extension.
     output: PathBuf,
     /// Record storage of a `.prim` / `.prim.json` output.
-    #[arg(long, value_enum, default_value_t = Storage::Keep)]
-    records: Storage,
+    #[arg(long, value_enum, default_value_t = Records::Keep)]
+    records: Records,
 }
 
 /// Runs `prim convert`; an unsupported pair of formats exits 2.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let from = FileFormat::from_path(&args.input);
     let to = FileFormat::from_path(&args.output);
-    let compression = match args.records {
-        Storage::Keep => Compression::AsModel,
-        Storage::Plain => Compression::Plain,
-        Storage::Deflate => Compression::Deflate,
+    let storage = match args.records {
+        Records::Keep => Storage::AsModel,
+        Records::Plain => Storage::Use(RecordStorage::Plain),
+        Records::Deflate => Storage::Use(RecordStorage::Deflate),
+        Records::F16 => Storage::Use(RecordStorage::Half),
     };
     match (from, to) {
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(FileFormat::Prim | FileFormat::PrimJson)) => {
             let model = read_model(&args.input)?;
-            write_model(
-                &args.output,
-                &model,
-                &WriteOptions::DEFAULT.with_compression(compression),
-            )?;
+            write_model(&args.output, &model, &WriteOptions::DEFAULT.with_storage(storage))?;
             Ok(ExitCode::SUCCESS)
         }
         (from, to) => {

@@ -3,7 +3,7 @@
 use super::EXIT_OK;
 use anyhow::Context;
 use prim::io::{read_model, FileFormat};
-use prim::model::{Model, PrimType};
+use prim::model::{Model, PrimType, RecordStorage};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -30,7 +30,7 @@ pub fn summary(model: &Model, bytes: u64) -> serde_json::Value {
     serde_json::json!({
         "bytes": bytes,
         "version": format!("{}.{}", prim::format::VERSION_MAJOR, prim::format::VERSION_MINOR),
-        "compressed": model.compressed(),
+        "records": model.storage().name(),
         "primitive_count": model.len(),
         "counts": counts,
         "bounding_box": bbox,
@@ -56,14 +56,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         _ => ".prim",
     };
     println!(
-        "{}: {bytes} bytes, {kind} {}.{}, {} records",
+        "{}: {bytes} bytes, {kind} {}.{}, records {}",
         args.file.display(),
         prim::format::VERSION_MAJOR,
         prim::format::VERSION_MINOR,
-        if model.compressed() {
-            "deflate-compressed"
-        } else {
-            "plain"
+        match model.storage() {
+            RecordStorage::Plain => "plain (RECS)",
+            RecordStorage::Deflate => "deflate-compressed (RECZ)",
+            _ => "half precision (RECH)",
         }
     );
     println!("primitives: {}", model.len());

@@ -24,6 +24,8 @@ pub const FLAG_REQUIRED: u32 = 1;
 pub const TAG_RECS: [u8; 4] = *b"RECS";
 /// §7.1: tag of the deflate-compressed record chunk (required).
 pub const TAG_RECZ: [u8; 4] = *b"RECZ";
+/// §7.4: tag of the half-precision record chunk (required).
+pub const TAG_RECH: [u8; 4] = *b"RECH";
 /// §7.2: tag of the metadata chunk (optional).
 pub const TAG_META: [u8; 4] = *b"META";
 /// §7.3: tag of the per-primitive names chunk (optional).
@@ -36,6 +38,8 @@ pub enum ChunkKind {
     Records,
     /// `RECZ`: the primitive records, zlib/deflate-compressed (§7.1).
     CompressedRecords,
+    /// `RECH`: the primitive records in half precision (§7.4).
+    HalfRecords,
     /// `META`: metadata key/values (§7.2).
     Metadata,
     /// `NAME`: per-primitive names (§7.3).
@@ -50,6 +54,7 @@ impl ChunkKind {
         match &tag {
             b"RECS" => ChunkKind::Records,
             b"RECZ" => ChunkKind::CompressedRecords,
+            b"RECH" => ChunkKind::HalfRecords,
             b"META" => ChunkKind::Metadata,
             b"NAME" => ChunkKind::Names,
             _ => ChunkKind::Unknown(tag),
@@ -60,15 +65,23 @@ impl ChunkKind {
         match self {
             ChunkKind::Records => TAG_RECS,
             ChunkKind::CompressedRecords => TAG_RECZ,
+            ChunkKind::HalfRecords => TAG_RECH,
             ChunkKind::Metadata => TAG_META,
             ChunkKind::Names => TAG_NAME,
             ChunkKind::Unknown(t) => t,
         }
     }
+    /// Whether it is one of the record chunks (`RECS`, `RECZ`, `RECH`).
+    pub fn is_records(self) -> bool {
+        matches!(
+            self,
+            ChunkKind::Records | ChunkKind::CompressedRecords | ChunkKind::HalfRecords
+        )
+    }
     /// Whether spec §3.2 defines the kind as required; `None` for unknown tags.
     pub fn defined_required(self) -> Option<bool> {
         match self {
-            ChunkKind::Records | ChunkKind::CompressedRecords => Some(true),
+            ChunkKind::Records | ChunkKind::CompressedRecords | ChunkKind::HalfRecords => Some(true),
             ChunkKind::Metadata | ChunkKind::Names => Some(false),
             ChunkKind::Unknown(_) => None,
         }
@@ -220,7 +233,7 @@ pub fn parse_table(bytes: &[u8], header: &Header) -> Result<Vec<ChunkEntry>> {
     Ok(entries)
 }
 
-/// §8.9: exactly one record chunk (`RECS` or `RECZ`); each known tag at most
+/// §8.9: exactly one record chunk (`RECS`, `RECZ` or `RECH`); each known tag at most
 /// once and with the `required` bit §3.2 defines for it; no unknown chunk
 /// marked required.
 fn check_chunk_set(entries: &[ChunkEntry]) -> Result<()> {
@@ -251,8 +264,7 @@ fn check_chunk_set(entries: &[ChunkEntry]) -> Result<()> {
             }
             Some(_) => {}
         }
-        let is_records = |k: &ChunkKind| matches!(k, ChunkKind::Records | ChunkKind::CompressedRecords);
-        if seen.contains(&kind) || (is_records(&kind) && seen.iter().any(is_records)) {
+        if seen.contains(&kind) || (kind.is_records() && seen.iter().any(|k| k.is_records())) {
             return Err(Error::format(
                 Position::byte(e.entry_offset),
                 Some("§8.9"),
@@ -264,14 +276,11 @@ fn check_chunk_set(entries: &[ChunkEntry]) -> Result<()> {
         }
         seen.push(kind);
     }
-    if !seen
-        .iter()
-        .any(|k| matches!(k, ChunkKind::Records | ChunkKind::CompressedRecords))
-    {
+    if !seen.iter().any(|k| k.is_records()) {
         return Err(Error::format(
             Position::byte(HEADER_SIZE as u64),
             Some("§8.9"),
-            "the file has no record chunk (RECS or RECZ)",
+            "the file has no record chunk (RECS, RECZ or RECH)",
         ));
     }
     Ok(())

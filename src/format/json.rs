@@ -4,7 +4,7 @@
 //! {
 //!   "format": "prim",
 //!   "version": "1.0",
-//!   "compressed": false,
+//!   "records": "plain",
 //!   "metadata": {
 //!     "units": "m"
 //!   },
@@ -22,7 +22,7 @@ use super::header::check_version;
 use super::{read_bounded, ReadOptions};
 use crate::error::{Error, Position, Report, Result};
 use crate::limits::Limits;
-use crate::model::{metadata_entry_problem, name_problem, Model, PrimType, RawPrimitive};
+use crate::model::{metadata_entry_problem, name_problem, Model, PrimType, RawPrimitive, RecordStorage};
 use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -37,7 +37,7 @@ pub const FORMAT_NAME: &str = "prim";
 struct Doc {
     format: String,
     version: String,
-    compressed: bool,
+    records: String,
     #[serde(default, deserialize_with = "unique_map")]
     metadata: BTreeMap<String, String>,
     primitives: Vec<Prim>,
@@ -105,7 +105,7 @@ pub fn to_string(model: &Model) -> String {
         super::VERSION_MAJOR,
         super::VERSION_MINOR
     );
-    let _ = writeln!(o, "  \"compressed\": {},", model.compressed());
+    let _ = writeln!(o, "  \"records\": \"{}\",", model.storage().name());
     if !model.metadata().is_empty() {
         o.push_str("  \"metadata\": {\n");
         let n = model.metadata().len();
@@ -174,6 +174,16 @@ pub fn from_slice(bytes: &[u8], opts: &ReadOptions) -> Result<Model> {
         ));
     };
     check_version(major, minor, Position::default())?;
+    let Some(storage) = RecordStorage::from_name(&doc.records) else {
+        return Err(Error::format(
+            Position::default(),
+            Some("§11"),
+            format!(
+                "\"records\" is {:?}, expected \"plain\", \"deflate\" or \"f16\"",
+                doc.records
+            ),
+        ));
+    };
     Limits::check(
         Position::default(),
         "primitive count (spec §8.6)",
@@ -224,5 +234,5 @@ pub fn from_slice(bytes: &[u8], opts: &ReadOptions) -> Result<Model> {
     if !report.is_empty() {
         return Err(report.into());
     }
-    Model::from_parts(primitives, names, doc.metadata, doc.compressed)
+    Model::from_parts(primitives, names, doc.metadata, storage)
 }

@@ -1,7 +1,7 @@
 //! The `.prim` codec: bytes ↔ [`Model`], exactly as `spec/prim-format.md`
 //! defines them. One file per spec section: [`header`] (§2), [`chunk`] (§3),
 //! [`record`] (§4), [`compressed`] (§7.1), [`metadata`] (§7.2), [`names`]
-//! (§7.3), [`json`] (§11).
+//! (§7.3), [`half`] (§7.4), [`json`] (§11).
 //!
 //! Reading: [`from_bytes`] and [`from_reader`] share one code path
 //! (`from_reader` reads the input, bounded by [`Limits::max_alloc`], and
@@ -32,6 +32,7 @@
 
 pub mod chunk;
 pub mod compressed;
+pub mod half;
 pub mod header;
 pub mod json;
 pub mod metadata;
@@ -40,7 +41,7 @@ pub mod record;
 
 use crate::error::{Error, ErrorKind, Finding, Position, Report, Result};
 use crate::limits::Limits;
-use crate::model::Model;
+use crate::model::{Model, RecordStorage};
 use chunk::{ChunkEntry, ChunkKind};
 use header::{Header, RECORD_SIZE};
 use record::RECORD_LEN;
@@ -80,43 +81,40 @@ impl Default for ReadOptions {
     }
 }
 
-/// How the records are stored (spec §3.2, §7.1).
+/// How to store the records (spec §3.2, §7.1, §7.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
-pub enum Compression {
-    /// As the model records it ([`Model::compressed`]): what it was read
+pub enum Storage {
+    /// As the model records it ([`Model::storage`]): what it was read
     /// with, so that a file read and written again is byte-identical.
     AsModel,
-    /// Plain records (`RECS`).
-    Plain,
-    /// Deflate-compressed records (`RECZ`, zlib level 9).
-    Deflate,
+    /// Exactly this storage.
+    Use(RecordStorage),
 }
 
 /// How to write a `.prim` file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub struct WriteOptions {
-    /// Record storage. Default: [`Compression::AsModel`].
-    pub compression: Compression,
+    /// Record storage. Default: [`Storage::AsModel`].
+    pub storage: Storage,
 }
 
 impl WriteOptions {
     /// The default options.
     pub const DEFAULT: WriteOptions = WriteOptions {
-        compression: Compression::AsModel,
+        storage: Storage::AsModel,
     };
-    /// Sets [`WriteOptions::compression`].
-    pub const fn with_compression(mut self, compression: Compression) -> Self {
-        self.compression = compression;
+    /// Sets [`WriteOptions::storage`].
+    pub const fn with_storage(mut self, storage: Storage) -> Self {
+        self.storage = storage;
         self
     }
-    /// Whether `model` is written with compressed records under these options.
-    pub fn compresses(&self, model: &Model) -> bool {
-        match self.compression {
-            Compression::AsModel => model.compressed(),
-            Compression::Plain => false,
-            Compression::Deflate => true,
+    /// The record storage `model` is written with under these options.
+    pub fn storage_for(&self, model: &Model) -> RecordStorage {
+        match self.storage {
+            Storage::AsModel => model.storage(),
+            Storage::Use(s) => s,
         }
     }
 }
@@ -229,14 +227,18 @@ fn decode(bytes: &[u8], opts: &ReadOptions) -> Result<(Option<Model>, Report)> {
         }
     }
     let mut primitives = Vec::new();
-    let mut compressed = false;
+    let mut storage = RecordStorage::Plain;
     let mut metadata = Default::default();
     let mut names = None;
     for e in &entries {
         let data = chunk_data(bytes, e);
         match e.kind() {
-            ChunkKind::Records | ChunkKind::CompressedRecords => {
-                compressed = e.kind() == ChunkKind::CompressedRecords;
+            ChunkKind::Records | ChunkKind::CompressedRecords | ChunkKind::HalfRecords => {
+                storage = match e.kind() {
+                    ChunkKind::CompressedRecords => RecordStorage::Deflate,
+                    ChunkKind::HalfRecords => RecordStorage::Half,
+                    _ => RecordStorage::Plain,
+                };
                 primitives = decode_records(data, e, &header, &mut report);
             }
             ChunkKind::Metadata => metadata = metadata::decode(data, e.offset, &mut report),
@@ -249,7 +251,7 @@ fn decode(bytes: &[u8], opts: &ReadOptions) -> Result<(Option<Model>, Report)> {
         return Ok((None, report));
     }
     let names = names.unwrap_or_else(|| vec![None; primitives.len()]);
-    let model = Model::from_parts(primitives, names, metadata, compressed)?;
+    let model = Model::from_parts(primitives, names, metadata, storage)?;
     Ok((Some(model), report))
 }
 
@@ -259,11 +261,17 @@ fn chunk_data<'a>(bytes: &'a [u8], e: &ChunkEntry) -> &'a [u8] {
     &bytes[e.offset as usize..(e.offset + e.length) as usize]
 }
 
-/// Decodes and validates the records of a `RECS` or `RECZ` chunk (§8.15,
-/// §8.10–§8.14), pushing a finding per broken rule.
+/// Decodes and validates the records of a `RECS`, `RECZ` or `RECH` chunk
+/// (§8.15, §8.10–§8.14), pushing a finding per broken rule.
 fn decode_records(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Report) -> Vec<crate::model::Primitive> {
-    let stride = header.record_size as usize;
-    // Header::parse checked primitive_count × record_size against max_alloc.
+    let half = e.kind() == ChunkKind::HalfRecords;
+    // §7.4: half records have their own fixed size; record_size is for RECS / RECZ.
+    let stride = if half {
+        half::HALF_RECORD_LEN
+    } else {
+        header.record_size as usize
+    };
+    // Header::parse checked primitive_count × record_size (>= stride) against max_alloc.
     let expected = header.primitive_count.saturating_mul(stride as u64);
     let compressed = e.kind() == ChunkKind::CompressedRecords;
     let inflated;
@@ -283,8 +291,11 @@ fn decode_records(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Rep
             Position::byte(e.entry_offset + 16),
             "§8.15",
             format!(
-                "RECS chunk has {} bytes, but primitive_count × record_size = {} × {stride} = {expected}",
-                e.length, header.primitive_count
+                "{} chunk has {} bytes, but primitive_count × {} = {} × {stride} = {expected}",
+                chunk::tag_text(e.tag),
+                e.length,
+                if half { "23" } else { "record_size" },
+                header.primitive_count
             ),
         );
         return Vec::new();
@@ -293,9 +304,15 @@ fn decode_records(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Rep
     };
     let mut out = Vec::new();
     for (i, rec) in raw.chunks_exact(stride).enumerate() {
-        let mut fixed = [0u8; RECORD_LEN];
-        fixed.copy_from_slice(&rec[..RECORD_LEN]);
-        let p = record::decode(&fixed);
+        let p = if half {
+            let mut fixed = [0u8; half::HALF_RECORD_LEN];
+            fixed.copy_from_slice(rec);
+            half::decode(&fixed)
+        } else {
+            let mut fixed = [0u8; RECORD_LEN];
+            fixed.copy_from_slice(&rec[..RECORD_LEN]);
+            record::decode(&fixed)
+        };
         let findings = p.findings();
         if findings.is_empty() {
             match p.validate() {
@@ -311,6 +328,8 @@ fn decode_records(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Rep
                     e.offset,
                     format!(" (byte {} of the inflated records)", rec_start + f.field.offset()),
                 )
+            } else if half {
+                (e.offset + rec_start + half::field_offset(f.field), String::new())
             } else {
                 (e.offset + rec_start + f.field.offset(), String::new())
             };
@@ -326,16 +345,21 @@ fn decode_records(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Rep
 
 /// Encodes `model` canonically (spec §9.3) into a new buffer.
 pub fn to_vec(model: &Model, opts: &WriteOptions) -> Result<Vec<u8>> {
+    let storage = opts.storage_for(model);
     let mut records = Vec::new();
-    for p in model.primitives() {
-        record::encode(&p.raw(), &mut records);
+    for (i, p) in model.primitives().iter().enumerate() {
+        if storage == RecordStorage::Half {
+            half::encode(&half::quantize(i, p)?, &mut records);
+        } else {
+            record::encode(&p.raw(), &mut records);
+        }
     }
     let mut chunks: Vec<(ChunkKind, Vec<u8>)> = Vec::new();
-    if opts.compresses(model) {
-        chunks.push((ChunkKind::CompressedRecords, compressed::compress(&records)?));
-    } else {
-        chunks.push((ChunkKind::Records, records));
-    }
+    chunks.push(match storage {
+        RecordStorage::Deflate => (ChunkKind::CompressedRecords, compressed::compress(&records)?),
+        RecordStorage::Half => (ChunkKind::HalfRecords, records),
+        _ => (ChunkKind::Records, records),
+    });
     if !model.metadata().is_empty() {
         chunks.push((ChunkKind::Metadata, metadata::encode(model.metadata())));
     }

@@ -14,7 +14,7 @@ pub mod stl;
 pub use atomic::atomic_write;
 pub use prim::{read_model, read_model_with, write_model};
 
-pub use crate::format::{Compression, ReadOptions, WriteOptions};
+pub use crate::format::{ReadOptions, Storage, WriteOptions};
 
 use std::path::Path;
 

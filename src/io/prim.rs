@@ -45,7 +45,7 @@ pub fn write_model(path: &Path, model: &Model, opts: &WriteOptions) -> Result<()
         _ => {
             // The JSON form records the storage choice (§11) so it converts back identically.
             let mut m = model.clone();
-            m.set_compressed(opts.compresses(model));
+            m.set_storage(opts.storage_for(model));
             json::to_string(&m).into_bytes()
         }
     };

@@ -124,6 +124,37 @@ pub fn name_problem(name: &str) -> Option<String> {
     (name.len() > MAX_NAME_BYTES).then(|| format!("name has {} bytes, more than {MAX_NAME_BYTES}", name.len()))
 }
 
+/// How a file stores its primitive records (spec §3.2, §7.1, §7.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[non_exhaustive]
+pub enum RecordStorage {
+    /// `RECS`: 45-byte f32 records (§4).
+    #[default]
+    Plain,
+    /// `RECZ`: the same records, deflate-compressed (§7.1).
+    Deflate,
+    /// `RECH`: 23-byte records of IEEE 754 binary16 values, the archival
+    /// profile (§7.4). Writing rounds every value to the nearest binary16.
+    Half,
+}
+
+impl RecordStorage {
+    /// All storages, in the order of their JSON names.
+    pub const ALL: [RecordStorage; 3] = [RecordStorage::Plain, RecordStorage::Deflate, RecordStorage::Half];
+    /// The name used in the JSON form (§11) and reports: `plain`, `deflate`, `f16`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RecordStorage::Plain => "plain",
+            RecordStorage::Deflate => "deflate",
+            RecordStorage::Half => "f16",
+        }
+    }
+    /// The storage whose [`RecordStorage::name`] is `name`.
+    pub fn from_name(name: &str) -> Option<RecordStorage> {
+        RecordStorage::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
 /// A `.prim` document: primitives in file order, an optional name per
 /// primitive, metadata key/values in canonical (byte-wise ascending key)
 /// order, and the storage choice the file was read with or will be written
@@ -148,19 +179,19 @@ pub struct Model {
     // Same length as `primitives`; `None` = no name (stored as an empty name, §7.3).
     names: Vec<Option<String>>,
     metadata: BTreeMap<String, String>,
-    compressed: bool,
+    storage: RecordStorage,
 }
 
 impl Model {
     /// A model of these primitives, with no names, no metadata, stored
-    /// uncompressed.
+    /// plain ([`RecordStorage::Plain`]).
     pub fn new(primitives: Vec<Primitive>) -> Model {
         let names = vec![None; primitives.len()];
         Model {
             primitives,
             names,
             metadata: BTreeMap::new(),
-            compressed: false,
+            storage: RecordStorage::Plain,
         }
     }
     /// The primitives, in file order.
@@ -234,14 +265,14 @@ impl Model {
     pub fn remove_metadata(&mut self, key: &str) -> Option<String> {
         self.metadata.remove(key)
     }
-    /// Whether the records are (to be) stored deflate-compressed (`RECZ`,
-    /// spec §7.1) rather than plain (`RECS`, §3.2).
-    pub fn compressed(&self) -> bool {
-        self.compressed
+    /// How the records were read, or are to be written: plain (`RECS`),
+    /// deflate-compressed (`RECZ`, spec §7.1) or half precision (`RECH`, §7.4).
+    pub fn storage(&self) -> RecordStorage {
+        self.storage
     }
-    /// Chooses compressed (`RECZ`) or plain (`RECS`) record storage.
-    pub fn set_compressed(&mut self, compressed: bool) {
-        self.compressed = compressed;
+    /// Chooses the record storage.
+    pub fn set_storage(&mut self, storage: RecordStorage) {
+        self.storage = storage;
     }
     /// Number of primitives of each type, indexed by type code (spec §4.2).
     pub fn count_by_type(&self) -> [usize; 10] {
@@ -270,7 +301,7 @@ impl Model {
         primitives: Vec<Primitive>,
         names: Vec<Option<String>>,
         metadata: BTreeMap<String, String>,
-        compressed: bool,
+        storage: RecordStorage,
     ) -> Result<Model> {
         if names.len() != primitives.len() {
             return Err(Error::internal("names and primitives differ in length"));
@@ -279,7 +310,7 @@ impl Model {
             primitives,
             names,
             metadata,
-            compressed,
+            storage,
         })
     }
     /// All names in primitive order (`None` = unnamed).

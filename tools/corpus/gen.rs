@@ -8,13 +8,13 @@
 #![allow(dead_code)]
 
 use prim::format::crc32;
-use prim::model::{Model, PrimType, Primitive};
+use prim::model::{Model, PrimType, Primitive, RecordStorage};
 
 /// A golden file: a model and its file name (without extension).
 pub struct Valid {
     /// File stem; the corpus holds `<stem>.prim` and `<stem>.prim.json`.
     pub stem: &'static str,
-    /// The model; its `compressed()` flag decides the record chunk.
+    /// The model; its `storage()` decides the record chunk.
     pub model: Model,
 }
 
@@ -111,8 +111,36 @@ fn with_metadata(mut m: Model) -> Model {
 }
 
 fn compressed(mut m: Model) -> Model {
-    m.set_compressed(true);
+    m.set_storage(RecordStorage::Deflate);
     m
+}
+
+/// `m` with every value rounded to the nearest binary16 and `RECH` storage.
+pub fn halved(m: Model) -> Model {
+    let h = |v: f32| half::f16::from_f32(v).to_f32();
+    let mut out = Model::new(
+        m.primitives()
+            .iter()
+            .map(|p| {
+                Primitive::new(
+                    p.kind(),
+                    p.size().map(h),
+                    p.eps().map(h),
+                    p.translation().map(h),
+                    p.rotation().map(h),
+                )
+                .unwrap()
+            })
+            .collect(),
+    );
+    for (i, n) in m.names().enumerate() {
+        out.set_name(i, n.unwrap_or("")).unwrap();
+    }
+    for (k, v) in m.metadata() {
+        out.set_metadata(k.as_str(), v.as_str()).unwrap();
+    }
+    out.set_storage(RecordStorage::Half);
+    out
 }
 
 /// Every golden file.
@@ -145,6 +173,14 @@ pub fn valid() -> Vec<Valid> {
         Valid {
             stem: "empty-compressed",
             model: compressed(Model::new(Vec::new())),
+        },
+        Valid {
+            stem: "all-types-f16",
+            model: halved(all_types()),
+        },
+        Valid {
+            stem: "metadata-f16",
+            model: halved(with_metadata(two_primitives())),
         },
     ]
 }
@@ -260,6 +296,45 @@ pub fn two_records() -> Vec<u8> {
         ],
     ));
     r
+}
+
+/// One 23-byte half-precision record (§7.4) from raw values.
+pub fn half_record(type_code: u8, v: [f32; 11]) -> Vec<u8> {
+    let mut r = vec![type_code];
+    for x in v {
+        r.extend_from_slice(&half::f16::from_f32(x).to_le_bytes());
+    }
+    r
+}
+
+/// The two records of [`two_primitives`] in half precision.
+pub fn two_half_records() -> Vec<u8> {
+    let mut r = half_record(1, [1.0, 0.5, 0.25, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    r.extend(half_record(
+        5,
+        [
+            0.5,
+            0.5,
+            0.5,
+            1.0,
+            1.0,
+            0.0,
+            0.0,
+            1.0,
+            0.0,
+            0.0,
+            std::f32::consts::FRAC_PI_4,
+        ],
+    ));
+    r
+}
+
+fn rech(data: Vec<u8>) -> Chunk {
+    Chunk {
+        tag: *b"RECH",
+        flags: 1,
+        data,
+    }
 }
 
 fn recs(data: Vec<u8>) -> Chunk {
@@ -558,6 +633,32 @@ pub fn invalid() -> Vec<Invalid> {
         REC0,
     );
 
+    push(
+        "s8_15-rech-short.prim",
+        two(vec![rech(two_half_records()[..23].to_vec())]),
+        "validation",
+        "§8.15",
+        40 + 16,
+    );
+    let mut r = two_half_records();
+    r[11..13].copy_from_slice(&half::f16::INFINITY.to_le_bytes());
+    push(
+        "s8_10-rech-infinite-translation.prim",
+        two(vec![rech(r)]),
+        "validation",
+        "§8.10",
+        REC0 + 11,
+    );
+    let mut r = two_half_records();
+    r[23 + 5..23 + 7].copy_from_slice(&half::f16::ZERO.to_le_bytes());
+    push(
+        "s8_11-rech-zero-size.prim",
+        two(vec![rech(r)]),
+        "validation",
+        "§8.11",
+        REC0 + 23 + 5,
+    );
+
     let meta_at = REC0 + 28 + 90; // data of chunk 1 in a two-chunk file
     push(
         "s8_16-keys-not-ascending.prim",
@@ -675,8 +776,8 @@ pub fn invalid_json() -> Vec<InvalidJson> {
         j(
             "s11-unknown-member.prim.json",
             edit(
-                "\"compressed\": false,",
-                "\"compressed\": false,\n  \"colour\": \"red\",",
+                "\"records\": \"plain\",",
+                "\"records\": \"plain\",\n  \"colour\": \"red\",",
             ),
             "format",
             "§11",
@@ -734,8 +835,8 @@ pub fn invalid_json() -> Vec<InvalidJson> {
         j(
             "s8_18-sha256-short.prim.json",
             edit(
-                "\"compressed\": false,",
-                "\"compressed\": false,\n  \"metadata\": {\"source.sha256\": \"abc\"},",
+                "\"records\": \"plain\",",
+                "\"records\": \"plain\",\n  \"metadata\": {\"source.sha256\": \"abc\"},",
             ),
             "validation",
             "§8.18",
