@@ -16,7 +16,7 @@ pub use atomic::atomic_write;
 pub use prim::{read_model, read_model_with, write_model};
 pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
 
-pub use crate::format::{Compression, ReadOptions, WriteOptions};
+pub use crate::format::{ReadOptions, Storage, WriteOptions};
 
 use std::path::Path;
 
