@@ -6,11 +6,13 @@
 //! so a failed run never leaves a half-written file.
 
 mod atomic;
+mod export;
 pub mod gltf;
 pub mod obj;
 pub mod stl;
 
 pub use atomic::atomic_write;
+pub use export::{export_primitives, export_primitives_as, ExportOptions, ExportSummary};
 
 use std::path::Path;
 

@@ -34,6 +34,7 @@ mod sink;
 mod tessellator;
 
 pub use options::TessOptions;
+pub(crate) use sink::vertex_id;
 pub use sink::{primitive_name, MeshBuffers, MeshSink, PrimitiveRange};
 pub use tessellator::Tessellator;
 

@@ -1,0 +1,205 @@
+//! Export of primitives to mesh files: tessellate straight into the writer
+//! of the format named by the path.
+
+use super::gltf::GltfWriter;
+use super::obj::ObjWriter;
+use super::stl::StlWriter;
+use super::{atomic_write, FileFormat};
+use crate::error::{Error, Position, Result};
+use crate::model::{PrimType, Primitive};
+use crate::tess::{MeshSink, TessOptions, Tessellator};
+use std::path::{Path, PathBuf};
+
+/// Options of [`export_primitives`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct ExportOptions {
+    /// Tessellation resolution. Default: [`TessOptions::DEFAULT`].
+    pub tess: TessOptions,
+    /// One object / node for all primitives instead of one per primitive
+    /// (OBJ: a single `o prim`; glTF: one node and one mesh `prim` with one
+    /// mesh primitive per primitive, keeping the type materials; STL has no
+    /// objects either way). Default: `false`.
+    pub merge: bool,
+    /// ASCII instead of binary STL (ignored for other formats). Default: `false`.
+    pub ascii: bool,
+}
+
+impl ExportOptions {
+    /// The default options.
+    pub const DEFAULT: ExportOptions = ExportOptions {
+        tess: TessOptions::DEFAULT,
+        merge: false,
+        ascii: false,
+    };
+    /// Sets [`ExportOptions::tess`].
+    pub const fn with_tess(mut self, tess: TessOptions) -> Self {
+        self.tess = tess;
+        self
+    }
+    /// Sets [`ExportOptions::merge`].
+    pub const fn with_merge(mut self, merge: bool) -> Self {
+        self.merge = merge;
+        self
+    }
+    /// Sets [`ExportOptions::ascii`].
+    pub const fn with_ascii(mut self, ascii: bool) -> Self {
+        self.ascii = ascii;
+        self
+    }
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions::DEFAULT
+    }
+}
+
+/// What [`export_primitives`] wrote.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct ExportSummary {
+    /// Primitives exported.
+    pub primitives: usize,
+    /// Vertices written (counting the copies that split normals at sharp edges).
+    pub vertices: u64,
+    /// Triangles written.
+    pub triangles: u64,
+    /// Files written: the mesh, and for `.gltf` its `.bin`.
+    pub files: Vec<PathBuf>,
+}
+
+/// Forwards to a sink and counts what passes.
+struct Counting<'a, S: MeshSink + ?Sized> {
+    inner: &'a mut S,
+    vertices: u64,
+    triangles: u64,
+}
+
+impl<S: MeshSink + ?Sized> MeshSink for Counting<'_, S> {
+    fn begin_primitive(&mut self, name: &str, kind: PrimType) -> Result<()> {
+        self.inner.begin_primitive(name, kind)
+    }
+    fn add_vertex(&mut self, position: [f32; 3], normal: [f32; 3]) -> Result<u32> {
+        self.vertices += 1;
+        self.inner.add_vertex(position, normal)
+    }
+    fn add_triangle(&mut self, triangle: [u32; 3]) -> Result<()> {
+        self.triangles += 1;
+        self.inner.add_triangle(triangle)
+    }
+    fn end_primitive(&mut self) -> Result<()> {
+        self.inner.end_primitive()
+    }
+    fn abort(&mut self) {
+        self.inner.abort()
+    }
+}
+
+/// Tessellates `primitives` into `sink`, returning (vertices, triangles).
+fn run<S: MeshSink + ?Sized>(primitives: &[Primitive], options: &ExportOptions, sink: &mut S) -> Result<(u64, u64)> {
+    let mut counting = Counting {
+        inner: sink,
+        vertices: 0,
+        triangles: 0,
+    };
+    Tessellator::new().tessellate_all(primitives, &options.tess, &mut counting)?;
+    Ok((counting.vertices, counting.triangles))
+}
+
+/// Writes `primitives` as a mesh file whose format is named by `path`'s
+/// extension (`.obj`, `.stl`, `.gltf`, `.glb`); see [`export_primitives_as`].
+///
+/// ```
+/// use prim::io::{export_primitives, ExportOptions};
+/// use prim::model::{PrimType, Primitive};
+/// # fn main() -> Result<(), prim::Error> {
+/// let cube = Primitive::new(PrimType::Cuboid, [1.0; 3], [0.1, 0.1], [0.0; 3], [0.0; 3])?;
+/// let dir = tempfile::tempdir()?;
+/// let summary = export_primitives(&dir.path().join("cube.glb"), &[cube], &ExportOptions::DEFAULT)?;
+/// assert_eq!(summary.triangles, 12);
+/// # Ok(())
+/// # }
+/// ```
+pub fn export_primitives(path: &Path, primitives: &[Primitive], options: &ExportOptions) -> Result<ExportSummary> {
+    let format = FileFormat::from_path(path).ok_or_else(|| {
+        Error::unsupported(
+            Position::default().with_path(path),
+            "output extension: expected .obj, .stl, .gltf or .glb",
+        )
+    })?;
+    export_primitives_as(path, format, primitives, options)
+}
+
+/// Writes `primitives` to `path` as `format`, tessellating straight into
+/// the format's writer (a [`MeshSink`]), through [`atomic_write`].
+///
+/// `.gltf` also writes the buffer beside it, named like the file with `.bin`
+/// (`model.gltf` → `model.bin`). A format that is not a mesh format is
+/// [`crate::ErrorKind::Unsupported`].
+pub fn export_primitives_as(
+    path: &Path,
+    format: FileFormat,
+    primitives: &[Primitive],
+    options: &ExportOptions,
+) -> Result<ExportSummary> {
+    options.tess.validate()?;
+    let mut counts = (0, 0);
+    let mut files = vec![path.to_path_buf()];
+    match format {
+        FileFormat::Obj => atomic_write(path, |w| {
+            let mut sink = if options.merge {
+                ObjWriter::merged(w)
+            } else {
+                ObjWriter::new(w)
+            };
+            counts = run(primitives, options, &mut sink)?;
+            sink.finish().map(|_| ())
+        })?,
+        FileFormat::Stl => atomic_write(path, |w| {
+            let mut sink = if options.ascii {
+                StlWriter::ascii(w)
+            } else {
+                StlWriter::binary(w)
+            };
+            counts = run(primitives, options, &mut sink)?;
+            sink.finish().map(|_| ())
+        })?,
+        FileFormat::Glb | FileFormat::Gltf => {
+            let mut sink = if options.merge {
+                GltfWriter::merged()
+            } else {
+                GltfWriter::new()
+            };
+            counts = run(primitives, options, &mut sink)?;
+            if format == FileFormat::Glb {
+                atomic_write(path, |w| sink.finish_glb(w))?;
+            } else {
+                let bin = path.with_extension("bin");
+                let uri = bin
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .ok_or_else(|| Error::parameter("path", format!("{} has no usable file name", path.display())))?
+                    .to_string();
+                // The buffer first, so a document never points at a missing buffer.
+                let mut json = Vec::new();
+                let mut data = Vec::new();
+                sink.finish_gltf(&mut json, &mut data, &uri)?;
+                atomic_write(&bin, |w| Ok(w.write_all(&data)?))?;
+                atomic_write(path, |w| Ok(w.write_all(&json)?))?;
+                files.push(bin);
+            }
+        }
+        other => {
+            return Err(Error::unsupported(
+                Position::default().with_path(path),
+                format!("{other:?} is not a mesh format; export writes .obj, .stl, .gltf or .glb"),
+            ))
+        }
+    }
+    Ok(ExportSummary {
+        primitives: primitives.len(),
+        vertices: counts.0,
+        triangles: counts.1,
+        files,
+    })
+}
