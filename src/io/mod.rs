@@ -6,6 +6,7 @@
 //! so a failed run never leaves a half-written file.
 
 mod atomic;
+mod export;
 pub mod gltf;
 pub mod obj;
 mod prim;
@@ -17,6 +18,7 @@ pub use prim::{read_model, read_model_with, write_model};
 pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
 
 pub use crate::format::{ReadOptions, Storage, WriteOptions};
+pub use export::{export_primitives, export_primitives_as, ExportOptions, ExportSummary};
 
 use std::path::Path;
 
