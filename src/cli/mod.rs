@@ -2,6 +2,7 @@
 //! 1 a check failed (validation, metric threshold), 2 error.
 
 mod convert;
+mod eval;
 mod info;
 mod validate;
 
@@ -28,6 +29,8 @@ enum Command {
     Convert(convert::Args),
     /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
     Tsdf(tsdf::TsdfArgs),
+    /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
+    Eval(eval::Args),
 }
 
 /// Exit code for success.
@@ -52,6 +55,7 @@ pub fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Tsdf(args) => tsdf::run(args),
+        Command::Eval(a) => eval::run(a),
     };
     match result {
         Ok(code) => code,
