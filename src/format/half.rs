@@ -18,6 +18,7 @@
 //! (a size that underflows to 0, an exponent rounded across a class
 //! boundary, a translation above 65504) makes the write fail.
 
+use super::record;
 use crate::error::{Error, Result};
 use crate::model::{Field, Primitive, RawPrimitive};
 use half::f16;
@@ -36,14 +37,7 @@ pub fn field_offset(field: Field) -> u64 {
 
 /// Decodes one 23-byte record.
 pub fn decode(b: &[u8; HALF_RECORD_LEN]) -> RawPrimitive {
-    let f = |i: usize| f16::from_le_bytes([b[1 + 2 * i], b[2 + 2 * i]]).to_f32();
-    RawPrimitive {
-        type_code: b[0],
-        size: [f(0), f(1), f(2)],
-        eps: [f(3), f(4)],
-        translation: [f(5), f(6), f(7)],
-        rotation: [f(8), f(9), f(10)],
-    }
+    record::from_values(b[0], |i| f16::from_le_bytes([b[1 + 2 * i], b[2 + 2 * i]]).to_f32())
 }
 
 /// The primitive with every value rounded to the nearest binary16, or a
@@ -51,15 +45,8 @@ pub fn decode(b: &[u8; HALF_RECORD_LEN]) -> RawPrimitive {
 /// rule of §8.10–§8.14.
 pub fn quantize(index: usize, p: &Primitive) -> Result<RawPrimitive> {
     let r = p.raw();
-    let q = |v: [f32; 3]| v.map(|x| f16::from_f32(x).to_f32());
-    let e = r.eps.map(|x| f16::from_f32(x).to_f32());
-    let raw = RawPrimitive {
-        type_code: r.type_code,
-        size: q(r.size),
-        eps: e,
-        translation: q(r.translation),
-        rotation: q(r.rotation),
-    };
+    let v: Vec<f32> = record::values(&r).collect();
+    let raw = record::from_values(r.type_code, |i| f16::from_f32(v[i]).to_f32());
     if let Some(f) = raw.findings().first() {
         return Err(Error::parameter(
             "storage",
@@ -75,7 +62,7 @@ pub fn quantize(index: usize, p: &Primitive) -> Result<RawPrimitive> {
 /// Appends the 23 bytes of a record whose values are already binary16-exact.
 pub fn encode(p: &RawPrimitive, out: &mut Vec<u8>) {
     out.push(p.type_code);
-    for v in p.size.iter().chain(&p.eps).chain(&p.translation).chain(&p.rotation) {
-        out.extend_from_slice(&f16::from_f32(*v).to_le_bytes());
+    for v in record::values(p) {
+        out.extend_from_slice(&f16::from_f32(v).to_le_bytes());
     }
 }

@@ -24,11 +24,11 @@ fn f32_at(b: &[u8], at: usize) -> f32 {
     f32::from_le_bytes(a)
 }
 
-/// Decodes the v1.0 fields of one record from its first 45 bytes.
-pub fn decode(b: &[u8; RECORD_LEN]) -> RawPrimitive {
-    let f = |i: usize| f32_at(b, 1 + 4 * i);
+/// A record from its type code and its eleven values `f(0)..f(10)` in
+/// record order (a, b, c, ε1, ε2, tx, ty, tz, rx, ry, rz; §4.1, §7.4).
+pub fn from_values(type_code: u8, f: impl Fn(usize) -> f32) -> RawPrimitive {
     RawPrimitive {
-        type_code: b[0],
+        type_code,
         size: [f(0), f(1), f(2)],
         eps: [f(3), f(4)],
         translation: [f(5), f(6), f(7)],
@@ -36,10 +36,25 @@ pub fn decode(b: &[u8; RECORD_LEN]) -> RawPrimitive {
     }
 }
 
+/// The eleven values of a record in record order (§4.1).
+pub fn values(p: &RawPrimitive) -> impl Iterator<Item = f32> + '_ {
+    p.size
+        .iter()
+        .chain(&p.eps)
+        .chain(&p.translation)
+        .chain(&p.rotation)
+        .copied()
+}
+
+/// Decodes the v1.0 fields of one record from its first 45 bytes.
+pub fn decode(b: &[u8; RECORD_LEN]) -> RawPrimitive {
+    from_values(b[0], |i| f32_at(b, 1 + 4 * i))
+}
+
 /// Appends the 45 bytes of a v1.0 record.
 pub fn encode(p: &RawPrimitive, out: &mut Vec<u8>) {
     out.push(p.type_code);
-    for v in p.size.iter().chain(&p.eps).chain(&p.translation).chain(&p.rotation) {
+    for v in values(p) {
         out.extend_from_slice(&v.to_le_bytes());
     }
 }

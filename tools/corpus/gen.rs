@@ -276,26 +276,17 @@ pub fn record(type_code: u8, v: [f32; 11]) -> Vec<u8> {
     r
 }
 
+/// The two records of [`two_primitives`], each encoded by `enc`.
+fn two_with(enc: fn(u8, [f32; 11]) -> Vec<u8>) -> Vec<u8> {
+    let pi4 = std::f32::consts::FRAC_PI_4;
+    let mut r = enc(1, [1.0, 0.5, 0.25, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    r.extend(enc(5, [0.5, 0.5, 0.5, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, pi4]));
+    r
+}
+
 /// The two records of [`two_primitives`], encoded by hand.
 pub fn two_records() -> Vec<u8> {
-    let mut r = record(1, [1.0, 0.5, 0.25, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-    r.extend(record(
-        5,
-        [
-            0.5,
-            0.5,
-            0.5,
-            1.0,
-            1.0,
-            0.0,
-            0.0,
-            1.0,
-            0.0,
-            0.0,
-            std::f32::consts::FRAC_PI_4,
-        ],
-    ));
-    r
+    two_with(record)
 }
 
 /// One 23-byte half-precision record (§7.4) from raw values.
@@ -309,24 +300,7 @@ pub fn half_record(type_code: u8, v: [f32; 11]) -> Vec<u8> {
 
 /// The two records of [`two_primitives`] in half precision.
 pub fn two_half_records() -> Vec<u8> {
-    let mut r = half_record(1, [1.0, 0.5, 0.25, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-    r.extend(half_record(
-        5,
-        [
-            0.5,
-            0.5,
-            0.5,
-            1.0,
-            1.0,
-            0.0,
-            0.0,
-            1.0,
-            0.0,
-            0.0,
-            std::f32::consts::FRAC_PI_4,
-        ],
-    ));
-    r
+    two_with(half_record)
 }
 
 fn rech(data: Vec<u8>) -> Chunk {
