@@ -122,7 +122,7 @@ fn regression_files_never_panic() {
             continue;
         }
         let bytes = std::fs::read(&path).unwrap();
-        let _ = read_both(&bytes);
+        assert!(read_both(&bytes).is_err(), "{} was accepted", path.display());
         let _ = format::validate(&bytes, &ReadOptions::DEFAULT);
         let _ = json::from_slice(&bytes, &ReadOptions::DEFAULT);
     }
