@@ -9,9 +9,15 @@ mod atomic;
 mod export;
 pub mod gltf;
 pub mod obj;
+mod prim;
+pub(crate) mod read;
 pub mod stl;
 
 pub use atomic::atomic_write;
+pub use prim::{read_model, read_model_with, write_model};
+pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
+
+pub use crate::format::{Compression, ReadOptions, WriteOptions};
 pub use export::{export_primitives, export_primitives_as, ExportOptions, ExportSummary};
 
 use std::path::Path;
