@@ -531,3 +531,62 @@ fn grid_readers_reject_bad_files() {
         "unsupported"
     );
 }
+
+// ---------------------------------------------------------------------------
+// Corpus meshes: the inside of the grid has the mesh's volume.
+
+/// For closed meshes (closed once seam vertices are merged) the signed volume
+/// by the divergence theorem is exact whatever the vertex sharing, so the
+/// voxels marked inside must add up to it (within the discretization).
+#[test]
+fn tsdf_inside_volume_matches_mesh_volume_on_corpus() {
+    let candidates = [
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/corpus"),
+    ];
+    let Some(root) = candidates.iter().map(std::path::PathBuf::from).find(|p| p.is_dir()) else {
+        eprintln!("notice: shared corpus not found; skipped");
+        return;
+    };
+    let cases = [
+        ("obj/spot.obj", 100),
+        ("obj/bunny.obj", 64),
+        ("obj/torus.obj", 64),
+        ("obj/wingnut.obj", 64),
+        ("glb/Duck.glb", 64),
+        ("stl/openscad_CSG_ascii.stl", 64),
+    ];
+    for (path, n) in cases {
+        let read = prim::io::read_mesh(&root.join(path), &Default::default()).unwrap();
+        let tsdf = compute_tsdf(&read.mesh, &TsdfOptions::DEFAULT.with_resolution(n)).unwrap();
+        let s = tsdf.normalization().scale;
+        let mesh_volume = read.mesh.signed_volume().abs() * s.powi(3);
+        let h = tsdf.spacing();
+        let grid_volume = tsdf.values().iter().filter(|&&v| v < 0.0).count() as f64 * h.powi(3);
+        // Voxel counting can err only in a shell about the surface; with
+        // cancellation the error is a small fraction of area × spacing. Faces
+        // lying exactly on a grid plane (the CSG cubes) have w = ½ there and
+        // count as inside, a bias of up to half a layer on those faces.
+        let area: f64 = (0..read.mesh.triangle_count())
+            .map(|i| {
+                let [a, b, c] = read.mesh.corners(i);
+                let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+                let n = [
+                    u[1] * v[2] - u[2] * v[1],
+                    u[2] * v[0] - u[0] * v[2],
+                    u[0] * v[1] - u[1] * v[0],
+                ];
+                0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
+            })
+            .sum::<f64>()
+            * s
+            * s;
+        let shell = (grid_volume - mesh_volume).abs() / (area * h);
+        eprintln!("{path}: grid volume {grid_volume:.5} vs mesh {mesh_volume:.5}, error = {shell:.3} × area × h");
+        assert!(
+            shell < 0.12,
+            "{path}: grid volume {grid_volume:.5} vs mesh {mesh_volume:.5} ({shell:.3} × area × h)"
+        );
+    }
+}
