@@ -308,3 +308,27 @@ fn degenerate_triangles_kept_or_dropped() {
     let drop = read_mesh_bytes(text.as_bytes(), FileFormat::Obj, None, &opts).unwrap();
     assert_eq!((drop.mesh.triangle_count(), drop.warnings.len()), (1, 1));
 }
+
+/// Every corpus file, cut at 40 places, gives a clean result and never
+/// panics; binary STL and GLB cuts are always errors (their headers state
+/// the length).
+#[test]
+fn corpus_truncations_are_clean() {
+    let Some(root) = corpus() else { return };
+    for (path, _) in manifest(&root) {
+        let full = root.join(&path);
+        let bytes = std::fs::read(&full).unwrap();
+        if bytes.len() > 600_000 {
+            continue; // the large ones add time, not coverage
+        }
+        let format = FileFormat::from_path(&full).unwrap();
+        let binary = format == FileFormat::Glb || (format == FileFormat::Stl && path.contains("binary"));
+        for k in 0..40 {
+            let cut = bytes.len() * k / 40;
+            let r = read_mesh_bytes(&bytes[..cut], format, full.parent(), &MeshReadOptions::DEFAULT);
+            if binary {
+                assert!(r.is_err(), "{path} cut at {cut} of {} bytes was accepted", bytes.len());
+            }
+        }
+    }
+}

@@ -7,8 +7,10 @@
 //!   for binary STL and GLB, a JSON path or line/column for glTF.
 //! - Counts read from a file are checked against [`Limits`] before anything is
 //!   allocated for them.
-//! - A non-finite coordinate (NaN, ±Inf, or a value that overflows `f32`) used
-//!   by the file is an error: no sensible distance field or metric exists.
+//! - A non-finite coordinate (NaN, ±Inf, or a value that overflows `f32`) is an
+//!   error: no sensible distance field or metric exists. OBJ and STL check every
+//!   vertex of the file; glTF every POSITION value a drawn primitive reads,
+//!   after its node transform.
 //! - A file with no triangle at all (empty file, point cloud, only lines) is
 //!   an error, and so is one whose triangles all have zero area.
 //! - Zero-area triangles among good ones are kept (they change no distance and
