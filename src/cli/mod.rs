@@ -27,10 +27,10 @@ enum Command {
     Info(info::Args),
     /// Convert between formats by extension (.prim <-> .prim.json).
     Convert(convert::Args),
-    /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
-    Eval(eval::Args),
     /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
     Tsdf(tsdf::TsdfArgs),
+    /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
+    Eval(eval::Args),
 }
 
 /// Exit code for success.
@@ -54,8 +54,8 @@ pub fn main() -> ExitCode {
         Command::Validate(a) => validate::run(a),
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
-        Command::Eval(a) => eval::run(a),
         Command::Tsdf(args) => tsdf::run(args),
+        Command::Eval(a) => eval::run(a),
     };
     match result {
         Ok(code) => code,

@@ -2,3 +2,5 @@
 
 mod reader;
 pub use reader::{read_glb, read_gltf};
+mod writer;
+pub use writer::{base_color, GltfWriter};

@@ -2,3 +2,5 @@
 
 mod reader;
 pub use reader::read_obj;
+mod writer;
+pub use writer::ObjWriter;

@@ -3,3 +3,5 @@
 mod reader;
 pub(crate) use reader::looks_like_stl;
 pub use reader::read_stl;
+mod writer;
+pub use writer::StlWriter;
