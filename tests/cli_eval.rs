@@ -154,6 +154,12 @@ fn errors_exit_2() {
     std::fs::write(&garbage, b"not an stl at all").unwrap();
     let out = eval(&[garbage.to_str().unwrap(), &b]);
     assert_eq!(out.status.code(), Some(2));
+    // A .prim without primitives has nothing to sample.
+    let empty = dir.path().join("empty.prim");
+    write_prim(&empty, vec![]);
+    let out = eval(&[empty.to_str().unwrap(), &b]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no primitive"));
 }
 
 #[test]

@@ -72,7 +72,7 @@ fn load(path: &Path) -> anyhow::Result<EvalShape<'static>> {
         Some(f) if f.is_prim() => {
             let model = prim::io::read_model(path).with_context(|| format!("reading {}", path.display()))?;
             EvalShape::from_primitives(model.primitives(), &tess_options_for(model.primitives()))
-                .with_context(|| format!("tessellating {}", path.display()))
+                .with_context(|| format!("evaluating {}", path.display()))
         }
         _ => {
             let read =

@@ -87,6 +87,12 @@ impl<'a> EvalShape<'a> {
     /// # }
     /// ```
     pub fn from_primitives(primitives: &[Primitive], tess: &TessOptions) -> Result<EvalShape<'static>> {
+        if primitives.is_empty() {
+            return Err(crate::Error::parameter(
+                "primitives",
+                "there is no primitive to evaluate",
+            ));
+        }
         let parts = primitives
             .iter()
             .map(|p| Ok(EvalPart::new(tessellate(p, tess)?, *p)))
