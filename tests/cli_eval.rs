@@ -318,3 +318,32 @@ fn a_prim_union_has_its_outer_surface_sampled() {
     let same = json(&eval(&["--json", "--points", "5000", c, c]));
     assert_eq!(same["iou"], 1.0);
 }
+
+#[test]
+fn the_json_is_byte_identical_whatever_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cand, reference) = (dir.path().join("balls.prim"), dir.path().join("box.obj"));
+    // Overlapping balls: the outer-surface rejection path runs too.
+    write_prim(
+        &cand,
+        vec![
+            ball(0.6, [0.0; 3]),
+            ball(0.5, [0.6, 0.1, 0.0]),
+            ball(0.4, [0.3, 0.5, 0.2]),
+        ],
+    );
+    write_box(&reference, [-0.6; 3], [1.0, 0.9, 0.6]);
+    let run = |threads: &str| {
+        let out = Command::new(PRIM)
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["eval", "--json", "--points", "20000", "--iou-points", "20000"])
+            .args([&cand, &reference])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        out.stdout
+    };
+    let one = run("1");
+    assert_eq!(one, run("2"));
+    assert_eq!(one, run("3"));
+}
