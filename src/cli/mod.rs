@@ -2,6 +2,7 @@
 //! 1 a check failed (validation, metric threshold), 2 error.
 
 mod convert;
+mod export;
 mod info;
 mod validate;
 
@@ -26,6 +27,8 @@ enum Command {
     Info(info::Args),
     /// Convert between formats by extension (.prim <-> .prim.json).
     Convert(convert::Args),
+    /// Tessellate a .prim / .prim.json file into a mesh (.obj, .stl, .gltf, .glb).
+    Export(export::Args),
     /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
     Tsdf(tsdf::TsdfArgs),
 }
@@ -51,6 +54,7 @@ pub fn main() -> ExitCode {
         Command::Validate(a) => validate::run(a),
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
+        Command::Export(a) => export::run(a),
         Command::Tsdf(args) => tsdf::run(args),
     };
     match result {

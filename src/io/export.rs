@@ -8,6 +8,7 @@ use super::{atomic_write, FileFormat};
 use crate::error::{Error, Position, Result};
 use crate::model::{PrimType, Primitive};
 use crate::tess::{MeshSink, TessOptions, Tessellator};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// Options of [`export_primitives`].
@@ -56,7 +57,7 @@ impl Default for ExportOptions {
 }
 
 /// What [`export_primitives`] wrote.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ExportSummary {
     /// Primitives exported.
     pub primitives: usize,
@@ -66,44 +67,116 @@ pub struct ExportSummary {
     pub triangles: u64,
     /// Files written: the mesh, and for `.gltf` its `.bin`.
     pub files: Vec<PathBuf>,
+    /// One entry per primitive, in order.
+    pub per_primitive: Vec<PrimitiveSummary>,
 }
 
-/// Forwards to a sink and counts what passes.
+/// What [`export_primitives`] wrote for one primitive.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PrimitiveSummary {
+    /// The object / node name, like `"0:cuboid"`.
+    pub name: String,
+    /// The type name.
+    pub kind: &'static str,
+    /// Vertices written.
+    pub vertices: u64,
+    /// Triangles written.
+    pub triangles: u64,
+    /// Signed volume of the written triangles (divergence theorem, f64 over
+    /// the f32 positions).
+    pub mesh_volume: f64,
+    /// The primitive's closed-form volume ([`Primitive::volume`]).
+    pub volume: f64,
+}
+
+/// Forwards to a sink and records, per primitive, counts and volume.
 struct Counting<'a, S: MeshSink + ?Sized> {
     inner: &'a mut S,
-    vertices: u64,
-    triangles: u64,
+    /// The current primitive's positions: `seq[id − first]` while the inner
+    /// sink hands out consecutive ids (all our writers do), else `map`.
+    first: u32,
+    seq: Vec<[f32; 3]>,
+    map: HashMap<u32, [f32; 3]>,
+    done: Vec<PrimitiveSummary>,
+    open: Option<PrimitiveSummary>,
 }
 
 impl<S: MeshSink + ?Sized> MeshSink for Counting<'_, S> {
     fn begin_primitive(&mut self, name: &str, kind: PrimType) -> Result<()> {
+        self.seq.clear();
+        self.map.clear();
+        self.open = Some(PrimitiveSummary {
+            name: name.to_string(),
+            kind: kind.name(),
+            vertices: 0,
+            triangles: 0,
+            mesh_volume: 0.0,
+            volume: 0.0,
+        });
         self.inner.begin_primitive(name, kind)
     }
     fn add_vertex(&mut self, position: [f32; 3], normal: [f32; 3]) -> Result<u32> {
-        self.vertices += 1;
-        self.inner.add_vertex(position, normal)
+        let id = self.inner.add_vertex(position, normal)?;
+        if self.seq.is_empty() && self.map.is_empty() {
+            self.first = id;
+        }
+        if self.map.is_empty() && id.checked_sub(self.first) == Some(self.seq.len() as u32) {
+            self.seq.push(position);
+        } else {
+            self.map.insert(id, position);
+        }
+        if let Some(o) = self.open.as_mut() {
+            o.vertices += 1;
+        }
+        Ok(id)
     }
     fn add_triangle(&mut self, triangle: [u32; 3]) -> Result<()> {
-        self.triangles += 1;
+        let corner = |v: u32| {
+            v.checked_sub(self.first)
+                .and_then(|i| self.seq.get(i as usize))
+                .or_else(|| self.map.get(&v))
+                .map(|p| p.map(|c| c as f64))
+                .ok_or_else(|| Error::internal(format!("export: triangle uses unknown vertex {v}")))
+        };
+        let (a, b, c) = (corner(triangle[0])?, corner(triangle[1])?, corner(triangle[2])?);
+        if let Some(o) = self.open.as_mut() {
+            o.triangles += 1;
+            o.mesh_volume += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+                + a[2] * (b[0] * c[1] - b[1] * c[0]))
+                / 6.0;
+        }
         self.inner.add_triangle(triangle)
     }
     fn end_primitive(&mut self) -> Result<()> {
+        self.done.extend(self.open.take());
         self.inner.end_primitive()
     }
     fn abort(&mut self) {
+        self.open = None;
         self.inner.abort()
     }
 }
 
-/// Tessellates `primitives` into `sink`, returning (vertices, triangles).
-fn run<S: MeshSink + ?Sized>(primitives: &[Primitive], options: &ExportOptions, sink: &mut S) -> Result<(u64, u64)> {
+/// Tessellates `primitives` into `sink`, returning what was written per primitive.
+fn run<S: MeshSink + ?Sized>(
+    primitives: &[Primitive],
+    options: &ExportOptions,
+    sink: &mut S,
+) -> Result<Vec<PrimitiveSummary>> {
     let mut counting = Counting {
         inner: sink,
-        vertices: 0,
-        triangles: 0,
+        first: 0,
+        seq: Vec::new(),
+        map: HashMap::new(),
+        done: Vec::new(),
+        open: None,
     };
     Tessellator::new().tessellate_all(primitives, &options.tess, &mut counting)?;
-    Ok((counting.vertices, counting.triangles))
+    let mut done = counting.done;
+    for (d, p) in done.iter_mut().zip(primitives) {
+        d.volume = p.volume();
+    }
+    Ok(done)
 }
 
 /// Writes `primitives` as a mesh file whose format is named by `path`'s
@@ -143,7 +216,7 @@ pub fn export_primitives_as(
     options: &ExportOptions,
 ) -> Result<ExportSummary> {
     options.tess.validate()?;
-    let mut counts = (0, 0);
+    let mut counts = Vec::new();
     let mut files = vec![path.to_path_buf()];
     match format {
         FileFormat::Obj => atomic_write(path, |w| {
@@ -198,8 +271,9 @@ pub fn export_primitives_as(
     }
     Ok(ExportSummary {
         primitives: primitives.len(),
-        vertices: counts.0,
-        triangles: counts.1,
+        vertices: counts.iter().map(|c| c.vertices).sum(),
+        triangles: counts.iter().map(|c| c.triangles).sum(),
         files,
+        per_primitive: counts,
     })
 }

@@ -18,7 +18,7 @@ pub use prim::{read_model, read_model_with, write_model};
 pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
 
 pub use crate::format::{Compression, ReadOptions, WriteOptions};
-pub use export::{export_primitives, export_primitives_as, ExportOptions, ExportSummary};
+pub use export::{export_primitives, export_primitives_as, ExportOptions, ExportSummary, PrimitiveSummary};
 
 use std::path::Path;
 

@@ -231,13 +231,17 @@ impl GltfWriter {
                 ..Default::default()
             }));
         }
-        let scene = root.push(json::Scene {
-            extensions: None,
-            extras: Default::default(),
-            name: None,
-            nodes,
-        });
-        root.scene = Some(scene);
+        // An empty model has no scene at all: a scene's `nodes` may not be
+        // an empty array.
+        if !nodes.is_empty() {
+            let scene = root.push(json::Scene {
+                extensions: None,
+                extras: Default::default(),
+                name: None,
+                nodes,
+            });
+            root.scene = Some(scene);
+        }
         root.to_vec()
             .map_err(|e| Error::internal(format!("glTF JSON serialisation failed: {e}")))
     }

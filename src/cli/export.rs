@@ -1,0 +1,79 @@
+//! `prim export IN.prim -o OUT.{obj,stl,gltf,glb}`: tessellate a `.prim` /
+//! `.prim.json` file into a mesh file. Shared with the `prim2gltf` binary,
+//! which includes this file as a module (so it refers to nothing in `super`).
+
+use anyhow::Context;
+use prim::io::{export_primitives, read_model, ExportOptions};
+use prim::tess::TessOptions;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Resolution and layout options shared by `prim export` and `prim2gltf`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct MeshArgs {
+    /// Segments around each primitive's x-y profile (the meridian gets the
+    /// same spacing; flat parts always get one segment).
+    #[arg(long, value_name = "N", conflicts_with = "tolerance")]
+    pub segments: Option<u32>,
+    /// Chordal tolerance: the largest distance between surface and triangles,
+    /// in model units (instead of --segments).
+    #[arg(long, value_name = "T")]
+    pub tolerance: Option<f64>,
+    /// One object / node for all primitives instead of one per primitive.
+    #[arg(long)]
+    pub merge: bool,
+}
+
+impl MeshArgs {
+    /// The export options these arguments ask for.
+    pub fn options(&self) -> ExportOptions {
+        let mut tess = TessOptions::DEFAULT.with_tolerance(self.tolerance);
+        if let Some(n) = self.segments {
+            tess = tess.with_segments(n);
+        }
+        ExportOptions::DEFAULT.with_tess(tess).with_merge(self.merge)
+    }
+}
+
+/// Arguments of `prim export`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The `.prim` or `.prim.json` file.
+    pub input: PathBuf,
+    /// The mesh file to write; its extension picks the format (.obj, .stl, .gltf, .glb).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub mesh: MeshArgs,
+    /// Write ASCII STL instead of binary (only for .stl).
+    #[arg(long)]
+    pub ascii: bool,
+    /// Print what was written as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Reads `input`, writes `output`, prints a one-line summary (or JSON).
+pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: bool) -> anyhow::Result<ExitCode> {
+    let model = read_model(input).with_context(|| format!("reading {}", input.display()))?;
+    let summary = export_primitives(output, model.primitives(), options)
+        .with_context(|| format!("writing {}", output.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!(
+            "{}: {} primitives, {} triangles, {} vertices",
+            output.display(),
+            summary.primitives,
+            summary.triangles,
+            summary.vertices
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `prim export`.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let options = args.mesh.options().with_ascii(args.ascii);
+    export_file(&args.input, &args.output, &options, args.json)
+}
