@@ -11,8 +11,8 @@ use std::process::ExitCode;
 /// Resolution and layout options shared by `prim export` and `prim2gltf`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct MeshArgs {
-    /// Segments around each primitive's x-y profile (the meridian gets the
-    /// same spacing; flat parts always get one segment).
+    /// Resolution: N/2 arc-length segments around each profile plus what tight
+    /// bends need (default 64; the meridian gets the same spacing; flat parts one).
     #[arg(long, value_name = "N", conflicts_with = "tolerance")]
     pub segments: Option<u32>,
     /// Chordal tolerance: the largest distance between surface and triangles,

@@ -22,11 +22,15 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[non_exhaustive]
 pub struct TessOptions {
-    /// Segments around the x-y profile; the meridian is sampled with the same
-    /// arc-length spacing (and at least `segments / 2` segments from pole to
-    /// pole). Straight pieces (rectangle sides, prism walls and caps) always
-    /// get one segment. Default: [`TessOptions::DEFAULT_SEGMENTS`]; range
-    /// [`TessOptions::MIN_SEGMENTS`]..=[`TessOptions::MAX_SEGMENTS`].
+    /// Resolution by segment count N. Each curved profile gets N/2 segments
+    /// spaced by arc length, plus the segments that keep its area error
+    /// (∫κ^⅓ ds)³/(12 n²) near 0.3 %·(64/N)² of its area, placed by equal area
+    /// error: a circle gets about 80 in all at N = 64, a thin star more, a
+    /// near-rectangle's tiny corners almost none. The meridian is sampled
+    /// the same way with the same arc-length spacing (at least N/4 by arc
+    /// length). Straight pieces (rectangle sides, prism walls and caps)
+    /// always get one segment. Default: [`TessOptions::DEFAULT_SEGMENTS`];
+    /// range [`TessOptions::MIN_SEGMENTS`]..=[`TessOptions::MAX_SEGMENTS`].
     pub segments: u32,
     /// Chordal tolerance in model units (see the type's documentation), or
     /// `None` to use [`TessOptions::segments`]. Default: `None`. Must be finite
@@ -35,13 +39,13 @@ pub struct TessOptions {
 }
 
 impl TessOptions {
-    /// Default segment count: 64 around the profile, 32 along a round
-    /// meridian, about 4,000 triangles for an ellipsoid.
+    /// Default segment count: about 6,000 triangles for a sphere, 12 for a
+    /// cuboid, every type's volume within 1 % of its closed form.
     pub const DEFAULT_SEGMENTS: u32 = 64;
     /// Smallest segment count accepted.
     pub const MIN_SEGMENTS: u32 = 8;
-    /// Largest segment count accepted (and the most segments one curve piece
-    /// gets under a tolerance).
+    /// Largest segment count accepted (and the most segments one piece of a
+    /// curve, tip to diagonal, ever gets).
     pub const MAX_SEGMENTS: u32 = 8192;
     /// The default options.
     pub const DEFAULT: TessOptions = TessOptions {

@@ -27,6 +27,7 @@ pub struct Tessellator {
     curves: Curves,
     ids: Vec<u32>,
     cols: Vec<usize>,
+    creases: Vec<usize>,
 }
 
 /// What the tessellator needs about one primitive, in f64.
@@ -225,7 +226,23 @@ impl Tessellator {
     /// pole), split into one patch per smooth piece of the profile.
     fn band<S: MeshSink + ?Sized>(&mut self, frame: &Frame, k0: usize, k1: usize, sink: &mut S) -> Result<()> {
         let np = self.curves.profile.len();
-        let creases: Vec<usize> = (0..np).filter(|&j| self.curves.profile[j].crease).collect();
+        let mut creases = std::mem::take(&mut self.creases);
+        creases.clear();
+        creases.extend((0..np).filter(|&j| self.curves.profile[j].crease));
+        let result = self.bands(frame, k0, k1, &creases, sink);
+        self.creases = creases;
+        result
+    }
+
+    fn bands<S: MeshSink + ?Sized>(
+        &mut self,
+        frame: &Frame,
+        k0: usize,
+        k1: usize,
+        creases: &[usize],
+        sink: &mut S,
+    ) -> Result<()> {
+        let np = self.curves.profile.len();
         if creases.is_empty() {
             self.cols.clear();
             self.cols.extend(0..np);
@@ -299,6 +316,7 @@ impl Tessellator {
         }
         let ids = &self.ids;
         let at = |row: usize, c: usize| ids[(row - row_lo) * nc + (c % nc)];
+        let thinned = ids.contains(&u32::MAX);
         // The kept columns of a row, with the first repeated at the end for
         // a closed patch.
         let kept = |row: usize| -> Vec<usize> {
@@ -308,7 +326,18 @@ impl Tessellator {
             }
             v
         };
+        let pairs = if closed { nc } else { nc - 1 };
         for k in row_lo..row_hi {
+            if !thinned {
+                for c in 0..pairs {
+                    let (v00, v01, v10, v11) = (at(k, c), at(k, c + 1), at(k + 1, c), at(k + 1, c + 1));
+                    sink.add_triangle([v00, v01, v11])?;
+                    sink.add_triangle([v00, v11, v10])?;
+                }
+                continue;
+            }
+            // Zip two rows whose column sets differ (nested subsets that
+            // share the first and last column).
             let (a, b) = (kept(k), kept(k + 1));
             let (mut i, mut j) = (0, 0);
             while i + 1 < a.len() || j + 1 < b.len() {
@@ -340,9 +369,17 @@ impl Tessellator {
             let side = if bottom { pole.after } else { pole.before };
             let smooth = side[0] == 0.0;
             let mut shared = None;
-            let ring_cols = kept(ring);
-            for w in ring_cols.windows(2) {
-                let (ca, cb) = (w[0], w[1]);
+            let ring_cols: Vec<usize> = if thinned { kept(ring) } else { Vec::new() };
+            for f in 0..if thinned {
+                ring_cols.len().saturating_sub(1)
+            } else {
+                pairs
+            } {
+                let (ca, cb) = if thinned {
+                    (ring_cols[f], ring_cols[f + 1])
+                } else {
+                    (f, f + 1)
+                };
                 let pa = curves.profile[cols[ca % nc]].p;
                 let pb = curves.profile[cols[cb % nc]].p;
                 let id = match (smooth, shared) {
