@@ -3,6 +3,7 @@
 
 mod convert;
 mod eval;
+mod export;
 mod info;
 mod validate;
 
@@ -27,6 +28,8 @@ enum Command {
     Info(info::Args),
     /// Convert between formats by extension (.prim <-> .prim.json).
     Convert(convert::Args),
+    /// Tessellate a .prim / .prim.json file into a mesh (.obj, .stl, .gltf, .glb).
+    Export(export::Args),
     /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
     Tsdf(tsdf::TsdfArgs),
     /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
@@ -54,6 +57,7 @@ pub fn main() -> ExitCode {
         Command::Validate(a) => validate::run(a),
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
+        Command::Export(a) => export::run(a),
         Command::Tsdf(args) => tsdf::run(args),
         Command::Eval(a) => eval::run(a),
     };
