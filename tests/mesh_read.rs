@@ -252,6 +252,20 @@ fn obj_objects_groups_polygons_negative_indices() {
     assert_eq!(e.position().unwrap().line, Some(5));
     let e = read_mesh_bytes(b"v 0 0\n", FileFormat::Obj, None, &MeshReadOptions::DEFAULT).unwrap_err();
     assert_eq!(e.position().unwrap().line, Some(1));
+    // What tobj would refuse without a line is refused here with one.
+    for (text, line) in [
+        ("v 0 0 0\nv 1 0 0 1 2\nv 0 1 0\nf 1 2 3\n", 2),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0 0\nf 1 2 3\n", 3),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0\nf 1 2 3\n", 4),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0 0.5 0.5 0.5\nf 1 2 3\n", 3),
+    ] {
+        let e = read_mesh_bytes(text.as_bytes(), FileFormat::Obj, None, &MeshReadOptions::DEFAULT).unwrap_err();
+        assert_eq!(e.position().unwrap().line, Some(line), "{text:?}: {e}");
+    }
+    // A homogeneous w divides x, y, z.
+    let text = "v 0 0 0 2\nv 4 0 0 2\nv 0 1 0 1\nf 1 2 3\n";
+    let r = read_mesh_bytes(text.as_bytes(), FileFormat::Obj, None, &MeshReadOptions::DEFAULT).unwrap();
+    assert_eq!(r.mesh.bounds().unwrap().1, [2.0, 1.0, 0.0]);
 }
 
 fn binary_stl(header: &[u8], tris: &[[[f32; 3]; 3]], extra: usize) -> Vec<u8> {

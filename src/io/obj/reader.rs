@@ -5,8 +5,12 @@
 //! - Every object (`o`) and group (`g`) is kept; polygons are fan-triangulated
 //!   by `tobj`; negative (relative) indices are resolved against the vertices
 //!   defined so far, positive ones against all vertices of the file.
+//! - `v x y z`, `v x y z w` (divided by w, which must not be 0) and
+//!   `v x y z r g b` (colours ignored; on every `v` line or on none, as tobj
+//!   needs); `vt` with at least 2 numbers, `vn` with 3.
 //! - Faces with fewer than three corners (and `l`, `p` elements) are skipped
-//!   with a warning. Materials (`mtllib`) are not loaded.
+//!   with a warning. Materials (`mtllib`) are not loaded. Line continuations
+//!   (`\` at the end of a line) are not supported.
 //!
 //! # Why a pre-scan
 //! `tobj` reports errors without a line and can index out of range on faces
@@ -85,6 +89,7 @@ fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<(
     // references are legal, so they are checked once all vertices are known.
     let mut max_pos: [(u64, u64); 3] = [(0, 0); 3];
     let mut short_faces = 0u64;
+    let mut first_coloured: Option<bool> = None;
     let mut first_short = 0u64;
     for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
         let line_no = i as u64 + 1;
@@ -101,28 +106,71 @@ fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<(
         let Some(key) = words.next() else { continue };
         match key {
             "v" => {
-                let mut xyz = [0f32; 3];
-                for (k, c) in xyz.iter_mut().enumerate() {
-                    let w = words
-                        .next()
-                        .ok_or_else(|| Error::format(at(), None, format!("`v` has {k} coordinates, needs 3")))?;
-                    let v: f64 = w
-                        .parse()
-                        .map_err(|_| Error::format(at(), None, format!("`{w}` is not a number")))?;
-                    *c = v as f32;
+                let nums: Vec<&str> = words.collect();
+                let parse = |w: &str| -> Result<f64> {
+                    w.parse::<f64>()
+                        .map_err(|_| Error::format(at(), None, format!("`{w}` is not a number")))
+                };
+                // tobj's rule: x y z, then nothing, a w that divides them, or r g b.
+                let w = match nums.len() {
+                    3 | 6 => 1.0,
+                    4 => parse(nums[3])?,
+                    k => {
+                        return Err(Error::format(
+                            at(),
+                            None,
+                            format!("`v` with {k} numbers (3, 4 = x y z w, or 6 = x y z r g b are read)"),
+                        ))
+                    }
+                };
+                if w == 0.0 {
+                    return Err(Error::format(at(), None, "`v` with weight w = 0"));
+                }
+                // tobj indexes colours by vertex: either every `v` has r g b or none.
+                let coloured = nums.len() == 6;
+                match first_coloured {
+                    None => first_coloured = Some(coloured),
+                    Some(c) if c != coloured => {
+                        return Err(Error::format(
+                            at(),
+                            None,
+                            "vertex colours on some `v` lines only (all or none are read)",
+                        ))
+                    }
+                    _ => {}
+                }
+                for (k, t) in nums[..3].iter().enumerate() {
+                    let c = (parse(t)? / w) as f32;
                     if !c.is_finite() {
                         return Err(Error::format(
                             at(),
                             None,
-                            format!("vertex {} has a non-finite coordinate `{w}`", nv + 1),
+                            format!("vertex {} has a non-finite coordinate `{t}` (axis {k})", nv + 1),
                         ));
                     }
                 }
                 nv += 1;
                 check_counts(&options.limits, &at(), nv, triangles)?;
             }
-            "vt" => nvt += 1,
-            "vn" => nvn += 1,
+            "vt" | "vn" => {
+                // tobj needs 2 numbers for `vt` and 3 for `vn`.
+                let need = if key == "vt" { 2 } else { 3 };
+                for k in 0..need {
+                    let ok = words.next().is_some_and(|w| w.parse::<f64>().is_ok());
+                    if !ok {
+                        return Err(Error::format(
+                            at(),
+                            None,
+                            format!("`{key}` needs {need} numbers; number {} is missing or bad", k + 1),
+                        ));
+                    }
+                }
+                if key == "vt" {
+                    nvt += 1;
+                } else {
+                    nvn += 1;
+                }
+            }
             "f" => {
                 let mut corners = 0u64;
                 for w in words {
