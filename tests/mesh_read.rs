@@ -346,3 +346,59 @@ fn corpus_truncations_are_clean() {
         }
     }
 }
+
+mod obj_fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Mostly well-formed lines, with a few bad ones mixed in, so that both
+    /// outcomes occur (about 15 % of the cases load).
+    fn line() -> impl Strategy<Value = String> {
+        let good = prop_oneof![Just("0"), Just("1.5"), Just("-2"), Just("3e-1")].prop_map(String::from);
+        let any = prop_oneof![4 => good.clone(), 1 => Just("x".to_string()), 1 => Just("nan".to_string())];
+        let idx = prop_oneof![
+            40 => (1i32..6).prop_map(|i| i.to_string()),
+            10 => (-8i32..0).prop_map(|i| i.to_string()),
+            1 => Just("0".to_string()),
+            1 => Just("99".to_string()),
+            1 => Just("1/1".to_string()),
+            1 => Just("2//1".to_string()),
+            1 => Just("1/2/3".to_string())
+        ];
+        prop_oneof![
+            12 => prop::collection::vec(good.clone(), 3..4).prop_map(|v| format!("v {}", v.join(" "))),
+            2 => prop::collection::vec(good.clone(), 2..3).prop_map(|v| format!("vt {}", v.join(" "))),
+            2 => prop::collection::vec(good.clone(), 3..4).prop_map(|v| format!("vn {}", v.join(" "))),
+            1 => prop::collection::vec(any.clone(), 0..8).prop_map(|v| format!("v {}", v.join(" "))),
+            1 => prop::collection::vec(any.clone(), 0..4).prop_map(|v| format!("vt {}", v.join(" "))),
+            1 => prop::collection::vec(any, 0..4).prop_map(|v| format!("vn {}", v.join(" "))),
+            10 => prop::collection::vec(idx, 2..6).prop_map(|v| format!("f {}", v.join(" "))),
+            1 => Just("o thing".to_string()),
+            1 => Just("g".to_string()),
+            1 => Just("l 1 2".to_string()),
+            1 => Just("# comment".to_string()),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(400))]
+        /// Whatever the lines, the reader either loads or says which line is
+        /// wrong; it never falls back to a position-less tobj error.
+        #[test]
+        fn obj_errors_always_have_a_position(lines in prop::collection::vec(line(), 0..14)) {
+            // Six good vertices first, so most faces can be valid.
+            let text = format!("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 0\nv 1 0 1\n{}", lines.join("\n"));
+            match read_mesh_bytes(text.as_bytes(), FileFormat::Obj, None, &MeshReadOptions::DEFAULT) {
+                Ok(r) => prop_assert!(r.mesh.triangle_count() > 0),
+                Err(e) => {
+                    let p = e.position().cloned().unwrap_or_default();
+                    prop_assert!(
+                        p.line.is_some() || p.byte.is_some() || p.record.is_some(),
+                        "{text:?}: {e}"
+                    );
+                    prop_assert_eq!(e.kind_name(), "format");
+                }
+            }
+        }
+    }
+}
