@@ -125,8 +125,9 @@ impl TsdfOptions {
         }
         let voxels = (n as u64).saturating_pow(3);
         Limits::check(Position::default(), "SDF voxels", voxels, self.limits.max_sdf_voxels)?;
-        // values (f32) + band mask (u8)
-        self.limits.check_alloc(Position::default(), "SDF bytes", voxels, 5)?;
+        // values (f32) + band mask + inside flags + per-block signs (with the
+        // blocks' shared faces): about 8 bytes a voxel at the peak.
+        self.limits.check_alloc(Position::default(), "SDF bytes", voxels, 8)?;
         let k = self.truncation_voxels;
         if !(k.is_finite() && k > 0.0) {
             return Err(Error::parameter(
@@ -294,7 +295,11 @@ fn sign_field(wn: &WindingNumber, band: &[bool], n: usize, coord: &(dyn Fn(usize
         .map(|b| {
             let lo = b.map(|k| k * SIGN_BLOCK);
             let hi = lo.map(|k| (k + SIGN_BLOCK).min(n - 1));
-            Block::solve(wn, band, n, coord, lo, hi)
+            // Keep only the signs: the memo and prefix sums are ~13 bytes a voxel.
+            let mut b = Block::solve(wn, band, n, coord, lo, hi);
+            b.memo = Vec::new();
+            b.band_sum = Vec::new();
+            b
         })
         .collect();
     // Each block owns [lo, hi) on every axis, and the last block also hi = N − 1,
