@@ -227,6 +227,20 @@ fn gltf_cyclic_nodes_are_an_error() {
 }
 
 #[test]
+fn gltf_compressed_geometry_is_unsupported() {
+    let uri = format!("data:application/octet-stream;base64,{}", b64(&gltf_buffer()));
+    let json = gltf_json(Some(&uri)).replacen(
+        r#""asset""#,
+        r#""extensionsUsed": ["KHR_draco_mesh_compression"],
+  "extensionsRequired": ["KHR_draco_mesh_compression"],
+  "asset""#,
+        1,
+    );
+    let e = read_mesh_bytes(json.as_bytes(), FileFormat::Gltf, None, &MeshReadOptions::DEFAULT).unwrap_err();
+    assert!(e.to_string().contains("KHR_draco_mesh_compression"), "{e}");
+}
+
+#[test]
 fn gltf_limits_refuse_before_allocation() {
     let uri = format!("data:application/octet-stream;base64,{}", b64(&gltf_buffer()));
     let json = gltf_json(Some(&uri));

@@ -14,6 +14,9 @@
 //!   chunk, `data:` URIs (base64) or files next to the `.gltf` (percent-
 //!   decoded relative URIs).
 //!
+//! - Required extensions that compress geometry (Draco, meshopt) are refused
+//!   as unsupported; other extensions do not change positions and are ignored.
+//!
 //! # What is checked before it is trusted
 //! The GLB container (magic, version, header length, chunk lengths against the
 //! file) is parsed here, with byte offsets; the JSON by `gltf-json` (line and
@@ -36,6 +39,12 @@ use crate::limits::Limits;
 const GLB_MAGIC: &[u8; 4] = b"glTF";
 const CHUNK_JSON: u32 = 0x4E4F_534A;
 const CHUNK_BIN: u32 = 0x004E_4942;
+/// Required extensions that replace the accessor data this reader reads.
+const COMPRESSION_EXTENSIONS: &[&str] = &[
+    "KHR_draco_mesh_compression",
+    "EXT_meshopt_compression",
+    "KHR_meshopt_compression",
+];
 /// Deepest node hierarchy followed; deeper (or cyclic) hierarchies are an error.
 const MAX_DEPTH: usize = 256;
 
@@ -85,6 +94,13 @@ pub fn read_gltf(bytes: &[u8], base_dir: Option<&Path>, options: &MeshReadOption
         }
         other => Error::format(Position::default(), Some("glTF 2.0"), other.to_string()),
     })?;
+    // Compressed geometry would read as zero-filled accessors: refuse it.
+    if let Some(ext) = doc.extensions_required().find(|e| COMPRESSION_EXTENSIONS.contains(e)) {
+        return Err(Error::unsupported(
+            Position::default(),
+            format!("glTF extension {ext} (compressed geometry) is required but not supported"),
+        ));
+    }
     let buffers = load_buffers(&doc, bin, base_dir, limits)?;
 
     let mut soup = Soup::new();
