@@ -227,6 +227,20 @@ fn gltf_cyclic_nodes_are_an_error() {
 }
 
 #[test]
+fn gltf_compressed_geometry_is_unsupported() {
+    let uri = format!("data:application/octet-stream;base64,{}", b64(&gltf_buffer()));
+    let json = gltf_json(Some(&uri)).replacen(
+        r#""asset""#,
+        r#""extensionsUsed": ["KHR_draco_mesh_compression"],
+  "extensionsRequired": ["KHR_draco_mesh_compression"],
+  "asset""#,
+        1,
+    );
+    let e = read_mesh_bytes(json.as_bytes(), FileFormat::Gltf, None, &MeshReadOptions::DEFAULT).unwrap_err();
+    assert!(e.to_string().contains("KHR_draco_mesh_compression"), "{e}");
+}
+
+#[test]
 fn gltf_limits_refuse_before_allocation() {
     let uri = format!("data:application/octet-stream;base64,{}", b64(&gltf_buffer()));
     let json = gltf_json(Some(&uri));
@@ -252,6 +266,20 @@ fn obj_objects_groups_polygons_negative_indices() {
     assert_eq!(e.position().unwrap().line, Some(5));
     let e = read_mesh_bytes(b"v 0 0\n", FileFormat::Obj, None, &MeshReadOptions::DEFAULT).unwrap_err();
     assert_eq!(e.position().unwrap().line, Some(1));
+    // What tobj would refuse without a line is refused here with one.
+    for (text, line) in [
+        ("v 0 0 0\nv 1 0 0 1 2\nv 0 1 0\nf 1 2 3\n", 2),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0 0\nf 1 2 3\n", 3),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0\nf 1 2 3\n", 4),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0 0.5 0.5 0.5\nf 1 2 3\n", 3),
+    ] {
+        let e = read_mesh_bytes(text.as_bytes(), FileFormat::Obj, None, &MeshReadOptions::DEFAULT).unwrap_err();
+        assert_eq!(e.position().unwrap().line, Some(line), "{text:?}: {e}");
+    }
+    // A homogeneous w divides x, y, z.
+    let text = "v 0 0 0 2\nv 4 0 0 2\nv 0 1 0 1\nf 1 2 3\n";
+    let r = read_mesh_bytes(text.as_bytes(), FileFormat::Obj, None, &MeshReadOptions::DEFAULT).unwrap();
+    assert_eq!(r.mesh.bounds().unwrap().1, [2.0, 1.0, 0.0]);
 }
 
 fn binary_stl(header: &[u8], tris: &[[[f32; 3]; 3]], extra: usize) -> Vec<u8> {
@@ -328,6 +356,62 @@ fn corpus_truncations_are_clean() {
             let r = read_mesh_bytes(&bytes[..cut], format, full.parent(), &MeshReadOptions::DEFAULT);
             if binary {
                 assert!(r.is_err(), "{path} cut at {cut} of {} bytes was accepted", bytes.len());
+            }
+        }
+    }
+}
+
+mod obj_fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Mostly well-formed lines, with a few bad ones mixed in, so that both
+    /// outcomes occur (about 15 % of the cases load).
+    fn line() -> impl Strategy<Value = String> {
+        let good = prop_oneof![Just("0"), Just("1.5"), Just("-2"), Just("3e-1")].prop_map(String::from);
+        let any = prop_oneof![4 => good.clone(), 1 => Just("x".to_string()), 1 => Just("nan".to_string())];
+        let idx = prop_oneof![
+            40 => (1i32..6).prop_map(|i| i.to_string()),
+            10 => (-8i32..0).prop_map(|i| i.to_string()),
+            1 => Just("0".to_string()),
+            1 => Just("99".to_string()),
+            1 => Just("1/1".to_string()),
+            1 => Just("2//1".to_string()),
+            1 => Just("1/2/3".to_string())
+        ];
+        prop_oneof![
+            12 => prop::collection::vec(good.clone(), 3..4).prop_map(|v| format!("v {}", v.join(" "))),
+            2 => prop::collection::vec(good.clone(), 2..3).prop_map(|v| format!("vt {}", v.join(" "))),
+            2 => prop::collection::vec(good.clone(), 3..4).prop_map(|v| format!("vn {}", v.join(" "))),
+            1 => prop::collection::vec(any.clone(), 0..8).prop_map(|v| format!("v {}", v.join(" "))),
+            1 => prop::collection::vec(any.clone(), 0..4).prop_map(|v| format!("vt {}", v.join(" "))),
+            1 => prop::collection::vec(any, 0..4).prop_map(|v| format!("vn {}", v.join(" "))),
+            10 => prop::collection::vec(idx, 2..6).prop_map(|v| format!("f {}", v.join(" "))),
+            1 => Just("o thing".to_string()),
+            1 => Just("g".to_string()),
+            1 => Just("l 1 2".to_string()),
+            1 => Just("# comment".to_string()),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(400))]
+        /// Whatever the lines, the reader either loads or says which line is
+        /// wrong; it never falls back to a position-less tobj error.
+        #[test]
+        fn obj_errors_always_have_a_position(lines in prop::collection::vec(line(), 0..14)) {
+            // Six good vertices first, so most faces can be valid.
+            let text = format!("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 0\nv 1 0 1\n{}", lines.join("\n"));
+            match read_mesh_bytes(text.as_bytes(), FileFormat::Obj, None, &MeshReadOptions::DEFAULT) {
+                Ok(r) => prop_assert!(r.mesh.triangle_count() > 0),
+                Err(e) => {
+                    let p = e.position().cloned().unwrap_or_default();
+                    prop_assert!(
+                        p.line.is_some() || p.byte.is_some() || p.record.is_some(),
+                        "{text:?}: {e}"
+                    );
+                    prop_assert_eq!(e.kind_name(), "format");
+                }
             }
         }
     }
