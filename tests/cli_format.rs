@@ -47,6 +47,21 @@ fn validate_rejects_each_invalid_file_naming_offset_and_section() {
 }
 
 #[test]
+fn validate_rejects_each_invalid_json_file_naming_section_and_place() {
+    for f in corpus("invalid-json") {
+        let out = prim(&["validate", s(&f)]);
+        assert_eq!(out.status.code(), Some(1), "{}", f.display());
+        let text = String::from_utf8(out.stdout).unwrap();
+        let name = f.file_name().unwrap().to_str().unwrap();
+        let section = format!("§{}", name[1..name.find('-').unwrap()].replace('_', "."));
+        assert!(
+            text.contains(&format!("{section})")) || text.contains(&format!("{section}:")),
+            "{name}: {text}"
+        );
+    }
+}
+
+#[test]
 fn validate_json_lists_every_finding_and_exit_codes() {
     let invalid = corpus("invalid");
     let bad = invalid.iter().find(|p| s(p).contains("s8_11-negative")).unwrap();
@@ -159,6 +174,13 @@ fn convert_round_trips_byte_identically() {
     );
     let zc = Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/valid/all-types-compressed.prim");
     assert_eq!(std::fs::read(&z).unwrap(), std::fs::read(zc).unwrap());
+    let h = dir.path().join("h.prim");
+    assert_eq!(
+        prim(&["convert", "--records", "f16", s(&src), s(&h)]).status.code(),
+        Some(0)
+    );
+    let hc = Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/valid/all-types-f16.prim");
+    assert_eq!(std::fs::read(&h).unwrap(), std::fs::read(hc).unwrap());
     // Unsupported pair: exit 2 with a clear message, nothing written.
     let out = prim(&["convert", s(&src), s(&dir.path().join("x.csv"))]);
     assert_eq!(out.status.code(), Some(2));

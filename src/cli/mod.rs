@@ -2,6 +2,7 @@
 //! 1 a check failed (validation, metric threshold), 2 error.
 
 mod convert;
+mod eval;
 mod export;
 mod info;
 mod validate;
@@ -31,6 +32,8 @@ enum Command {
     Export(export::Args),
     /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
     Tsdf(tsdf::TsdfArgs),
+    /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
+    Eval(eval::Args),
 }
 
 /// Exit code for success.
@@ -56,6 +59,7 @@ pub fn main() -> ExitCode {
         Command::Convert(a) => convert::run(a),
         Command::Export(a) => export::run(a),
         Command::Tsdf(args) => tsdf::run(args),
+        Command::Eval(a) => eval::run(a),
     };
     match result {
         Ok(code) => code,

@@ -57,12 +57,16 @@
 //! # Ok::<(), prim::Error>(())
 //! ```
 
+mod adapt;
+mod nn;
 mod options;
 mod report;
 mod sample;
 mod shape;
 mod surface;
 
+pub use adapt::{tess_options_for, WindingInside, MESH_OCCUPANCY, PRIMITIVE_OCCUPANCY, PRIMITIVE_TOLERANCE};
+pub use nn::NearestTree;
 pub use options::EvalOptions;
 pub use report::{Conventions, EvalReport, SampleCounts};
 pub use sample::{sample_surface, uniform_cube, SplitMix64, SurfaceSamples, CHUNK};

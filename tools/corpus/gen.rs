@@ -8,13 +8,13 @@
 #![allow(dead_code)]
 
 use prim::format::crc32;
-use prim::model::{Model, PrimType, Primitive};
+use prim::model::{Model, PrimType, Primitive, RecordStorage};
 
 /// A golden file: a model and its file name (without extension).
 pub struct Valid {
     /// File stem; the corpus holds `<stem>.prim` and `<stem>.prim.json`.
     pub stem: &'static str,
-    /// The model; its `compressed()` flag decides the record chunk.
+    /// The model; its `storage()` decides the record chunk.
     pub model: Model,
 }
 
@@ -111,8 +111,36 @@ fn with_metadata(mut m: Model) -> Model {
 }
 
 fn compressed(mut m: Model) -> Model {
-    m.set_compressed(true);
+    m.set_storage(RecordStorage::Deflate);
     m
+}
+
+/// `m` with every value rounded to the nearest binary16 and `RECH` storage.
+pub fn halved(m: Model) -> Model {
+    let h = |v: f32| half::f16::from_f32(v).to_f32();
+    let mut out = Model::new(
+        m.primitives()
+            .iter()
+            .map(|p| {
+                Primitive::new(
+                    p.kind(),
+                    p.size().map(h),
+                    p.eps().map(h),
+                    p.translation().map(h),
+                    p.rotation().map(h),
+                )
+                .unwrap()
+            })
+            .collect(),
+    );
+    for (i, n) in m.names().enumerate() {
+        out.set_name(i, n.unwrap_or("")).unwrap();
+    }
+    for (k, v) in m.metadata() {
+        out.set_metadata(k.as_str(), v.as_str()).unwrap();
+    }
+    out.set_storage(RecordStorage::Half);
+    out
 }
 
 /// Every golden file.
@@ -145,6 +173,14 @@ pub fn valid() -> Vec<Valid> {
         Valid {
             stem: "empty-compressed",
             model: compressed(Model::new(Vec::new())),
+        },
+        Valid {
+            stem: "all-types-f16",
+            model: halved(all_types()),
+        },
+        Valid {
+            stem: "metadata-f16",
+            model: halved(with_metadata(two_primitives())),
         },
     ]
 }
@@ -240,26 +276,39 @@ pub fn record(type_code: u8, v: [f32; 11]) -> Vec<u8> {
     r
 }
 
+/// The two records of [`two_primitives`], each encoded by `enc`.
+fn two_with(enc: fn(u8, [f32; 11]) -> Vec<u8>) -> Vec<u8> {
+    let pi4 = std::f32::consts::FRAC_PI_4;
+    let mut r = enc(1, [1.0, 0.5, 0.25, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    r.extend(enc(5, [0.5, 0.5, 0.5, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, pi4]));
+    r
+}
+
 /// The two records of [`two_primitives`], encoded by hand.
 pub fn two_records() -> Vec<u8> {
-    let mut r = record(1, [1.0, 0.5, 0.25, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-    r.extend(record(
-        5,
-        [
-            0.5,
-            0.5,
-            0.5,
-            1.0,
-            1.0,
-            0.0,
-            0.0,
-            1.0,
-            0.0,
-            0.0,
-            std::f32::consts::FRAC_PI_4,
-        ],
-    ));
+    two_with(record)
+}
+
+/// One 23-byte half-precision record (§7.4) from raw values.
+pub fn half_record(type_code: u8, v: [f32; 11]) -> Vec<u8> {
+    let mut r = vec![type_code];
+    for x in v {
+        r.extend_from_slice(&half::f16::from_f32(x).to_le_bytes());
+    }
     r
+}
+
+/// The two records of [`two_primitives`] in half precision.
+pub fn two_half_records() -> Vec<u8> {
+    two_with(half_record)
+}
+
+fn rech(data: Vec<u8>) -> Chunk {
+    Chunk {
+        tag: *b"RECH",
+        flags: 1,
+        data,
+    }
 }
 
 fn recs(data: Vec<u8>) -> Chunk {
@@ -558,6 +607,32 @@ pub fn invalid() -> Vec<Invalid> {
         REC0,
     );
 
+    push(
+        "s8_15-rech-short.prim",
+        two(vec![rech(two_half_records()[..23].to_vec())]),
+        "validation",
+        "§8.15",
+        40 + 16,
+    );
+    let mut r = two_half_records();
+    r[11..13].copy_from_slice(&half::f16::INFINITY.to_le_bytes());
+    push(
+        "s8_10-rech-infinite-translation.prim",
+        two(vec![rech(r)]),
+        "validation",
+        "§8.10",
+        REC0 + 11,
+    );
+    let mut r = two_half_records();
+    r[23 + 5..23 + 7].copy_from_slice(&half::f16::ZERO.to_le_bytes());
+    push(
+        "s8_11-rech-zero-size.prim",
+        two(vec![rech(r)]),
+        "validation",
+        "§8.11",
+        REC0 + 23 + 5,
+    );
+
     let meta_at = REC0 + 28 + 90; // data of chunk 1 in a two-chunk file
     push(
         "s8_16-keys-not-ascending.prim",
@@ -637,4 +712,110 @@ pub fn invalid() -> Vec<Invalid> {
         meta_at + 4 + 2 + 12,
     );
     v
+}
+
+/// A `.prim.json` file that must fail, and where.
+pub struct InvalidJson {
+    /// File name, starting with the rule's section.
+    pub name: &'static str,
+    /// The text.
+    pub text: String,
+    /// Expected [`prim::Error::kind_name`].
+    pub kind: &'static str,
+    /// Expected section of the (first) finding.
+    pub section: &'static str,
+    /// Expected line (syntax errors).
+    pub line: Option<u64>,
+    /// Expected record (value rules).
+    pub record: Option<u64>,
+}
+
+/// Every `.prim.json` file that must fail: the JSON form of
+/// [`two_primitives`] with one rule broken.
+pub fn invalid_json() -> Vec<InvalidJson> {
+    let base = prim::format::json::to_string(&two_primitives());
+    let edit = |from: &str, to: &str| {
+        assert!(base.contains(from), "{from}");
+        base.replacen(from, to, 1)
+    };
+    let j = |name, text, kind, section, line, record| InvalidJson {
+        name,
+        text,
+        kind,
+        section,
+        line,
+        record,
+    };
+    vec![
+        j(
+            "s11-unknown-member.prim.json",
+            edit(
+                "\"records\": \"plain\",",
+                "\"records\": \"plain\",\n  \"colour\": \"red\",",
+            ),
+            "format",
+            "§11",
+            Some(5),
+            None,
+        ),
+        j(
+            "s11-trailing-comma.prim.json",
+            edit("]}\n  ]", "]},\n  ]"),
+            "format",
+            "§11",
+            Some(8),
+            None,
+        ),
+        j(
+            "s11-not-prim.prim.json",
+            edit("\"format\": \"prim\"", "\"format\": \"gltf\""),
+            "format",
+            "§11",
+            None,
+            None,
+        ),
+        j(
+            "s8_4-version-2.prim.json",
+            edit("\"version\": \"1.0\"", "\"version\": \"2.0\""),
+            "unsupported",
+            "§8.4",
+            None,
+            None,
+        ),
+        j(
+            "s8_11-negative-size.prim.json",
+            edit("\"size\": [1.0, 0.5, 0.25]", "\"size\": [1.0, -0.5, 0.25]"),
+            "validation",
+            "§8.11",
+            None,
+            Some(0),
+        ),
+        j(
+            "s8_13-eps-outside-type-class.prim.json",
+            edit("\"eps\": [1.0, 1.0]", "\"eps\": [1.0, 0.25]"),
+            "validation",
+            "§8.13",
+            None,
+            Some(1),
+        ),
+        j(
+            "s8_14-unknown-type.prim.json",
+            edit("\"type\": \"superellipsoid\"", "\"type\": \"supertoroid\""),
+            "validation",
+            "§8.14",
+            None,
+            Some(1),
+        ),
+        j(
+            "s8_18-sha256-short.prim.json",
+            edit(
+                "\"records\": \"plain\",",
+                "\"records\": \"plain\",\n  \"metadata\": {\"source.sha256\": \"abc\"},",
+            ),
+            "validation",
+            "§8.18",
+            None,
+            None,
+        ),
+    ]
 }
