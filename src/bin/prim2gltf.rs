@@ -13,7 +13,11 @@ use std::process::ExitCode;
 
 /// Convert a .prim file to glTF binary (.glb).
 #[derive(Parser, Debug)]
-#[command(name = "prim2gltf", version, about = "Convert a .prim file to a GLB (or .gltf) that any viewer shows")]
+#[command(
+    name = "prim2gltf",
+    version,
+    about = "Convert a .prim file to a GLB (or .gltf) that any viewer shows"
+)]
 struct Cli {
     /// The `.prim` or `.prim.json` file.
     input: PathBuf,
