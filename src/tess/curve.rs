@@ -2,10 +2,10 @@
 //! profile h(u, v) = 1 (a closed loop) and the meridian g(r, w) = 1, r ≥ 0
 //! (from the bottom pole to the top pole).
 //!
-//! A superellipse arc is sampled by arc length (or, under a tolerance, by
-//! equal chord error) measured in model units, with the axis tips and the
-//! diagonal point as fixed vertices, so neither small nor large exponents
-//! cluster samples. The arc is first evaluated densely with the classical
+//! A superellipse arc is sampled by arc length plus equal area error (or,
+//! under a tolerance, by equal chord error), measured in model units, with
+//! the axis tips and the diagonal point as fixed vertices, so neither small
+//! nor large exponents cluster samples (see `Curves::counts`). The arc is first evaluated densely with the classical
 //! parametrisation (cos^ε θ, sin^ε θ), which puts its dense points where the
 //! curve bends at every ε, and each output sample is a point of the dense
 //! polyline pushed radially onto the exact curve.
