@@ -1,0 +1,523 @@
+//! One region's fit: ROI growth, the EM loop with its switch step, and the
+//! occupancy counts used to accept or reject (DESIGN §6, MP `fitSuperquadricTSDF`).
+
+use super::lm::{self, Bounds, Data, LmSettings};
+use super::options::{Distance, FitOptions, Sigma2Init};
+use super::region::{Region, Roi};
+use super::sq::{circshift_cols, matmul, rot_z, Sq, NPARAM};
+use rayon::prelude::*;
+
+/// The masked grid every region of a round is fitted against.
+#[derive(Clone, Copy)]
+pub(crate) struct GridView<'a> {
+    pub n: usize,
+    pub lo: f64,
+    pub spacing: f64,
+    pub trunc: f64,
+    /// TSDF values with explained voxels set to NaN.
+    pub values: &'a [f32],
+}
+
+/// One voxel of a gather.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Voxel {
+    pub index: usize,
+    pub point: [f64; 3],
+    /// TSDF value, NaN when masked.
+    pub sdf: f32,
+    /// Radial distance to the current primitive.
+    pub d: f64,
+}
+
+impl GridView<'_> {
+    #[inline]
+    fn coord(&self, i: usize) -> f64 {
+        self.lo + i as f64 * self.spacing
+    }
+
+    /// ROI voxels whose radial distance satisfies `keep`, visiting only the
+    /// voxels within `margin` of the primitive's bounding box (outside it,
+    /// d ≥ distance to the box ≥ margin, because the radial surface point lies in
+    /// the box). Slabs run in parallel and are concatenated in order.
+    pub fn gather(&self, roi: &Roi, sq: &Sq, margin: f64, keep: impl Fn(f64) -> bool + Sync) -> Vec<Voxel> {
+        let mut lo = [0usize; 3];
+        let mut hi = [0usize; 3];
+        for j in 0..3 {
+            let ext: f64 = (0..3).map(|i| sq.r[j][i].abs() * sq.size[i]).sum::<f64>() + margin;
+            let a = ((sq.t[j] - ext - self.lo) / self.spacing).floor();
+            let b = ((sq.t[j] + ext - self.lo) / self.spacing).ceil();
+            let a = if a.is_finite() { a.max(0.0) as usize } else { 0 };
+            let b = if b.is_finite() { b.max(0.0) as usize } else { usize::MAX };
+            lo[j] = a.max(roi.lo[j]);
+            hi[j] = b.min(roi.hi[j]);
+            if lo[j] > hi[j] {
+                return Vec::new();
+            }
+        }
+        let n = self.n;
+        let slabs: Vec<Vec<Voxel>> = (lo[0]..=hi[0])
+            .into_par_iter()
+            .map(|ix| {
+                let mut out = Vec::new();
+                let x = self.coord(ix);
+                for iy in lo[1]..=hi[1] {
+                    let y = self.coord(iy);
+                    for iz in lo[2]..=hi[2] {
+                        let p = [x, y, self.coord(iz)];
+                        let d = sq.distance(p);
+                        if keep(d) {
+                            let index = (ix * n + iy) * n + iz;
+                            out.push(Voxel {
+                                index,
+                                point: p,
+                                sdf: self.values[index],
+                                d,
+                            });
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+        slabs.concat()
+    }
+}
+
+/// The result of fitting one region.
+#[derive(Debug, Clone)]
+pub(crate) struct RegionFit {
+    pub sq: Sq,
+    pub roi: Roi,
+    /// MP `num_idx`: inside-primitive voxels that are inside the shape or
+    /// masked; outside the shape; inside the shape and unmasked.
+    pub counts: [usize; 3],
+    /// Interior voxels to mask when accepted (d < mask range, TSDF ≤ 0).
+    pub occupied: Vec<usize>,
+    pub em_iterations: u32,
+    pub switches: u32,
+    pub switch_accepted: u32,
+    pub roi_growths: u32,
+    pub active: usize,
+    /// Average cost of the last M-step.
+    pub cost: f64,
+    pub dual_canonicalized: bool,
+}
+
+/// ROI corner bounds and scale limits.
+fn roi_corners(view: &GridView, roi: &Roi) -> ([f64; 3], [f64; 3]) {
+    let lo = [view.coord(roi.lo[0]), view.coord(roi.lo[1]), view.coord(roi.lo[2])];
+    let hi = [view.coord(roi.hi[0]), view.coord(roi.hi[1]), view.coord(roi.hi[2])];
+    (lo, hi)
+}
+
+/// MP's per-axis scale limit: the mean |Rᵀ(corner − t)| over the 8 ROI corners.
+fn scale_limit(sq: &Sq, lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
+    let mut acc = [0.0; 3];
+    for c in 0..8 {
+        let p = [
+            if c & 4 != 0 { hi[0] } else { lo[0] },
+            if c & 2 != 0 { hi[1] } else { lo[1] },
+            if c & 1 != 0 { hi[2] } else { lo[2] },
+        ];
+        let x = sq.to_local(p);
+        for k in 0..3 {
+            acc[k] += x[k].abs() / 8.0;
+        }
+    }
+    acc
+}
+
+/// MP's validity test: the six axis end points t ± aᵢ·Rᵢ stay inside the ROI
+/// corners ± margin. Entries 0–2: lower x, y, z; 3–5: upper.
+fn validity(sq: &Sq, lo: [f64; 3], hi: [f64; 3], margin: f64) -> [bool; 6] {
+    let mut mn = [f64::INFINITY; 3];
+    let mut mx = [f64::NEG_INFINITY; 3];
+    for i in 0..3 {
+        let ax = sq.axis(i);
+        for sign in [-1.0, 1.0] {
+            for k in 0..3 {
+                let v = sq.t[k] + sign * ax[k] * sq.size[i];
+                mn[k] = mn[k].min(v);
+                mx[k] = mx[k].max(v);
+            }
+        }
+    }
+    let mut valid = [false; 6];
+    for k in 0..3 {
+        valid[k] = mn[k] >= lo[k] - margin;
+        valid[3 + k] = mx[k] <= hi[k] + margin;
+    }
+    valid
+}
+
+/// Dual scale factor k(ε) of EMS/MP (DESIGN §3).
+fn dual_scale(eps: f64) -> f64 {
+    let s2 = std::f64::consts::SQRT_2;
+    if eps <= 1.0 {
+        (1.0 - s2) * eps + s2
+    } else {
+        (s2 / 2.0 - 1.0) * eps + 2.0 - s2 / 2.0
+    }
+}
+
+/// The dual of the x-y profile: turned 45° about z, ε2 → 2 − ε2.
+pub(crate) fn profile_dual(sq: &Sq) -> Sq {
+    let k = dual_scale(sq.eps[1]) * sq.size[0].min(sq.size[1]);
+    Sq {
+        eps: [sq.eps[0], 2.0 - sq.eps[1]],
+        size: [k, k, sq.size[2]],
+        r: matmul(&sq.r, &rot_z(45.0)),
+        t: sq.t,
+    }
+}
+
+/// MP's switch candidates: two cyclic axis permutations (ε1 ↔ ε2), then the
+/// 45° duals of every axis pair whose scale ratio lies in (0.8, 1.2).
+fn switch_candidates(sq: &Sq) -> Vec<Sq> {
+    let [e1, e2] = sq.eps;
+    let [a, b, c] = sq.size;
+    let axis1 = circshift_cols(&sq.r, 2);
+    let axis2 = circshift_cols(&sq.r, 1);
+    let mut out = vec![
+        Sq {
+            eps: [e2, e1],
+            size: [b, c, a],
+            r: axis1,
+            t: sq.t,
+        },
+        Sq {
+            eps: [e2, e1],
+            size: [c, a, b],
+            r: axis2,
+            t: sq.t,
+        },
+    ];
+    let ratio = [b / a, c / b, a / c];
+    let near = |r: f64| r > 0.8 && r < 1.2;
+    if near(ratio[0]) {
+        out.push(profile_dual(sq));
+    }
+    if near(ratio[1]) {
+        let k = dual_scale(e1) * b.min(c);
+        out.push(Sq {
+            eps: [e2, 2.0 - e1],
+            size: [k, k, a],
+            r: matmul(&axis1, &rot_z(45.0)),
+            t: sq.t,
+        });
+    }
+    if near(ratio[2]) {
+        let k = dual_scale(e1) * c.min(a);
+        out.push(Sq {
+            eps: [e2, 2.0 - e1],
+            size: [k, k, b],
+            r: matmul(&axis2, &rot_z(45.0)),
+            t: sq.t,
+        });
+    }
+    out
+}
+
+/// The active set of one EM step, with √weights.
+struct Active {
+    points: Vec<[f64; 3]>,
+    sdf: Vec<f64>,
+    sqrt_w: Vec<f64>,
+    weight_sum: f64,
+}
+
+impl Active {
+    fn data(&self, trunc: f64, taubin: bool) -> Data<'_> {
+        Data {
+            points: &self.points,
+            sdf: &self.sdf,
+            sqrt_w: &self.sqrt_w,
+            truncation: trunc,
+            taubin,
+        }
+    }
+}
+
+/// E-step: active voxels and inlier weights (MP `inlierWeight`).
+fn e_step(view: &GridView, roi: &Roi, sq: &Sq, sigma2: f64, opts: &FitOptions) -> Active {
+    let t = view.trunc;
+    let m = opts.active_multiplier * t;
+    let vox = view.gather(roi, sq, m, |d| d < m && d > -m);
+    let w = opts.outlier_prior;
+    let konst = w / ((1.0 - w) * (2.0 * std::f64::consts::PI * sigma2).powf(-0.5) * t);
+    let mut a = Active {
+        points: Vec::new(),
+        sdf: Vec::new(),
+        sqrt_w: Vec::new(),
+        weight_sum: 0.0,
+    };
+    for v in vox.iter().filter(|v| !v.sdf.is_nan()) {
+        let s = v.sdf as f64;
+        let weight = if s < 0.0 {
+            let r = v.d.clamp(-t, t) - s;
+            let p = (-r * r / (2.0 * sigma2)).exp();
+            let q = p / (konst + p);
+            if q.is_finite() {
+                q
+            } else {
+                0.0
+            }
+        } else {
+            1.0
+        };
+        a.points.push(v.point);
+        a.sdf.push(s);
+        a.sqrt_w.push(weight.sqrt());
+        a.weight_sum += weight;
+    }
+    a
+}
+
+fn bounds_for(sq: &Sq, lo: [f64; 3], hi: [f64; 3], trunc: f64, opts: &FitOptions) -> Bounds {
+    let lim = scale_limit(sq, lo, hi);
+    let mut b = Bounds {
+        lo: [f64::NEG_INFINITY; NPARAM],
+        hi: [f64::INFINITY; NPARAM],
+    };
+    for k in 0..2 {
+        b.lo[k] = opts.eps_min;
+        b.hi[k] = opts.eps_max;
+    }
+    for k in 0..3 {
+        b.lo[2 + k] = trunc;
+        b.hi[2 + k] = lim[k];
+        b.lo[8 + k] = lo[k];
+        b.hi[8 + k] = hi[k];
+    }
+    b
+}
+
+/// Outcome of one EM run on a fixed ROI.
+struct EmRun {
+    sq: Sq,
+    valid: [bool; 6],
+    iterations: u32,
+    switches: u32,
+    switch_accepted: u32,
+    active: usize,
+    cost: f64,
+    last: Option<Active>,
+}
+
+/// The EM loop of MP's `fitSuperquadricTSDF` on one ROI.
+fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
+    let trunc = view.trunc;
+    let (lo, hi) = roi_corners(view, roi);
+    let margin = opts.validity_margin * trunc;
+    let settings = LmSettings {
+        iterations: opts.lm_iterations as usize,
+        max_retries: 8,
+    };
+    let mut x = start;
+    let mut cost = 0.0;
+    let mut switched = 0u32;
+    let mut accepted = 0u32;
+    let mut sigma2 = match opts.sigma2_init {
+        Sigma2Init::Mp => trunc.exp().powi(2),
+        Sigma2Init::Truncation(f) => f * trunc * trunc,
+    };
+    let mut valid = [true; 6];
+    let mut iterations = 0;
+    let mut n_active = 0;
+    let mut last = None;
+    for iter in 1..=opts.max_em_iterations {
+        valid = validity(&x, lo, hi, margin);
+        if !valid.iter().all(|v| *v) {
+            break;
+        }
+        iterations = iter;
+        let active = e_step(view, roi, &x, sigma2, opts);
+        n_active = active.points.len();
+        if n_active == 0 {
+            break;
+        }
+        let data = active.data(trunc, opts.distance == Distance::Taubin);
+        let bounds = bounds_for(&x, lo, hi, trunc, opts);
+        let res = lm::solve(&x, &data, &bounds, settings);
+        let (x_n, cost_sum) = (res.sq, res.cost);
+        let sigma2_n = cost_sum / active.weight_sum.max(1e-10);
+        let cost_n = cost_sum / n_active as f64;
+        let relative = (cost - cost_n).abs() / cost_n.max(1e-300);
+        if (cost_n < opts.tolerance && iter > 1)
+            || (relative < opts.relative_tolerance && switched >= opts.max_switch && iter > opts.min_em_iterations)
+        {
+            x = x_n;
+            last = Some(active);
+            break;
+        }
+        if relative < opts.switch_tolerance && iter != 1 && switched < opts.max_switch {
+            let mut cands: Vec<(f64, Sq)> = switch_candidates(&x)
+                .into_iter()
+                .map(|c| (lm::cost(&c, &data), c))
+                .filter(|(c, _)| c.is_finite())
+                .collect();
+            cands.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut success = false;
+            for (_, cand) in &cands {
+                let b = bounds_for(cand, lo, hi, trunc, opts);
+                let r = lm::solve(cand, &data, &b, settings);
+                if r.cost / (n_active as f64) < cost_n.min(cost) {
+                    x = r.sq;
+                    cost = r.cost / n_active as f64;
+                    sigma2 = r.cost / active.weight_sum.max(1e-10);
+                    success = true;
+                    accepted += 1;
+                    break;
+                }
+            }
+            if !success {
+                cost = cost_n;
+                x = x_n;
+                sigma2 = sigma2_n;
+            }
+            switched += 1;
+        } else {
+            cost = cost_n;
+            sigma2 = sigma2_n;
+            x = x_n;
+        }
+        last = Some(active);
+    }
+    if valid.iter().all(|v| *v) && opts.polish_iterations > 0 {
+        // Polish: MP's stops (average cost < 1e-6, diluted by the many clipped
+        // zero residuals of the active band) can end a fit far from converged.
+        let active = e_step(view, roi, &x, sigma2, opts);
+        if !active.points.is_empty() {
+            let data = active.data(trunc, opts.distance == Distance::Taubin);
+            let bounds = bounds_for(&x, lo, hi, trunc, opts);
+            let polish = LmSettings {
+                iterations: opts.polish_iterations as usize,
+                max_retries: 8,
+            };
+            let res = lm::solve(&x, &data, &bounds, polish);
+            x = res.sq;
+            n_active = active.points.len();
+            cost = res.cost / n_active as f64;
+            last = Some(active);
+        }
+    }
+    if valid.iter().all(|v| *v) {
+        valid = validity(&x, lo, hi, margin);
+    }
+    EmRun {
+        sq: x,
+        valid,
+        iterations,
+        switches: switched,
+        switch_accepted: accepted,
+        active: n_active,
+        cost,
+        last,
+    }
+}
+
+/// Fits one region: EM from MP's start, growing the ROI on the sides the
+/// primitive leaves (refitting from scratch) until it fits or meets the grid border.
+pub(crate) fn fit_region(view: &GridView, region: &Region, pad: usize, opts: &FitOptions) -> RegionFit {
+    let n = view.n;
+    let mut roi = region.roi(n, pad);
+    let seed = region.seed(n);
+    let centre = [view.coord(seed[0]), view.coord(seed[1]), view.coord(seed[2])];
+    let mut growths = 0;
+    let run = loop {
+        let extent: [f64; 3] = std::array::from_fn(|k| (roi.hi[k] - roi.lo[k]) as f64 * view.spacing);
+        let start = Sq {
+            eps: [1.0, 1.0],
+            size: std::array::from_fn(|k| opts.scale_init_ratio * extent[k]),
+            r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            t: centre,
+        };
+        let run = em(view, &roi, start, opts);
+        if run.valid.iter().all(|v| *v) {
+            break run;
+        }
+        let at_border = (0..3).any(|k| (!run.valid[k] && roi.lo[k] == 0) || (!run.valid[3 + k] && roi.hi[k] == n - 1));
+        if at_border {
+            break run;
+        }
+        for k in 0..3 {
+            if !run.valid[k] {
+                roi.lo[k] = roi.lo[k].saturating_sub(pad);
+            }
+            if !run.valid[3 + k] {
+                roi.hi[k] = (roi.hi[k] + pad).min(n - 1);
+            }
+        }
+        growths += 1;
+    };
+    let mut sq = run.sq;
+    let mut dual_canonicalized = false;
+    if opts.canonicalize {
+        if let Some(active) = &run.last {
+            if let Some(better) = canonical_dual(view, &roi, &sq, active, opts) {
+                sq = better;
+                dual_canonicalized = true;
+            }
+        }
+    }
+    let (counts, occupied) = occupancy(view, &roi, &sq, opts);
+    RegionFit {
+        sq,
+        roi,
+        counts,
+        occupied,
+        em_iterations: run.iterations,
+        switches: run.switches,
+        switch_accepted: run.switch_accepted,
+        roi_growths: growths,
+        active: run.active,
+        cost: run.cost,
+        dual_canonicalized,
+    }
+}
+
+/// The ε2 ≤ 1 representative of a fit with ε2 > 1 and a ≈ b, refined on the
+/// last active set; kept only when its residual is not higher.
+fn canonical_dual(view: &GridView, roi: &Roi, sq: &Sq, active: &Active, opts: &FitOptions) -> Option<Sq> {
+    let ratio = sq.size[1] / sq.size[0];
+    if sq.eps[1] <= 1.0 || !(ratio > 0.8 && ratio < 1.2) {
+        return None;
+    }
+    let (lo, hi) = roi_corners(view, roi);
+    let data = active.data(view.trunc, opts.distance == Distance::Taubin);
+    let base = lm::cost(sq, &data);
+    let cand = profile_dual(sq);
+    let b = bounds_for(&cand, lo, hi, view.trunc, opts);
+    let settings = LmSettings {
+        iterations: 2 * opts.lm_iterations as usize,
+        max_retries: 8,
+    };
+    let r = lm::solve(&cand, &data, &b, settings);
+    (r.cost <= base && r.sq.eps[1] <= 1.0).then_some(r.sq)
+}
+
+/// MP's final occupancy counts and the voxels an accepted fit masks.
+fn occupancy(view: &GridView, roi: &Roi, sq: &Sq, opts: &FitOptions) -> ([usize; 3], Vec<usize>) {
+    let range = opts.mask_range * view.spacing;
+    let vox = view.gather(roi, sq, range.max(0.0) + 1e-9, |d| d < range || d <= 0.0);
+    let mut counts = [0usize; 3];
+    let mut occupied = Vec::new();
+    for v in &vox {
+        let s = v.sdf;
+        if v.d <= 0.0 {
+            if s <= 0.0 || s.is_nan() {
+                counts[0] += 1;
+            }
+            if s > 0.0 {
+                counts[1] += 1;
+            }
+            if s <= 0.0 {
+                counts[2] += 1;
+            }
+        }
+        if v.d < range && s <= 0.0 {
+            occupied.push(v.index);
+        }
+    }
+    (counts, occupied)
+}

@@ -1,0 +1,316 @@
+//! [`FitOptions`]: every setting of the fit, with Marching-Primitives' released
+//! defaults available as [`FitOptions::MP`].
+
+use crate::error::{Error, Result};
+
+/// Which preset a [`FitOptions`] started from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+#[non_exhaustive]
+pub enum FitMode {
+    /// Marching-Primitives as released (`MPS.m`): no pruning, no
+    /// canonicalization, σ² starting at e^(2·trunc).
+    Mp,
+    /// The settings that measure best on the shared corpus (see README § Benchmarks).
+    Default,
+}
+
+impl FitMode {
+    /// The mode's name as used on the command line and in metadata (`mp`, `default`).
+    pub fn name(self) -> &'static str {
+        match self {
+            FitMode::Mp => "mp",
+            FitMode::Default => "default",
+        }
+    }
+}
+
+/// How the EM noise variance σ² starts.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum Sigma2Init {
+    /// MP's `exp(truncation)^2` ≈ 1 (normalized units²): on the first step every
+    /// interior voxel gets a weight near 0.
+    Mp,
+    /// `factor · truncation²`: interior voxels count from the first step.
+    Truncation(f64),
+}
+
+/// The distance the residuals compare with the TSDF.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum Distance {
+    /// MP's radial distance |X|(1 − 1/g): overestimates off the principal
+    /// directions by |X|/|X·n|, so thin, long parts come out too fat.
+    Radial,
+    /// The first-order distance (g − 1)/|∇g|: exact beside flat faces and for spheres.
+    Taubin,
+}
+
+/// Settings of [`fit`](super::fit). Lengths are in the grid's normalized
+/// units unless a field says "× truncation" or "× spacing".
+///
+/// Build from [`FitOptions::DEFAULT`] or [`FitOptions::MP`] and adjust with the
+/// `with_*` methods; [`fit`](super::fit) checks every value and returns
+/// [`ErrorKind::Parameter`](crate::ErrorKind::Parameter) for a bad one.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[non_exhaustive]
+pub struct FitOptions {
+    /// The preset these options started from (recorded in reports and metadata).
+    pub mode: FitMode,
+    /// Threshold levels τ = ratᵏ·min(TSDF), k = 0..levels. Default 0.6 (MP `dratio = 3/5`).
+    pub threshold_ratio: f64,
+    /// Number of threshold levels. Default 9.
+    pub threshold_levels: u32,
+    /// Stop once τ > −stop_ratio·truncation. Default 0.3.
+    pub stop_ratio: f64,
+    /// Marching rounds bound: rounds run while the round counter (from 1) is below it
+    /// (MP `maxDivision`). Default 50.
+    pub max_rounds: u32,
+    /// Smallest region, in voxels, as ceil(N / divisor) (MP `minArea = ceil(N/20)`). Default 20.
+    pub min_region_divisor: u32,
+    /// ROI padding in voxels = ceil(factor·truncation / spacing) (MP `12`). Default 12.
+    pub padding_factor: f64,
+    /// Initial semi-axes as a fraction of the ROI extent (MP `scaleInitRatio`). Default 0.1.
+    pub scale_init_ratio: f64,
+    /// Lower bound on ε1, ε2. MP uses 0, which overflows 2/ε; default 0.01.
+    pub eps_min: f64,
+    /// Upper bound on ε1, ε2. Default 2 (up to 4 reaches the star classes).
+    pub eps_max: f64,
+    /// EM rounds per fit (MP `maxIter`). Default 15.
+    pub max_em_iterations: u32,
+    /// Levenberg–Marquardt iterations per M-step (MP `maxOptiIter = 2`). Default 5.
+    pub lm_iterations: u32,
+    /// LM iterations of a final polish after the EM loop, on fresh weights (0 = off, as MP).
+    pub polish_iterations: u32,
+    /// Active set: voxels with |d| < multiplier·truncation (MP `activeMultiplier`). Default 3.
+    pub active_multiplier: f64,
+    /// Outlier prior of the inlier/outlier mixture (MP `w`). Default 0.99.
+    pub outlier_prior: f64,
+    /// Initial σ².
+    pub sigma2_init: Sigma2Init,
+    /// The distance in the residuals (the active set, inside tests and masks
+    /// always use the radial distance, as MP does).
+    pub distance: Distance,
+    /// Stop when the average cost is below this (MP `tolerance`). Default 1e-6.
+    pub tolerance: f64,
+    /// Stop when the relative cost change is below this after the switches (MP `relative_tolerance`). Default 1e-4.
+    pub relative_tolerance: f64,
+    /// Try the switch step when the relative change is below this (MP `switch_tolerance`). Default 0.1.
+    pub switch_tolerance: f64,
+    /// Switch steps per fit (MP `maxSwitch`). Default 2.
+    pub max_switch: u32,
+    /// Minimum EM rounds before the relative-change stop (MP `iter_min`). Default 2.
+    pub min_em_iterations: u32,
+    /// A fit is valid when its axis end points stay within the ROI ± margin·truncation. Default 1.
+    pub validity_margin: f64,
+    /// Reject a primitive when more than this share of its inside lies outside the shape. Default 0.3.
+    pub max_outside_ratio: f64,
+    /// An accepted primitive masks interior voxels with d < mask_range·spacing (MP `nanRange = 0.5·interval`).
+    pub mask_range: f64,
+    /// Prune primitives whose unique volume share is below this (0 = off; MP has no prune).
+    pub prune_unique_volume: f64,
+    /// Also prune by occupancy: drop primitives while the voxel IoU of the union
+    /// against {TSDF ≤ 0} falls by at most this (`None` = off; MP has no prune).
+    pub prune_iou_tolerance: Option<f64>,
+    /// Canonicalize duals (ε2 ≤ 1 where that lowers the residual) and axis order (a ≥ b,
+    /// smallest rotation among the symmetric poses).
+    pub canonicalize: bool,
+}
+
+impl FitOptions {
+    /// Marching-Primitives as released (`MPS.m` defaults).
+    pub const MP: FitOptions = FitOptions {
+        mode: FitMode::Mp,
+        threshold_ratio: 0.6,
+        threshold_levels: 9,
+        stop_ratio: 0.3,
+        max_rounds: 50,
+        min_region_divisor: 20,
+        padding_factor: 12.0,
+        scale_init_ratio: 0.1,
+        eps_min: 0.01,
+        eps_max: 2.0,
+        max_em_iterations: 15,
+        lm_iterations: 2,
+        polish_iterations: 0,
+        active_multiplier: 3.0,
+        outlier_prior: 0.99,
+        sigma2_init: Sigma2Init::Mp,
+        distance: Distance::Radial,
+        tolerance: 1e-6,
+        relative_tolerance: 1e-4,
+        switch_tolerance: 0.1,
+        max_switch: 2,
+        min_em_iterations: 2,
+        validity_margin: 1.0,
+        max_outside_ratio: 0.3,
+        mask_range: 0.5,
+        prune_unique_volume: 0.0,
+        prune_iou_tolerance: None,
+        canonicalize: false,
+    };
+
+    /// The settings that measure best (README § Benchmarks).
+    pub const DEFAULT: FitOptions = FitOptions {
+        mode: FitMode::Default,
+        // Measured on random superquadrics (tests/fit.rs `dev_sweep`): 5 LM
+        // iterations per M-step recover 10/10 single shapes as one primitive
+        // (MP's 2: 3/10 without pruning, 7/10 with it) and converge in fewer EM rounds.
+        lm_iterations: 5,
+        // σ² = trunc² lets interior voxels weigh from the first E-step; it
+        // recovers the hard single-shape case MP's σ² ≈ 1 splits in two.
+        sigma2_init: Sigma2Init::Truncation(1.0),
+        polish_iterations: 20,
+        // 2 % (DESIGN's first guess) kept a poor fit beside a good one of the
+        // same part (each ~5 % unique) on 1 of 9 random shapes; 10 % fixes it
+        // and leaves the chair and box ∪ sphere unchanged.
+        prune_unique_volume: 0.1,
+        prune_iou_tolerance: Some(0.002),
+        canonicalize: true,
+        ..FitOptions::MP
+    };
+
+    /// The preset of a mode.
+    pub const fn for_mode(mode: FitMode) -> FitOptions {
+        match mode {
+            FitMode::Mp => FitOptions::MP,
+            FitMode::Default => FitOptions::DEFAULT,
+        }
+    }
+
+    /// Sets [`FitOptions::prune_unique_volume`].
+    pub const fn with_prune_unique_volume(mut self, share: f64) -> Self {
+        self.prune_unique_volume = share;
+        self
+    }
+    /// Sets [`FitOptions::prune_iou_tolerance`].
+    pub const fn with_prune_iou_tolerance(mut self, tolerance: Option<f64>) -> Self {
+        self.prune_iou_tolerance = tolerance;
+        self
+    }
+    /// Sets [`FitOptions::canonicalize`].
+    pub const fn with_canonicalize(mut self, on: bool) -> Self {
+        self.canonicalize = on;
+        self
+    }
+    /// Sets [`FitOptions::sigma2_init`].
+    pub const fn with_sigma2_init(mut self, init: Sigma2Init) -> Self {
+        self.sigma2_init = init;
+        self
+    }
+    /// Sets [`FitOptions::distance`].
+    pub const fn with_distance(mut self, distance: Distance) -> Self {
+        self.distance = distance;
+        self
+    }
+    /// Sets [`FitOptions::polish_iterations`].
+    pub const fn with_polish_iterations(mut self, n: u32) -> Self {
+        self.polish_iterations = n;
+        self
+    }
+    /// Sets [`FitOptions::lm_iterations`].
+    pub const fn with_lm_iterations(mut self, n: u32) -> Self {
+        self.lm_iterations = n;
+        self
+    }
+    /// Sets [`FitOptions::max_em_iterations`].
+    pub const fn with_max_em_iterations(mut self, n: u32) -> Self {
+        self.max_em_iterations = n;
+        self
+    }
+    /// Sets [`FitOptions::eps_max`].
+    pub const fn with_eps_max(mut self, eps: f64) -> Self {
+        self.eps_max = eps;
+        self
+    }
+    /// Sets [`FitOptions::max_rounds`].
+    pub const fn with_max_rounds(mut self, n: u32) -> Self {
+        self.max_rounds = n;
+        self
+    }
+
+    /// Checks every value: finite, in range.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |name: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::parameter(name, format!("{v} must be positive and finite")))
+            }
+        };
+        let unit = |name: &'static str, v: f64, closed_hi: bool| {
+            let ok = v.is_finite() && v >= 0.0 && if closed_hi { v <= 1.0 } else { v < 1.0 };
+            if ok {
+                Ok(())
+            } else {
+                Err(Error::parameter(name, format!("{v} must lie in [0, 1]")))
+            }
+        };
+        unit("threshold_ratio", self.threshold_ratio, false)?;
+        pos("threshold_ratio", self.threshold_ratio)?;
+        pos("stop_ratio", self.stop_ratio)?;
+        pos("padding_factor", self.padding_factor)?;
+        pos("scale_init_ratio", self.scale_init_ratio)?;
+        pos("eps_min", self.eps_min)?;
+        pos("active_multiplier", self.active_multiplier)?;
+        pos("tolerance", self.tolerance)?;
+        pos("relative_tolerance", self.relative_tolerance)?;
+        pos("switch_tolerance", self.switch_tolerance)?;
+        pos("mask_range", self.mask_range)?;
+        unit("outlier_prior", self.outlier_prior, false)?;
+        unit("max_outside_ratio", self.max_outside_ratio, true)?;
+        unit("prune_unique_volume", self.prune_unique_volume, false)?;
+        if !(self.validity_margin.is_finite() && self.validity_margin >= 0.0) {
+            return Err(Error::parameter("validity_margin", "must be ≥ 0 and finite"));
+        }
+        if !(self.eps_max.is_finite() && self.eps_max > self.eps_min && self.eps_max <= 4.0) {
+            return Err(Error::parameter(
+                "eps_max",
+                format!("{} must lie in (eps_min, 4]", self.eps_max),
+            ));
+        }
+        if self.threshold_levels == 0 {
+            return Err(Error::parameter("threshold_levels", "at least one level"));
+        }
+        if self.min_region_divisor == 0 {
+            return Err(Error::parameter("min_region_divisor", "must be ≥ 1"));
+        }
+        if self.max_em_iterations == 0 || self.lm_iterations == 0 {
+            return Err(Error::parameter(
+                "max_em_iterations",
+                "EM and LM iterations must be ≥ 1",
+            ));
+        }
+        if let Some(t) = self.prune_iou_tolerance {
+            unit("prune_iou_tolerance", t, false)?;
+        }
+        if let Sigma2Init::Truncation(f) = self.sigma2_init {
+            pos("sigma2_init", f)?;
+        }
+        Ok(())
+    }
+
+    /// The settings as `fit.*` metadata entries (key, value), in field order.
+    pub fn metadata(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        if let Ok(serde_json::Value::Object(map)) = serde_json::to_value(self) {
+            for (k, v) in map {
+                let text = match v {
+                    serde_json::Value::String(s) => s,
+                    other => other.to_string(),
+                };
+                out.push((format!("fit.{k}"), text));
+            }
+        }
+        out
+    }
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions::DEFAULT
+    }
+}

@@ -1,0 +1,399 @@
+//! The superquadric being fitted, its radial distance and the analytic
+//! derivatives of that distance (DESIGN §3).
+//!
+//! In the local frame X = Rᵀ(p − t), with u = |X₀|/a, v = |X₁|/b, w = |X₂|/c,
+//! the gauge is g = S(S(u, v; ε2), w; ε1) where S(p, q; e) = (p^(2/e) + q^(2/e))^(e/2),
+//! and the radial distance is d = |X|·(1 − 1/g) (negative inside).
+//!
+//! Derivatives (all in closed form, checked against central differences in tests):
+//! - ∂S/∂p = (p/S)^(2/e − 1), ∂S/∂q = (q/S)^(2/e − 1);
+//! - ∂S/∂e = −(S/2)·(α ln α + β ln β) with α = (p/S)^(2/e), β = (q/S)^(2/e), α + β = 1
+//!   (an entropy, so it stays finite at α → 0 where the naive ln p blows up);
+//! - ∂d/∂g = |X|/g², ∂d/∂X = (X/|X|)(1 − 1/g) + (|X|/g²)·∇g;
+//! - rotation is parametrised by a local increment ω, R ← R·exp([ω]×), so
+//!   ∂X/∂ω = [X]× and ∂d/∂ω = ∇ₓd × X; ∂d/∂t = −R·∇ₓd.
+//!
+//! The local increment replaces MP's Euler angles inside the solver: it has no
+//! gimbal lock and needs no bounds; Euler angles are recovered only on output.
+
+/// Number of parameters: ε1, ε2, a, b, c, ω (3), t (3).
+pub(crate) const NPARAM: usize = 11;
+
+/// A superquadric in the grid's normalized frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Sq {
+    /// (ε1, ε2).
+    pub eps: [f64; 2],
+    /// Semi-axes (a, b, c).
+    pub size: [f64; 3],
+    /// Rotation, row-major; columns are the local axes in world coordinates.
+    pub r: [[f64; 3]; 3],
+    /// Centre.
+    pub t: [f64; 3],
+}
+
+/// One superellipse S(p, q; e) with its partial derivatives.
+#[derive(Debug, Clone, Copy)]
+struct Se {
+    s: f64,
+    dp: f64,
+    dq: f64,
+    de: f64,
+}
+
+/// S(p, q; e) for p, q ≥ 0, evaluated as m·(1 + (n/m)^(2/e))^(e/2) with
+/// m = max, n = min so that small e cannot overflow, with its derivatives.
+///
+/// Every logarithm is derived from ln(n/m) and ρ = (n/m)^(2/e): the weights are
+/// α_m = (m/S)^(2/e) = 1/(1 + ρ) and α_n = ρ/(1 + ρ), ∂S/∂m = α_m·S/m,
+/// ∂S/∂n = α_n·S/n, and ln α_m = −ln(1 + ρ), ln α_n = ln ρ − ln(1 + ρ); so one
+/// evaluation costs two exp, one ln and one ln_1p.
+#[inline]
+fn superellipse(p: f64, q: f64, e: f64, derivs: bool) -> Se {
+    let swap = q > p;
+    let (m, n) = if swap { (q, p) } else { (p, q) };
+    if m == 0.0 {
+        return Se {
+            s: 0.0,
+            dp: 0.0,
+            dq: 0.0,
+            de: 0.0,
+        };
+    }
+    let k = 2.0 / e;
+    let ln_ratio = if n > 0.0 { (n / m).ln() } else { f64::NEG_INFINITY };
+    let ln_rho = k * ln_ratio;
+    let rho = ln_rho.exp();
+    let l1p = rho.ln_1p();
+    let s = m * (0.5 * e * l1p).exp();
+    if !derivs {
+        return Se {
+            s,
+            dp: 0.0,
+            dq: 0.0,
+            de: 0.0,
+        };
+    }
+    let am = 1.0 / (1.0 + rho);
+    let an = rho * am;
+    let dm = am * s / m;
+    let dn = if n > 0.0 {
+        an * s / n
+    } else if k > 1.0 {
+        0.0
+    } else if k == 1.0 {
+        1.0
+    } else {
+        1e12
+    };
+    let ent = -am * l1p + if rho > 0.0 { an * (ln_rho - l1p) } else { 0.0 };
+    let de = -0.5 * s * ent;
+    let (dp, dq) = if swap { (dn, dm) } else { (dm, dn) };
+    Se { s, dp, dq, de }
+}
+
+/// The radial distance at one point and, optionally, its gradient w.r.t. the
+/// 11 parameters (ε1, ε2, a, b, c, ω, t).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Eval {
+    pub d: f64,
+    pub grad: [f64; NPARAM],
+}
+
+impl Sq {
+    /// Local coordinates Rᵀ(p − t).
+    #[inline]
+    pub fn to_local(self, p: [f64; 3]) -> [f64; 3] {
+        let d = [p[0] - self.t[0], p[1] - self.t[1], p[2] - self.t[2]];
+        let r = &self.r;
+        [
+            r[0][0] * d[0] + r[1][0] * d[1] + r[2][0] * d[2],
+            r[0][1] * d[0] + r[1][1] * d[1] + r[2][1] * d[2],
+            r[0][2] * d[0] + r[1][2] * d[1] + r[2][2] * d[2],
+        ]
+    }
+
+    /// Column `i` of R: local axis `i` in world coordinates.
+    #[inline]
+    pub fn axis(&self, i: usize) -> [f64; 3] {
+        [self.r[0][i], self.r[1][i], self.r[2][i]]
+    }
+
+    /// The gauge g at a local point.
+    #[inline]
+    pub fn gauge_local(&self, x: [f64; 3]) -> f64 {
+        let u = x[0].abs() / self.size[0];
+        let v = x[1].abs() / self.size[1];
+        let w = x[2].abs() / self.size[2];
+        let h = superellipse(u, v, self.eps[1], false).s;
+        superellipse(h, w, self.eps[0], false).s
+    }
+
+    /// Radial distance d = |X|(1 − 1/g) at a world point (no gradient).
+    #[inline]
+    pub fn distance(&self, p: [f64; 3]) -> f64 {
+        let x = self.to_local(p);
+        let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        let g = self.gauge_local(x);
+        if r == 0.0 || g <= 0.0 {
+            return -self.size[0].min(self.size[1]).min(self.size[2]);
+        }
+        r * (1.0 - 1.0 / g)
+    }
+
+    /// Radial distance and its gradient at a world point.
+    pub fn eval(&self, p: [f64; 3]) -> Eval {
+        let x = self.to_local(p);
+        let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        let s = self.size;
+        let u = [x[0].abs() / s[0], x[1].abs() / s[1], x[2].abs() / s[2]];
+        let h = superellipse(u[0], u[1], self.eps[1], true);
+        let g = superellipse(h.s, u[2], self.eps[0], true);
+        let mut grad = [0.0; NPARAM];
+        if r == 0.0 || g.s <= 0.0 {
+            return Eval {
+                d: -s[0].min(s[1]).min(s[2]),
+                grad,
+            };
+        }
+        let gs = g.s;
+        let d = r * (1.0 - 1.0 / gs);
+        let dd_dg = r / (gs * gs);
+        // ∂g/∂u_i
+        let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
+        grad[0] = dd_dg * g.de;
+        grad[1] = dd_dg * g.dp * h.de;
+        for i in 0..3 {
+            grad[2 + i] = -dd_dg * dg_du[i] * u[i] / s[i];
+        }
+        // ∇ₓd
+        let mut gx = [0.0; 3];
+        for i in 0..3 {
+            let sign = if x[i] > 0.0 {
+                1.0
+            } else if x[i] < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
+            gx[i] = x[i] / r * (1.0 - 1.0 / gs) + dd_dg * dg_du[i] * sign / s[i];
+        }
+        // ∂d/∂ω = ∇ₓd × X
+        grad[5] = gx[1] * x[2] - gx[2] * x[1];
+        grad[6] = gx[2] * x[0] - gx[0] * x[2];
+        grad[7] = gx[0] * x[1] - gx[1] * x[0];
+        // ∂d/∂t = −R ∇ₓd
+        for i in 0..3 {
+            grad[8 + i] = -(self.r[i][0] * gx[0] + self.r[i][1] * gx[1] + self.r[i][2] * gx[2]);
+        }
+        Eval { d, grad }
+    }
+
+    /// First-order (Taubin) distance d ≈ (g − 1)/|∇ₓg| and its Gauss–Newton
+    /// Jacobian ∂g/∂θ / |∇ₓg|. Because g is homogeneous of degree 1, this is exact
+    /// for a sphere and beside every flat face, where the radial distance
+    /// overestimates by |X|/|X·n| (thin, long parts come out fat under it). The
+    /// Jacobian drops the term (g − 1)·∂(1/|∇ₓg|)/∂θ, which vanishes on the
+    /// surface; the solver accepts steps only on the true cost, so the
+    /// approximation changes the path, not the minimum.
+    pub fn eval_taubin(&self, p: [f64; 3], want_grad: bool) -> Eval {
+        let x = self.to_local(p);
+        let s = self.size;
+        let u = [x[0].abs() / s[0], x[1].abs() / s[1], x[2].abs() / s[2]];
+        let h = superellipse(u[0], u[1], self.eps[1], true);
+        let g = superellipse(h.s, u[2], self.eps[0], true);
+        let mut grad = [0.0; NPARAM];
+        let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
+        let mut gx = [0.0; 3];
+        for i in 0..3 {
+            let sign = if x[i] > 0.0 {
+                1.0
+            } else if x[i] < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
+            gx[i] = dg_du[i] * sign / s[i];
+        }
+        let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
+        if norm.is_nan() || norm <= 0.0 || !norm.is_finite() {
+            return Eval {
+                d: -s[0].min(s[1]).min(s[2]),
+                grad,
+            };
+        }
+        let d = (g.s - 1.0) / norm;
+        if !want_grad {
+            return Eval { d, grad };
+        }
+        let k = 1.0 / norm;
+        grad[0] = k * g.de;
+        grad[1] = k * g.dp * h.de;
+        for i in 0..3 {
+            grad[2 + i] = -k * dg_du[i] * u[i] / s[i];
+        }
+        let gx = [k * gx[0], k * gx[1], k * gx[2]];
+        grad[5] = gx[1] * x[2] - gx[2] * x[1];
+        grad[6] = gx[2] * x[0] - gx[0] * x[2];
+        grad[7] = gx[0] * x[1] - gx[1] * x[0];
+        for i in 0..3 {
+            grad[8 + i] = -(self.r[i][0] * gx[0] + self.r[i][1] * gx[1] + self.r[i][2] * gx[2]);
+        }
+        Eval { d, grad }
+    }
+
+    /// The superquadric moved by a step in the 11 parameters (rotation as a
+    /// local increment R·exp([ω]×)).
+    pub fn step(&self, delta: &[f64; NPARAM]) -> Sq {
+        let e = rodrigues([delta[5], delta[6], delta[7]]);
+        Sq {
+            eps: [self.eps[0] + delta[0], self.eps[1] + delta[1]],
+            size: [
+                self.size[0] + delta[2],
+                self.size[1] + delta[3],
+                self.size[2] + delta[4],
+            ],
+            r: matmul(&self.r, &e),
+            t: [self.t[0] + delta[8], self.t[1] + delta[9], self.t[2] + delta[10]],
+        }
+    }
+
+    /// The 8 bounded coordinates (ε1, ε2, a, b, c, tx, ty, tz) as parameter slots.
+    pub fn bounded(&self) -> [(usize, f64); 8] {
+        [
+            (0, self.eps[0]),
+            (1, self.eps[1]),
+            (2, self.size[0]),
+            (3, self.size[1]),
+            (4, self.size[2]),
+            (8, self.t[0]),
+            (9, self.t[1]),
+            (10, self.t[2]),
+        ]
+    }
+
+    /// Sets bounded parameter slot `k` (one of [`Sq::bounded`]'s) to `v`.
+    pub fn set_bounded(&mut self, k: usize, v: f64) {
+        match k {
+            0 | 1 => self.eps[k] = v,
+            2..=4 => self.size[k - 2] = v,
+            8..=10 => self.t[k - 8] = v,
+            _ => {}
+        }
+    }
+}
+
+/// exp([ω]×) by Rodrigues' formula (series near zero).
+pub(crate) fn rodrigues(w: [f64; 3]) -> [[f64; 3]; 3] {
+    let th2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+    let th = th2.sqrt();
+    let (a, b) = if th < 1e-8 {
+        (1.0 - th2 / 6.0, 0.5 - th2 / 24.0)
+    } else {
+        (th.sin() / th, (1.0 - th.cos()) / th2)
+    };
+    let k = [[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]];
+    let k2 = matmul(&k, &k);
+    let mut out = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[i][j] = if i == j { 1.0 } else { 0.0 } + a * k[i][j] + b * k2[i][j];
+        }
+    }
+    out
+}
+
+/// 3×3 product.
+pub(crate) fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let mut out = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    out
+}
+
+/// Rotation by `deg` degrees about z.
+pub(crate) fn rot_z(deg: f64) -> [[f64; 3]; 3] {
+    let (s, c) = deg.to_radians().sin_cos();
+    [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+}
+
+/// R with its columns cyclically shifted by `k` (MATLAB `circshift(R, [0, k])`):
+/// new column (j + k) mod 3 = old column j.
+pub(crate) fn circshift_cols(r: &[[f64; 3]; 3], k: usize) -> [[f64; 3]; 3] {
+    let mut out = [[0.0; 3]; 3];
+    for row in 0..3 {
+        for j in 0..3 {
+            out[row][(j + k) % 3] = r[row][j];
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_sq() -> Sq {
+        Sq {
+            eps: [0.7, 1.3],
+            size: [0.3, 0.2, 0.4],
+            r: crate::model::rotation_matrix([0.3, -0.5, 1.1]),
+            t: [0.05, -0.1, 0.2],
+        }
+    }
+
+    #[test]
+    fn analytic_gradient_matches_central_differences() {
+        let mut rng = 0x1234_5678_u64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..40 {
+            let mut sq = sample_sq();
+            sq.eps = [0.2 + 1.7 * next(), 0.2 + 1.7 * next()];
+            let p = [next() - 0.5, next() - 0.5, next() - 0.5];
+            let e = sq.eval(p);
+            assert!((e.d - sq.distance(p)).abs() < 1e-12);
+            for k in 0..NPARAM {
+                let h = 1e-6;
+                let mut dp = [0.0; NPARAM];
+                dp[k] = h;
+                let mut dm = [0.0; NPARAM];
+                dm[k] = -h;
+                let fd = (sq.step(&dp).distance(p) - sq.step(&dm).distance(p)) / (2.0 * h);
+                let tol = 1e-5 * (1.0 + fd.abs());
+                assert!(
+                    (fd - e.grad[k]).abs() < tol,
+                    "case {case} param {k}: analytic {} vs fd {fd}",
+                    e.grad[k]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn radial_distance_is_zero_on_surface_and_matches_primitive() {
+        let sq = sample_sq();
+        // A point on the local x axis at distance a is on the surface.
+        let p = sq.axis(0);
+        let on = [sq.t[0] + 0.3 * p[0], sq.t[1] + 0.3 * p[1], sq.t[2] + 0.3 * p[2]];
+        assert!(sq.distance(on).abs() < 1e-12);
+        let rot = crate::model::euler_from_matrix(&sq.r);
+        let prim = crate::model::Primitive::new(
+            crate::model::PrimType::Superquadric,
+            [0.3, 0.2, 0.4],
+            [0.7, 1.3],
+            [0.05, -0.1, 0.2],
+            [rot[0] as f32, rot[1] as f32, rot[2] as f32],
+        )
+        .unwrap();
+        let q = [0.2, 0.1, -0.15];
+        assert!((prim.radial_distance_world(q) - sq.distance(q)).abs() < 1e-5);
+    }
+}
