@@ -1,8 +1,16 @@
 //! Argument parsing and dispatch for the `prim` binary. Exit codes: 0 ok,
 //! 1 a check failed (validation, metric threshold), 2 error.
 
+mod convert;
+mod eval;
+mod export;
+mod info;
+mod validate;
+
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
+
+mod tsdf;
 
 /// Turn 3D meshes into parameterized primitives (.prim) and back.
 #[derive(Parser, Debug)]
@@ -13,12 +21,24 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
-enum Command {}
+enum Command {
+    /// Check .prim / .prim.json files against every rule of the spec (exit 1 if any is invalid).
+    Validate(validate::Args),
+    /// Show what a .prim / .prim.json file holds: counts per type, bounding box, bytes, metadata.
+    Info(info::Args),
+    /// Convert between formats by extension (.prim <-> .prim.json).
+    Convert(convert::Args),
+    /// Tessellate a .prim / .prim.json file into a mesh (.obj, .stl, .gltf, .glb).
+    Export(export::Args),
+    /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
+    Tsdf(tsdf::TsdfArgs),
+    /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
+    Eval(eval::Args),
+}
 
 /// Exit code for success.
 pub const EXIT_OK: u8 = 0;
 /// Exit code for a failed check.
-#[allow(dead_code)]
 pub const EXIT_CHECK_FAILED: u8 = 1;
 /// Exit code for an error.
 pub const EXIT_ERROR: u8 = 2;
@@ -33,5 +53,19 @@ pub fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    match cli.command {}
+    let result = match cli.command {
+        Command::Validate(a) => validate::run(a),
+        Command::Info(a) => info::run(a),
+        Command::Convert(a) => convert::run(a),
+        Command::Export(a) => export::run(a),
+        Command::Tsdf(args) => tsdf::run(args),
+        Command::Eval(a) => eval::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
 }
