@@ -1,8 +1,11 @@
-//! `prim convert IN OUT`: between file formats, chosen by extension. For now
-//! `.prim` ↔ `.prim.json`; mesh branches join the one `match` in [`run`].
+//! `prim convert IN OUT`: between file formats, chosen by extension, in one
+//! `match` in [`run`]: `.prim` ↔ `.prim.json` re-encodes; `.prim` → mesh runs
+//! the export (default tessellation); mesh → `.prim` runs the import (default
+//! settings); mesh → mesh runs both.
 
+use super::import::{import_file, report, ImportSettings};
 use super::EXIT_ERROR;
-use prim::io::{read_model, write_model, FileFormat, Storage, WriteOptions};
+use prim::io::{export_primitives, read_model, write_model, ExportOptions, FileFormat, Storage, WriteOptions};
 use prim::model::RecordStorage;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -48,10 +51,30 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             write_model(&args.output, &model, &WriteOptions::DEFAULT.with_storage(storage))?;
             Ok(ExitCode::SUCCESS)
         }
+        (Some(FileFormat::Prim | FileFormat::PrimJson), Some(t)) if t.is_mesh() => {
+            let model = read_model(&args.input)?;
+            export_primitives(&args.output, model.primitives(), &ExportOptions::DEFAULT)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        (Some(f), Some(t)) if f.is_mesh() && (t.is_prim() || t.is_mesh()) => {
+            let mut settings = ImportSettings::defaults();
+            if let Storage::Use(s) = storage {
+                settings.storage = s;
+            }
+            let to_prim = t.is_prim();
+            let (model, mut summary) =
+                import_file(&args.input, to_prim.then_some(args.output.as_path()), &settings, true)?;
+            if !to_prim {
+                export_primitives(&args.output, model.primitives(), &ExportOptions::DEFAULT)?;
+                summary.output = args.output.display().to_string();
+            }
+            report(&summary, false)?;
+            Ok(ExitCode::SUCCESS)
+        }
         (from, to) => {
             let name = |f: Option<FileFormat>| f.map_or("unknown".to_string(), |f| format!("{f:?}"));
             eprintln!(
-                "error: converting {} ({}) to {} ({}) is not supported; supported: .prim <-> .prim.json",
+                "error: converting {} ({}) to {} ({}) is not supported; supported: .prim/.prim.json <-> .prim/.prim.json, .obj, .stl, .gltf, .glb, and mesh -> mesh",
                 args.input.display(),
                 name(from),
                 args.output.display(),

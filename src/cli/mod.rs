@@ -4,6 +4,7 @@
 mod convert;
 mod eval;
 mod export;
+mod import;
 mod info;
 mod validate;
 
@@ -26,8 +27,10 @@ enum Command {
     Validate(validate::Args),
     /// Show what a .prim / .prim.json file holds: counts per type, bounding box, bytes, metadata.
     Info(info::Args),
-    /// Convert between formats by extension (.prim <-> .prim.json).
+    /// Convert between formats by extension: .prim <-> .prim.json, .prim -> mesh (export), mesh -> .prim (import), mesh -> mesh.
     Convert(convert::Args),
+    /// Mesh → .prim: TSDF, superquadric fit, nine-type matching (optionally measured with --eval).
+    Import(import::Args),
     /// Tessellate a .prim / .prim.json file into a mesh (.obj, .stl, .gltf, .glb).
     Export(export::Args),
     /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
@@ -45,6 +48,21 @@ pub const EXIT_ERROR: u8 = 2;
 
 /// Parses the command line and runs the command.
 pub fn main() -> ExitCode {
+    // A closed pipe (`prim info f.prim | head -1`) is a normal end, not an
+    // error: `println!` panics on it, so turn that one panic into exit 0.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.contains("Broken pipe") {
+            std::process::exit(EXIT_OK as i32);
+        }
+        default_hook(info);
+    }));
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -59,6 +77,7 @@ pub fn main() -> ExitCode {
         Command::Convert(a) => convert::run(a),
         Command::Export(a) => export::run(a),
         Command::Tsdf(args) => tsdf::run(args),
+        Command::Import(a) => import::run(a),
         Command::Eval(a) => eval::run(a),
     };
     match result {

@@ -11,10 +11,10 @@
 //! 2. Data. Grid voxels within [`MatchOptions::band`] truncations of the source
 //!    superquadric's surface (by radial distance), subsampled deterministically
 //!    to at most [`MatchOptions::max_samples`]. Weights: 1 where the TSDF is
-//!    outside (the primitive must not cover empty space); inside, a Gaussian
-//!    in the source's residual, so interior voxels of *other* parts, which the
-//!    source does not explain, do not drag the refit into them (the same role
-//!    the EM outlier weights play in the fit).
+//!    outside (the primitive must not cover empty space); inside, 1 unless the
+//!    voxel lies inside a *larger* fitted primitive, whose part it is (so a
+//!    leg is not dragged into the seat it touches, while a primitive the fit
+//!    left short can grow over interior no larger part explains).
 //! 3. Refit. Levenberg–Marquardt on r = √w·(clip(d, ±trunc) − TSDF) with the
 //!    exact gauge of the candidate type (max-norms for the Rect and Prism
 //!    classes), over log-sizes, the free exponents (bounded to the type's
@@ -111,7 +111,19 @@ pub struct Matched {
 /// refits it. Primitives are processed in parallel; the result does not
 /// depend on the thread count.
 pub fn match_primitives(sources: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Vec<Matched>> {
-    sources.par_iter().map(|s| match_one(s, grid, opts)).collect()
+    let volumes: Vec<f64> = sources.iter().map(Primitive::volume).collect();
+    (0..sources.len())
+        .into_par_iter()
+        .map(|i| {
+            // Interior voxels inside a larger neighbour are that neighbour's to
+            // explain (ties go to the earlier primitive).
+            let larger: Vec<Primitive> = (0..sources.len())
+                .filter(|&j| j != i && (volumes[j] > volumes[i] || (volumes[j] == volumes[i] && j < i)))
+                .map(|j| sources[j])
+                .collect();
+            match_one(&sources[i], &larger, grid, opts)
+        })
+        .collect()
 }
 
 /// Samples of the residual: positions, TSDF values and √weights.
@@ -476,7 +488,7 @@ fn refit(start: State, data: &Data, opts: &MatchOptions) -> (State, f64) {
 }
 
 /// Gathers the residual voxels around a source superquadric (grid frame).
-fn gather(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Data {
+fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Data {
     let trunc = grid.truncation();
     let band = opts.band * trunc;
     let gauge = src.gauge();
@@ -519,16 +531,14 @@ fn gather(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Data {
         points = keep.iter().map(|&i| points[i]).collect();
         sdf = keep.iter().map(|&i| sdf[i]).collect();
     }
-    let sigma = 0.5 * trunc;
     let sqrt_w = points
         .iter()
         .zip(&sdf)
         .map(|(p, s)| {
-            if *s >= 0.0 {
-                1.0
+            if *s < 0.0 && larger.iter().any(|o| o.contains(*p)) {
+                0.0
             } else {
-                let r = src.distance(&gauge, *p).clamp(-trunc, trunc) - s;
-                (-(r * r) / (4.0 * sigma * sigma)).exp()
+                1.0
             }
         })
         .collect();
@@ -540,9 +550,9 @@ fn gather(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Data {
     }
 }
 
-fn match_one(source: &Primitive, grid: &Tsdf, opts: &MatchOptions) -> Result<Matched> {
+fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Matched> {
     let src = State::from_primitive(source);
-    let data = gather(&src, grid, opts);
+    let data = gather(&src, larger, grid, opts);
     let source_cost = src.cost(&data);
     if data.points.is_empty() {
         // Nothing to refit against: classify only.

@@ -26,11 +26,31 @@ where
     let file = w
         .into_inner()
         .map_err(|e| Error::io(Some(path.to_path_buf()), e.into_error()))?;
+    // tempfile creates files readable by the owner only; an output should get
+    // the permissions of the file it replaces, or the usual rw-r--r--.
+    let perms = match std::fs::metadata(path) {
+        Ok(m) => Ok(m.permissions()),
+        Err(_) => default_permissions(&file),
+    };
+    perms
+        .and_then(|p| file.set_permissions(p))
+        .map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
     file.sync_all().map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
     tmp_path
         .persist(path)
         .map_err(|e| Error::io(Some(path.to_path_buf()), e.error))?;
     Ok(())
+}
+
+#[cfg(unix)]
+fn default_permissions(_: &std::fs::File) -> std::io::Result<std::fs::Permissions> {
+    use std::os::unix::fs::PermissionsExt;
+    Ok(std::fs::Permissions::from_mode(0o644))
+}
+
+#[cfg(not(unix))]
+fn default_permissions(file: &std::fs::File) -> std::io::Result<std::fs::Permissions> {
+    file.metadata().map(|m| m.permissions())
 }
 
 #[cfg(test)]
@@ -52,5 +72,13 @@ mod tests {
         assert_eq!(leftovers, 1, "temporary file left behind");
         atomic_write(&target, |w| Ok(w.write_all(b"new")?)).unwrap();
         assert_eq!(std::fs::read(&target).unwrap(), b"new");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let fresh = dir.path().join("fresh.bin");
+            atomic_write(&fresh, |w| Ok(w.write_all(b"x")?)).unwrap();
+            let mode = std::fs::metadata(&fresh).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, 0o644, "a new output is rw-r--r--");
+        }
     }
 }
