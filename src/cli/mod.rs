@@ -4,6 +4,7 @@
 mod convert;
 mod eval;
 mod export;
+mod fit;
 mod info;
 mod validate;
 
@@ -32,6 +33,8 @@ enum Command {
     Export(export::Args),
     /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
     Tsdf(tsdf::TsdfArgs),
+    /// Fit superquadrics to a TSDF grid (Marching-Primitives; `--mode mp` as released).
+    Fit(fit::Args),
     /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
     Eval(eval::Args),
 }
@@ -60,6 +63,7 @@ pub fn main() -> ExitCode {
         Command::Export(a) => export::run(a),
         Command::Tsdf(args) => tsdf::run(args),
         Command::Eval(a) => eval::run(a),
+        Command::Fit(a) => fit::run(a),
     };
     match result {
         Ok(code) => code,

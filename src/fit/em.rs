@@ -358,9 +358,13 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
                 .collect();
             cands.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut success = false;
+            let switch_settings = LmSettings {
+                iterations: opts.switch_lm_iterations as usize,
+                max_retries: 8,
+            };
             for (_, cand) in &cands {
                 let b = bounds_for(cand, lo, hi, trunc, opts);
-                let r = lm::solve(cand, &data, &b, settings);
+                let r = lm::solve(cand, &data, &b, switch_settings);
                 if r.cost / (n_active as f64) < cost_n.min(cost) {
                     x = r.sq;
                     cost = r.cost / n_active as f64;

@@ -83,6 +83,8 @@ pub struct FitOptions {
     pub max_em_iterations: u32,
     /// Levenberg–Marquardt iterations per M-step (MP `maxOptiIter = 2`). Default 5.
     pub lm_iterations: u32,
+    /// LM iterations for each switch candidate (MP: the same `maxOptiIter = 2`). Default 2.
+    pub switch_lm_iterations: u32,
     /// LM iterations of a final polish after the EM loop, on fresh weights (0 = off, as MP).
     pub polish_iterations: u32,
     /// Active set: voxels with |d| < multiplier·truncation (MP `activeMultiplier`). Default 3.
@@ -135,6 +137,7 @@ impl FitOptions {
         eps_max: 2.0,
         max_em_iterations: 15,
         lm_iterations: 2,
+        switch_lm_iterations: 2,
         polish_iterations: 0,
         active_multiplier: 3.0,
         outlier_prior: 0.99,
@@ -278,7 +281,7 @@ impl FitOptions {
         if self.min_region_divisor == 0 {
             return Err(Error::parameter("min_region_divisor", "must be ≥ 1"));
         }
-        if self.max_em_iterations == 0 || self.lm_iterations == 0 {
+        if self.max_em_iterations == 0 || self.lm_iterations == 0 || self.switch_lm_iterations == 0 {
             return Err(Error::parameter(
                 "max_em_iterations",
                 "EM and LM iterations must be ≥ 1",

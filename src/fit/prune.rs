@@ -69,9 +69,10 @@ pub(crate) fn prune(sqs: &mut Vec<Sq>, threshold: f64) -> Vec<usize> {
     removed
 }
 
-/// Greedy pruning by occupancy: while removing some primitive lowers the
-/// voxel IoU between the union and the grid's interior ({TSDF ≤ 0}) by at most
-/// `tolerance`, remove the one whose removal leaves the highest IoU. Catches
+/// Greedy pruning by occupancy: while removing some primitive keeps the voxel
+/// IoU between the union and the grid's interior ({TSDF ≤ 0}) within
+/// `tolerance` of the IoU before pruning (a total budget, not per step),
+/// remove the one whose removal leaves the highest IoU. Catches
 /// duplicates of one part (a poor local minimum beside a good fit) that the
 /// unique-volume test keeps because each covers some volume alone.
 pub(crate) fn prune_by_occupancy(
@@ -137,8 +138,8 @@ pub(crate) fn prune_by_occupancy(
     }
     let mut alive = vec![true; k];
     let mut removed = Vec::new();
+    let initial = inter / union.max(1.0);
     while alive.iter().filter(|a| **a).count() > 1 {
-        let current = inter / union.max(1.0);
         let mut best: Option<(f64, usize, f64, f64)> = None;
         for i in (0..k).filter(|&i| alive[i]) {
             let (mut di, mut du) = (0.0, 0.0);
@@ -157,7 +158,7 @@ pub(crate) fn prune_by_occupancy(
             }
         }
         match best {
-            Some((iou, i, di, du)) if iou >= current - tolerance => {
+            Some((iou, i, di, du)) if iou >= initial - tolerance => {
                 alive[i] = false;
                 removed.push(i);
                 inter -= di;

@@ -8,12 +8,17 @@
 mod atomic;
 mod export;
 pub mod gltf;
+mod mp;
 pub mod obj;
 mod prim;
 pub(crate) mod read;
 pub mod stl;
 
 pub use atomic::atomic_write;
+pub use mp::{
+    mp_csv, mp_npy, mp_row, parse_mp_csv, parse_mp_npy, primitive_from_mp_row, read_mp_rows, write_mp_rows,
+    MpRowFormat, MpRows, MP_ROW_LEN,
+};
 pub use prim::{read_model, read_model_with, write_model};
 pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
 
