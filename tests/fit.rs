@@ -420,3 +420,63 @@ fn dev_chair() {
         );
     }
 }
+
+/// Voxel IoU of the union of primitives (input frame) against {TSDF ≤ 0}.
+fn voxel_iou(grid: &Tsdf, prims: &[Primitive]) -> f64 {
+    let norm = grid.normalization();
+    let n = grid.n();
+    let (mut i, mut u) = (0usize, 0usize);
+    for ix in 0..n {
+        for iy in 0..n {
+            for iz in 0..n {
+                let a = grid.get(ix, iy, iz) <= 0.0;
+                let p = norm.inverse(grid.point(ix, iy, iz));
+                let b = prims.iter().any(|f| f.contains(p));
+                i += (a && b) as usize;
+                u += (a || b) as usize;
+            }
+        }
+    }
+    i as f64 / u.max(1) as f64
+}
+
+#[test]
+#[ignore]
+fn dev_corpus() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/target/bench-fit");
+    let names = ["spot", "chair_A", "plane", "openscad_CSG_ascii", "torus"];
+    let variants: Vec<(&str, FitOptions)> = vec![
+        ("mp", FitOptions::MP),
+        ("default", FitOptions::DEFAULT),
+        ("uv0.02", FitOptions::DEFAULT.with_prune_unique_volume(0.02)),
+        (
+            "uv0.02-lm2-pol5",
+            FitOptions::DEFAULT
+                .with_prune_unique_volume(0.02)
+                .with_lm_iterations(2)
+                .with_polish_iterations(5),
+        ),
+        (
+            "mp+uv0.02+iou",
+            FitOptions::MP
+                .with_prune_unique_volume(0.02)
+                .with_prune_iou_tolerance(Some(0.002)),
+        ),
+    ];
+    for name in names {
+        let path = format!("{dir}/{name}.npy");
+        let Ok(grid) = prim::sdf::read_grid(std::path::Path::new(&path), &prim::Limits::DEFAULT) else {
+            eprintln!("skip {name}");
+            continue;
+        };
+        for (v, o) in &variants {
+            let r = fit(&grid, o).unwrap();
+            eprintln!(
+                "{name:20} {v:18} K {:3} vIoU {:.4} ms {:.0}",
+                r.primitives.len(),
+                voxel_iou(&grid, &r.primitives),
+                r.report.total_millis
+            );
+        }
+    }
+}
