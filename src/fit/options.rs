@@ -296,7 +296,8 @@ impl FitOptions {
         Ok(())
     }
 
-    /// The settings as `fit.*` metadata entries (key, value), in field order.
+    /// The settings as `fit.*` metadata entries (key, value), sorted by key;
+    /// values are JSON scalars (`"mp"`, `0.02`, `null`, `true`).
     pub fn metadata(&self) -> Vec<(String, String)> {
         let mut out = Vec::new();
         if let Ok(serde_json::Value::Object(map)) = serde_json::to_value(self) {
