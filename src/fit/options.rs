@@ -297,7 +297,7 @@ impl FitOptions {
     }
 
     /// The settings as `fit.*` metadata entries (key, value), sorted by key;
-    /// values are JSON scalars (`"mp"`, `0.02`, `null`, `true`).
+    /// strings are stored bare (`mp`), numbers, booleans and `null` as JSON text.
     pub fn metadata(&self) -> Vec<(String, String)> {
         let mut out = Vec::new();
         if let Ok(serde_json::Value::Object(map)) = serde_json::to_value(self) {
