@@ -4,6 +4,7 @@
 mod convert;
 mod eval;
 mod export;
+mod fit;
 mod import;
 mod info;
 mod validate;
@@ -35,6 +36,8 @@ enum Command {
     Export(export::Args),
     /// Mesh → truncated signed distance grid (.npy + .json sidecar, or Marching-Primitives CSV).
     Tsdf(tsdf::TsdfArgs),
+    /// Fit superquadrics to a TSDF grid (Marching-Primitives; `--mode mp` as released).
+    Fit(fit::Args),
     /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
     Eval(eval::Args),
 }
@@ -79,6 +82,7 @@ pub fn main() -> ExitCode {
         Command::Tsdf(args) => tsdf::run(args),
         Command::Import(a) => import::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Fit(a) => fit::run(a),
     };
     match result {
         Ok(code) => code,
