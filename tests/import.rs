@@ -164,3 +164,44 @@ fn the_sample_chair_is_six_cuboids() {
     let kinds: Vec<PrimType> = out.model.primitives().iter().map(|p| p.kind()).collect();
     assert_eq!(kinds, vec![PrimType::Cuboid; 6], "{:?}", out.model.primitives());
 }
+
+// Issue 6 §3 / issue 5 §4: `prim convert` works for any pair of formats:
+// mesh → .prim (import), .prim → mesh (export), mesh → mesh (both), and
+// Marching-Primitives rows ↔ .prim.
+#[test]
+fn convert_covers_every_pair() {
+    let dir = tempfile::tempdir().unwrap();
+    let sample = concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/samples/chair.obj");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_prim"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    run(&["convert", sample, &p("chair.prim")]);
+    run(&["convert", sample, &p("chair.stl")]);
+    run(&["convert", &p("chair.prim"), &p("chair.glb")]);
+    run(&["convert", &p("chair.prim"), &p("rows.csv")]);
+    run(&["convert", &p("rows.csv"), &p("rows.prim")]);
+    let model = prim::io::read_model(Path::new(&p("chair.prim"))).unwrap();
+    let rows = prim::io::read_model(Path::new(&p("rows.prim"))).unwrap();
+    assert_eq!(model.len(), 6);
+    assert_eq!(rows.len(), 6);
+    assert!(rows.primitives().iter().all(|q| q.kind() == PrimType::Superquadric));
+    for (a, b) in model.primitives().iter().zip(rows.primitives()) {
+        for k in 0..3 {
+            assert!((a.size()[k] - b.size()[k]).abs() < 1e-6);
+            assert!((a.translation()[k] - b.translation()[k]).abs() < 1e-6);
+        }
+    }
+    let stl = prim::io::read_mesh(Path::new(&p("chair.stl")), &prim::io::MeshReadOptions::DEFAULT).unwrap();
+    assert_eq!(stl.mesh.triangle_count(), 72, "six cuboids of 12 triangles");
+    let glb = std::fs::read(p("chair.glb")).unwrap();
+    assert_eq!(&glb[..4], b"glTF");
+}

@@ -1,7 +1,8 @@
 //! `prim convert IN OUT`: between file formats, chosen by extension, in one
 //! `match` in [`run`]: `.prim` ↔ `.prim.json` re-encodes; `.prim` → mesh runs
 //! the export (default tessellation); mesh → `.prim` runs the import (default
-//! settings); mesh → mesh runs both.
+//! settings); mesh → mesh runs both; Marching-Primitives result rows (`.csv`,
+//! `.npy`, K×11) ↔ `.prim` (type 0).
 
 use super::import::{import_file, report, ImportSettings};
 use super::EXIT_ERROR;
@@ -51,6 +52,26 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             write_model(&args.output, &model, &WriteOptions::DEFAULT.with_storage(storage))?;
             Ok(ExitCode::SUCCESS)
         }
+        (Some(FileFormat::Csv | FileFormat::Npy), Some(FileFormat::Prim | FileFormat::PrimJson)) => {
+            // Marching-Primitives / EMS result rows (K×11) → type-0 primitives.
+            let rows = prim::io::read_mp_rows(&args.input, &prim::Limits::DEFAULT)?;
+            for w in &rows.warnings {
+                eprintln!("warning: {}: {w}", args.input.display());
+            }
+            let model = prim::model::Model::new(rows.primitives);
+            write_model(&args.output, &model, &WriteOptions::DEFAULT.with_storage(storage))?;
+            Ok(ExitCode::SUCCESS)
+        }
+        (Some(FileFormat::Prim | FileFormat::PrimJson), Some(f @ (FileFormat::Csv | FileFormat::Npy))) => {
+            let model = read_model(&args.input)?;
+            let format = if f == FileFormat::Csv {
+                prim::io::MpRowFormat::Csv
+            } else {
+                prim::io::MpRowFormat::Npy
+            };
+            prim::io::write_mp_rows(&args.output, model.primitives(), format)?;
+            Ok(ExitCode::SUCCESS)
+        }
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(t)) if t.is_mesh() => {
             let model = read_model(&args.input)?;
             export_primitives(&args.output, model.primitives(), &ExportOptions::DEFAULT)?;
@@ -74,7 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         (from, to) => {
             let name = |f: Option<FileFormat>| f.map_or("unknown".to_string(), |f| format!("{f:?}"));
             eprintln!(
-                "error: converting {} ({}) to {} ({}) is not supported; supported: .prim/.prim.json <-> .prim/.prim.json, .obj, .stl, .gltf, .glb, and mesh -> mesh",
+                "error: converting {} ({}) to {} ({}) is not supported; supported: .prim/.prim.json <-> .prim/.prim.json, .obj, .stl, .gltf, .glb, mesh -> mesh, and MP rows (.csv/.npy) <-> .prim",
                 args.input.display(),
                 name(from),
                 args.output.display(),

@@ -35,6 +35,15 @@ impl MeshArgs {
     }
 }
 
+/// What `prim export` writes.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExportFormat {
+    /// A tessellated mesh, by the output's extension.
+    Mesh,
+    /// Marching-Primitives CSV rows.
+    MpCsv,
+}
+
 /// Arguments of `prim export`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -48,6 +57,11 @@ pub struct Args {
     /// Write ASCII STL instead of binary (only for .stl).
     #[arg(long)]
     pub ascii: bool,
+    /// `mesh` (by the output's extension) or `mp-csv`: Marching-Primitives / EMS
+    /// result rows `[ε1, ε2, a, b, c, rz, ry, rx, tx, ty, tz]`, one per
+    /// primitive (exact for type 0; other types keep their stored ε).
+    #[arg(long, value_enum, default_value_t = ExportFormat::Mesh)]
+    pub format: ExportFormat,
     /// Print what was written as JSON.
     #[arg(long)]
     pub json: bool,
@@ -74,6 +88,17 @@ pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: b
 
 /// Runs `prim export`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if args.format == ExportFormat::MpCsv {
+        let model = read_model(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
+        prim::io::write_mp_rows(&args.output, model.primitives(), prim::io::MpRowFormat::Csv)
+            .with_context(|| format!("writing {}", args.output.display()))?;
+        if !args.json {
+            println!("{}: {} Marching-Primitives rows", args.output.display(), model.len());
+        } else {
+            println!("{}", serde_json::json!({"output": args.output, "rows": model.len()}));
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let options = args.mesh.options().with_ascii(args.ascii);
     export_file(&args.input, &args.output, &options, args.json)
 }
