@@ -31,6 +31,10 @@ pub struct Args {
     /// Keep the raw superquadrics (type 0) instead of matching the nine types.
     #[arg(long)]
     raw: bool,
+    /// After matching, drop primitives whose unique volume is below this share
+    /// (0 turns the post-match prune off).
+    #[arg(long, value_name = "SHARE", default_value_t = ImportOptions::DEFAULT.prune_after_match)]
+    prune_after_match: f64,
     /// Keep at most K primitives (the largest by volume).
     #[arg(long, value_name = "K")]
     max_primitives: Option<usize>,
@@ -93,6 +97,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     options.raw = args.raw;
     options.max_primitives = args.max_primitives;
+    if !(args.prune_after_match.is_finite() && (0.0..1.0).contains(&args.prune_after_match)) {
+        anyhow::bail!("--prune-after-match must be in [0, 1), got {}", args.prune_after_match);
+    }
+    options.prune_after_match = args.prune_after_match;
     let settings = ImportSettings {
         options,
         eval: args.eval,

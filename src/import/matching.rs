@@ -11,10 +11,15 @@
 //! 2. Data. Grid voxels within [`MatchOptions::band`] truncations of the source
 //!    superquadric's surface (by radial distance), subsampled deterministically
 //!    to at most [`MatchOptions::max_samples`]. Weights: 1 where the TSDF is
-//!    outside (the primitive must not cover empty space); inside, 1 unless the
+//!    outside (the primitive must not cover empty space); inside, 0 when the
 //!    voxel lies inside a *larger* fitted primitive, whose part it is (so a
-//!    leg is not dragged into the seat it touches, while a primitive the fit
-//!    left short can grow over interior no larger part explains).
+//!    leg is not dragged into the seat it touches), else a Gaussian in the
+//!    source's residual, so interior the source does not explain (another
+//!    part's) does not drag the refit into it (the role the EM outlier
+//!    weights play in the fit). Measured on Duck, openscad_CSG, spot and
+//!    chair_A: weight 1 for that interior instead made refits swell over
+//!    neighbouring parts (Duck CD-L2 0.26 → 6.5 ×10⁻³), the Gaussian keeps
+//!    them at or below the raw superquadrics' (Duck 0.08).
 //! 3. Refit. Levenberg–Marquardt on r = √w·(clip(d, ±trunc) − TSDF) with the
 //!    exact gauge of the candidate type (max-norms for the Rect and Prism
 //!    classes), over log-sizes, the free exponents (bounded to the type's
@@ -531,14 +536,18 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
         points = keep.iter().map(|&i| points[i]).collect();
         sdf = keep.iter().map(|&i| sdf[i]).collect();
     }
+    let sigma = 0.5 * trunc;
     let sqrt_w = points
         .iter()
         .zip(&sdf)
         .map(|(p, s)| {
-            if *s < 0.0 && larger.iter().any(|o| o.contains(*p)) {
+            if *s >= 0.0 {
+                1.0
+            } else if larger.iter().any(|o| o.contains(*p)) {
                 0.0
             } else {
-                1.0
+                let r = src.distance(&gauge, *p).clamp(-trunc, trunc) - s;
+                (-(r * r) / (4.0 * sigma * sigma)).exp()
             }
         })
         .collect();

@@ -24,7 +24,9 @@ pub struct ImportOptions {
     /// Keep at most this many primitives, the largest by volume. Default: no limit.
     pub max_primitives: Option<usize>,
     /// After matching, drop primitives whose share of volume no other covers
-    /// is below this fraction ([`prune_redundant`]); 0 turns it off. Default: 0.02.
+    /// is below this fraction ([`prune_redundant`]); 0 turns it off.
+    /// Default: 0 (off): at 0.02 it removed real parts on the corpus
+    /// (openscad_CSG CD-L2 0.35 → 9.6 ×10⁻³, Duck 8 → 3 primitives).
     pub prune_after_match: f64,
 }
 
@@ -36,7 +38,7 @@ impl ImportOptions {
         matching: MatchOptions::DEFAULT,
         raw: false,
         max_primitives: None,
-        prune_after_match: 0.02,
+        prune_after_match: 0.0,
     };
 }
 
