@@ -181,9 +181,10 @@ fn convert_round_trips_byte_identically() {
     );
     let hc = Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/valid/all-types-f16.prim");
     assert_eq!(std::fs::read(&h).unwrap(), std::fs::read(hc).unwrap());
-    // Unsupported pair: exit 2 with a clear message, nothing written.
-    let out = prim(&["convert", s(&src), s(&dir.path().join("x.csv"))]);
+    // Unsupported pair (an unknown extension): exit 2 with a clear message,
+    // nothing written. (`.csv` is supported since: Marching-Primitives rows.)
+    let out = prim(&["convert", s(&src), s(&dir.path().join("x.xyz"))]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8(out.stderr).unwrap().contains("not supported"));
-    assert!(!dir.path().join("x.csv").exists());
+    assert!(!dir.path().join("x.xyz").exists());
 }
