@@ -47,7 +47,7 @@ mod options;
 mod prune;
 mod region;
 mod report;
-mod sq;
+pub(crate) mod sq;
 
 pub use options::{Distance, FitMode, FitOptions, Sigma2Init};
 pub use report::{FitReport, RegionReport, RoundReport};

@@ -33,6 +33,7 @@
 //!    at ε2 = 2 that draws the same rhombus: the square leg turned 45°).
 
 use crate::error::Result;
+use crate::fit::sq::{matmul, rodrigues};
 use crate::model::{
     euler_from_matrix, rotation_matrix, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH, CLASS_LOW, EPS_MIN,
 };
@@ -303,44 +304,6 @@ fn candidates(src: &State, opts: &MatchOptions) -> Vec<(State, bool)> {
         }
     }
     out
-}
-
-fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut m = [[0.0; 3]; 3];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = (0..3).map(|k| a[i][k] * b[k][j]).sum();
-        }
-    }
-    m
-}
-
-/// exp of a rotation vector (Rodrigues).
-fn rodrigues(w: [f64; 3]) -> [[f64; 3]; 3] {
-    let th = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
-    if th < 1e-15 {
-        return [[1.0, -w[2], w[1]], [w[2], 1.0, -w[0]], [-w[1], w[0], 1.0]];
-    }
-    let k = [w[0] / th, w[1] / th, w[2] / th];
-    let (s, c) = th.sin_cos();
-    let v = 1.0 - c;
-    [
-        [
-            c + k[0] * k[0] * v,
-            k[0] * k[1] * v - k[2] * s,
-            k[0] * k[2] * v + k[1] * s,
-        ],
-        [
-            k[1] * k[0] * v + k[2] * s,
-            c + k[1] * k[1] * v,
-            k[1] * k[2] * v - k[0] * s,
-        ],
-        [
-            k[2] * k[0] * v - k[1] * s,
-            k[2] * k[1] * v + k[0] * s,
-            c + k[2] * k[2] * v,
-        ],
-    ]
 }
 
 /// The refit's parameter vector around a base state: log-sizes, free

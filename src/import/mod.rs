@@ -8,7 +8,5 @@ pub mod matching;
 mod pipeline;
 mod prune;
 
-pub use pipeline::{
-    count_by_type, describe_counts, fidelity, import_mesh, Import, ImportOptions, MatchRecord, Stage, StageSeconds,
-};
+pub use pipeline::{describe_counts, fidelity, import_mesh, Import, ImportOptions, MatchRecord, Stage, StageSeconds};
 pub use prune::prune_redundant;

@@ -265,15 +265,6 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
     out
 }
 
-/// Counts per type code of a primitive list.
-pub fn count_by_type(primitives: &[Primitive]) -> [usize; 10] {
-    let mut c = [0; 10];
-    for p in primitives {
-        c[p.kind().code() as usize] += 1;
-    }
-    c
-}
-
 /// A short "2 cuboid, 1 superellipsoid" summary of counts per type.
 pub fn describe_counts(counts: &[usize; 10]) -> String {
     let parts: Vec<String> = PrimType::ALL
