@@ -53,16 +53,12 @@ fn shape(kind: PrimType) -> [f32; 2] {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 8, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 12, failure_persistence: None, ..ProptestConfig::default() })]
 
     // Issue 6: a mesh of a single primitive of each type the fit can reach
     // imports as one primitive of that type with IoU ≥ 0.95.
-    //
-    // Not yet true: the default fit splits some boxes (notably axis-aligned
-    // ones) into a main part plus edge slivers, and matching plus pruning do
-    // not always merge them back (issue 6 stays open on this). Run it with
-    // `cargo test --release --test import -- --ignored`.
-    #[ignore = "known failure: the fit splits some single boxes into several primitives (issue 6)"]
+    // Random sizes, rotations and centres; the moment start of the fit
+    // (`Init::Moments`) and the post-match prune are what make this hold.
     #[test]
     fn single_primitives_import_as_their_type(
         which in 0usize..4,

@@ -31,8 +31,8 @@ pub struct Args {
     /// Keep the raw superquadrics (type 0) instead of matching the nine types.
     #[arg(long)]
     raw: bool,
-    /// After matching, drop primitives whose unique volume is below this share
-    /// (0 turns the post-match prune off).
+    /// After matching, drop primitives of which less than this share of their
+    /// own volume is covered by no other (0 turns the post-match prune off).
     #[arg(long, value_name = "SHARE", default_value_t = ImportOptions::DEFAULT.prune_after_match)]
     prune_after_match: f64,
     /// Keep at most K primitives (the largest by volume).

@@ -2,7 +2,7 @@
 //! occupancy counts used to accept or reject (DESIGN §6, MP `fitSuperquadricTSDF`).
 
 use super::lm::{self, Bounds, Data, LmSettings};
-use super::options::{Distance, FitOptions, Sigma2Init};
+use super::options::{Distance, FitOptions, Init, Sigma2Init};
 use super::region::{Region, Roi};
 use super::sq::{circshift_cols, matmul, rot_z, Sq, NPARAM};
 use rayon::prelude::*;
@@ -40,6 +40,26 @@ impl GridView<'_> {
     /// d ≥ distance to the box ≥ margin, because the radial surface point lies in
     /// the box). Slabs run in parallel and are concatenated in order.
     pub fn gather(&self, roi: &Roi, sq: &Sq, margin: f64, keep: impl Fn(f64) -> bool + Sync) -> Vec<Voxel> {
+        self.gather_with(roi, sq, margin, None, keep)
+    }
+
+    /// The unmasked ROI voxels with |d| < `band` (the E-step's active set).
+    /// Exactly [`GridView::gather`] with that test, but it skips masked
+    /// voxels before any distance and, for ε ≤ 2, every voxel whose cheap
+    /// gauge bounds ([`Sq::gauge_bounds`]) already put d outside the band:
+    /// most of a large primitive's inside and its bounding box's corners.
+    pub fn gather_shell(&self, roi: &Roi, sq: &Sq, band: f64) -> Vec<Voxel> {
+        self.gather_with(roi, sq, band, Some(band), |d| d < band && d > -band)
+    }
+
+    fn gather_with(
+        &self,
+        roi: &Roi,
+        sq: &Sq,
+        margin: f64,
+        shell: Option<f64>,
+        keep: impl Fn(f64) -> bool + Sync,
+    ) -> Vec<Voxel> {
         let mut lo = [0usize; 3];
         let mut hi = [0usize; 3];
         for j in 0..3 {
@@ -55,6 +75,7 @@ impl GridView<'_> {
             }
         }
         let n = self.n;
+        let factors = shell.and_then(|_| sq.bound_factors());
         let slabs: Vec<Vec<Voxel>> = (lo[0]..=hi[0])
             .into_par_iter()
             .map(|ix| {
@@ -63,14 +84,34 @@ impl GridView<'_> {
                 for iy in lo[1]..=hi[1] {
                     let y = self.coord(iy);
                     for iz in lo[2]..=hi[2] {
+                        let index = (ix * n + iy) * n + iz;
+                        let sdf = self.values[index];
                         let p = [x, y, self.coord(iz)];
+                        if let Some(band) = shell {
+                            if sdf.is_nan() {
+                                continue;
+                            }
+                            if let Some(k) = &factors {
+                                // d = r(1 − 1/g) grows with g at fixed r.
+                                let l = sq.to_local(p);
+                                let r = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
+                                let (glo, ghi) = sq.gauge_bounds(l, k);
+                                // A margin over rounding, so a skip never changes the set.
+                                let (glo, ghi) = (glo * (1.0 - 1e-9), ghi * (1.0 + 1e-9));
+                                if r > 0.0
+                                    && glo > 0.0
+                                    && (r * (1.0 - 1.0 / glo) >= band || r * (1.0 - 1.0 / ghi) <= -band)
+                                {
+                                    continue;
+                                }
+                            }
+                        }
                         let d = sq.distance(p);
                         if keep(d) {
-                            let index = (ix * n + iy) * n + iz;
                             out.push(Voxel {
                                 index,
                                 point: p,
-                                sdf: self.values[index],
+                                sdf,
                                 d,
                             });
                         }
@@ -242,7 +283,7 @@ impl Active {
 fn e_step(view: &GridView, roi: &Roi, sq: &Sq, sigma2: f64, opts: &FitOptions) -> Active {
     let t = view.trunc;
     let m = opts.active_multiplier * t;
-    let vox = view.gather(roi, sq, m, |d| d < m && d > -m);
+    let vox = view.gather_shell(roi, sq, m);
     let w = opts.outlier_prior;
     let konst = w / ((1.0 - w) * (2.0 * std::f64::consts::PI * sigma2).powf(-0.5) * t);
     let mut a = Active {
@@ -251,7 +292,12 @@ fn e_step(view: &GridView, roi: &Roi, sq: &Sq, sigma2: f64, opts: &FitOptions) -
         sqrt_w: Vec::new(),
         weight_sum: 0.0,
     };
-    for v in vox.iter().filter(|v| !v.sdf.is_nan()) {
+    // The thinning keeps voxel i·m/cap for i < cap: even in grid order, and
+    // the same whatever the thread count (the gather is ordered).
+    let m = vox.len();
+    let cap = opts.max_active.unwrap_or(usize::MAX).min(m);
+    let picked = (0..cap).map(|i| if cap == m { i } else { i * m / cap });
+    for v in picked.map(|i| &vox[i]).filter(|v| !v.sdf.is_nan()) {
         let s = v.sdf as f64;
         let weight = if s < 0.0 {
             let r = v.d.clamp(-t, t) - s;
@@ -420,25 +466,46 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
     }
 }
 
-/// Fits one region: EM from MP's start, growing the ROI on the sides the
+/// Fits one region (found at threshold `tau`): EM from the start of
+/// [`FitOptions::init`], growing the ROI on the sides the
 /// primitive leaves (refitting from scratch) until it fits or meets the grid border.
-pub(crate) fn fit_region(view: &GridView, region: &Region, pad: usize, opts: &FitOptions) -> RegionFit {
+pub(crate) fn fit_region(view: &GridView, region: &Region, tau: f64, pad: usize, opts: &FitOptions) -> RegionFit {
     let n = view.n;
     let mut roi = region.roi(n, pad);
     let seed = region.seed(n);
     let centre = [view.coord(seed[0]), view.coord(seed[1]), view.coord(seed[2])];
+    let moments = (opts.init == Init::Moments).then(|| {
+        let (axes, var) = region.moments(n);
+        let grow = tau.abs().min(view.trunc) + 0.5 * view.spacing;
+        let size = var.map(|l| (3.0 * l.max(0.0)).sqrt() * view.spacing + grow);
+        let t = region.centroid.map(|c| view.lo + c * view.spacing);
+        (axes, size, t)
+    });
     let mut growths = 0;
+    let mut warm: Option<Sq> = None;
     let run = loop {
         let extent: [f64; 3] = std::array::from_fn(|k| (roi.hi[k] - roi.lo[k]) as f64 * view.spacing);
-        let start = Sq {
-            eps: [1.0, 1.0],
-            size: std::array::from_fn(|k| opts.scale_init_ratio * extent[k]),
-            r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            t: centre,
+        let start = match moments {
+            // The bounds are applied by the first LM step.
+            Some((r, size, t)) => Sq {
+                eps: [1.0, 1.0],
+                size,
+                r,
+                t,
+            },
+            None => Sq {
+                eps: [1.0, 1.0],
+                size: std::array::from_fn(|k| opts.scale_init_ratio * extent[k]),
+                r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                t: centre,
+            },
         };
-        let run = em(view, &roi, start, opts);
+        let run = em(view, &roi, warm.unwrap_or(start), opts);
         if run.valid.iter().all(|v| *v) {
             break run;
+        }
+        if opts.warm_growth {
+            warm = Some(run.sq);
         }
         let at_border = (0..3).any(|k| (!run.valid[k] && roi.lo[k] == 0) || (!run.valid[3 + k] && roi.hi[k] == n - 1));
         if at_border {

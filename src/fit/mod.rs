@@ -44,12 +44,12 @@ mod canon;
 mod em;
 mod lm;
 mod options;
-mod prune;
+pub(crate) mod prune;
 mod region;
 mod report;
 pub(crate) mod sq;
 
-pub use options::{Distance, FitMode, FitOptions, Sigma2Init};
+pub use options::{Distance, FitMode, FitOptions, Init, Sigma2Init};
 pub use report::{FitReport, RegionReport, RoundReport};
 
 use crate::error::{Error, Result};
@@ -133,7 +133,7 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
         };
         let fits: Vec<em::RegionFit> = regions
             .par_iter()
-            .map(|r| em::fit_region(&view, r, pad, opts))
+            .map(|r| em::fit_region(&view, r, tau, pad, opts))
             .collect();
         let mut round = RoundReport {
             round: counter,
@@ -174,15 +174,15 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
     let mut order: Vec<usize> = (0..sqs.len()).collect();
     let mut pruned = Vec::new();
     if opts.prune_unique_volume > 0.0 {
-        for i in prune::prune(&mut sqs, opts.prune_unique_volume) {
-            pruned.push(order[i]);
-        }
-        order.retain(|o| !pruned.contains(o));
+        let removed = prune::prune_unique(&sqs, opts.prune_unique_volume, false);
+        pruned.extend(removed.iter().map(|&i| order[i]));
+        prune::remove_indices(&mut sqs, &removed);
+        prune::remove_indices(&mut order, &removed);
     }
     if let Some(tol) = opts.prune_iou_tolerance {
-        let removed = prune::prune_by_occupancy(&mut sqs, grid.values(), n, grid.lo(), spacing, tol);
-        let gone: Vec<usize> = removed.iter().map(|&i| order[i]).collect();
-        pruned.extend_from_slice(&gone);
+        let removed = prune::prune_by_occupancy(&sqs, grid.values(), n, grid.lo(), spacing, tol);
+        pruned.extend(removed.iter().map(|&i| order[i]));
+        prune::remove_indices(&mut sqs, &removed);
     }
     if opts.canonicalize {
         for s in &mut sqs {

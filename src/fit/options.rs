@@ -37,6 +37,24 @@ pub enum Sigma2Init {
     Truncation(f64),
 }
 
+/// How a region's first primitive is placed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum Init {
+    /// MP: ε = (1, 1), semi-axes = `scale_init_ratio` × ROI extent, no
+    /// rotation, centred on the region voxel nearest the centroid. On a
+    /// region that fills most of its ROI the start lies deep inside, where
+    /// every active voxel is interior and weighs next to nothing, and the fit
+    /// stops at once on a tiny primitive (a cost near 0): the marching loop
+    /// then eats the part in slices.
+    Mp,
+    /// The region's inertia ellipsoid: centre = centroid, axes = principal
+    /// axes, semi-axes = √(3λ) (a box's half-widths) plus the region's
+    /// erosion (|τ|) and half a voxel, ε = (1, 1).
+    Moments,
+}
+
 /// The distance the residuals compare with the TSDF.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -75,6 +93,17 @@ pub struct FitOptions {
     pub padding_factor: f64,
     /// Initial semi-axes as a fraction of the ROI extent (MP `scaleInitRatio`). Default 0.1.
     pub scale_init_ratio: f64,
+    /// How a region's first primitive is placed (MP: [`Init::Mp`]).
+    pub init: Init,
+    /// After an ROI growth, continue from the primitive that left the old ROI
+    /// instead of refitting from the start (MP refits from scratch).
+    pub warm_growth: bool,
+    /// Fit each M-step on at most this many active voxels, an even
+    /// deterministic thinning in grid order (`None` = all, as MP). Eleven
+    /// parameters need far fewer residuals than a large part's tens of
+    /// thousands of band voxels; the E-step, σ², acceptance and masks still
+    /// see every voxel.
+    pub max_active: Option<usize>,
     /// Lower bound on ε1, ε2. MP uses 0, which overflows 2/ε; default 0.01.
     pub eps_min: f64,
     /// Upper bound on ε1, ε2. Default 2 (up to 4 reaches the star classes).
@@ -133,6 +162,9 @@ impl FitOptions {
         min_region_divisor: 20,
         padding_factor: 12.0,
         scale_init_ratio: 0.1,
+        init: Init::Mp,
+        warm_growth: false,
+        max_active: None,
         eps_min: 0.01,
         eps_max: 2.0,
         max_em_iterations: 15,
@@ -173,6 +205,9 @@ impl FitOptions {
         prune_unique_volume: 0.1,
         prune_iou_tolerance: Some(0.002),
         canonicalize: true,
+        init: Init::Moments,
+        warm_growth: true,
+        max_active: Some(6000),
         ..FitOptions::MP
     };
 
@@ -202,6 +237,21 @@ impl FitOptions {
     /// Sets [`FitOptions::sigma2_init`].
     pub const fn with_sigma2_init(mut self, init: Sigma2Init) -> Self {
         self.sigma2_init = init;
+        self
+    }
+    /// Sets [`FitOptions::init`].
+    pub const fn with_init(mut self, init: Init) -> Self {
+        self.init = init;
+        self
+    }
+    /// Sets [`FitOptions::max_active`].
+    pub const fn with_max_active(mut self, cap: Option<usize>) -> Self {
+        self.max_active = cap;
+        self
+    }
+    /// Sets [`FitOptions::warm_growth`].
+    pub const fn with_warm_growth(mut self, on: bool) -> Self {
+        self.warm_growth = on;
         self
     }
     /// Sets [`FitOptions::distance`].
@@ -286,6 +336,9 @@ impl FitOptions {
                 "max_em_iterations",
                 "EM and LM iterations must be ≥ 1",
             ));
+        }
+        if self.max_active.is_some_and(|m| m < 64) {
+            return Err(Error::parameter("max_active", "at least 64 voxels"));
         }
         if let Some(t) = self.prune_iou_tolerance {
             unit("prune_iou_tolerance", t, false)?;

@@ -1,59 +1,185 @@
-//! Pruning of redundant primitives: drop, one at a time, the primitive with the
-//! smallest share of volume that no other remaining primitive covers, while that
-//! share is below a threshold (MP has no such step; DESIGN §6 "No pruning").
+//! Pruning of redundant primitives (MP has no such step; DESIGN §6 "No
+//! pruning"), written once over [`Solid`] so that the fit's raw
+//! superquadrics and the importer's matched primitives (exact gauges) are
+//! pruned by the same rules:
+//!
+//! - [`prune_unique`]: drop, one at a time, the primitive with the smallest
+//!   share of volume that no other remaining primitive covers, while that share
+//!   is below a threshold;
+//! - [`prune_by_occupancy`]: drop primitives while the voxel IoU of the union
+//!   against the grid's interior stays within a tolerance.
 
 use super::sq::Sq;
+use crate::model::Primitive;
 use rayon::prelude::*;
 
 /// Lattice points per axis in each primitive's local box.
 const LATTICE: usize = 16;
 
-/// Removes redundant primitives from `sqs` in place; returns the removed
-/// indices (into the original order), in removal order.
-pub(crate) fn prune(sqs: &mut Vec<Sq>, threshold: f64) -> Vec<usize> {
-    let k = sqs.len();
-    // For each primitive, its inside lattice samples, each with the list of
-    // other primitives covering it.
-    let covers: Vec<Vec<Vec<u32>>> = (0..k)
+/// A posed solid with a gauge: inside where `gauge_local < 1`.
+pub(crate) trait Solid: Sync {
+    /// Semi-axes of the local box.
+    fn half_size(&self) -> [f64; 3];
+    /// Rotation (columns are the local axes in world coordinates).
+    fn rot(&self) -> [[f64; 3]; 3];
+    /// Centre.
+    fn centre(&self) -> [f64; 3];
+    /// The gauge at a local point (< 1 inside).
+    fn gauge_at(&self, local: [f64; 3]) -> f64;
+    /// Closed-form volume, or `None` to measure it on the lattice.
+    fn exact_volume(&self) -> Option<f64>;
+
+    /// Whether a world point is inside.
+    fn inside(&self, p: [f64; 3]) -> bool {
+        let (r, t) = (self.rot(), self.centre());
+        let d = [p[0] - t[0], p[1] - t[1], p[2] - t[2]];
+        let local = [0, 1, 2].map(|j| r[0][j] * d[0] + r[1][j] * d[1] + r[2][j] * d[2]);
+        self.gauge_at(local) < 1.0
+    }
+}
+
+impl Solid for Sq {
+    fn half_size(&self) -> [f64; 3] {
+        self.size
+    }
+    fn rot(&self) -> [[f64; 3]; 3] {
+        self.r
+    }
+    fn centre(&self) -> [f64; 3] {
+        self.t
+    }
+    fn gauge_at(&self, local: [f64; 3]) -> f64 {
+        self.gauge_local(local)
+    }
+    fn exact_volume(&self) -> Option<f64> {
+        None
+    }
+}
+
+impl Solid for Primitive {
+    fn half_size(&self) -> [f64; 3] {
+        self.size().map(f64::from)
+    }
+    fn rot(&self) -> [[f64; 3]; 3] {
+        self.pose().r
+    }
+    fn centre(&self) -> [f64; 3] {
+        self.pose().t
+    }
+    fn gauge_at(&self, local: [f64; 3]) -> f64 {
+        self.gauge_local(local)
+    }
+    fn exact_volume(&self) -> Option<f64> {
+        Some(self.volume())
+    }
+}
+
+/// For each solid, its inside lattice samples, each with the list of other
+/// solids covering it.
+fn coverage<S: Solid>(items: &[S]) -> Vec<Vec<Vec<u32>>> {
+    let k = items.len();
+    (0..k)
         .into_par_iter()
         .map(|i| {
-            let s = &sqs[i];
+            let s = &items[i];
+            let (size, r, t) = (s.half_size(), s.rot(), s.centre());
+            let f = |j: usize| -1.0 + (2 * j + 1) as f64 / LATTICE as f64;
             let mut out = Vec::new();
             for a in 0..LATTICE {
                 for b in 0..LATTICE {
                     for c in 0..LATTICE {
-                        let f = |j: usize| -1.0 + (2 * j + 1) as f64 / LATTICE as f64;
-                        let local = [f(a) * s.size[0], f(b) * s.size[1], f(c) * s.size[2]];
-                        if s.gauge_local(local) >= 1.0 {
+                        let local = [f(a) * size[0], f(b) * size[1], f(c) * size[2]];
+                        if s.gauge_at(local) >= 1.0 {
                             continue;
                         }
-                        let mut p = s.t;
+                        let mut p = t;
                         for (row, pr) in p.iter_mut().enumerate() {
-                            *pr += s.r[row][0] * local[0] + s.r[row][1] * local[1] + s.r[row][2] * local[2];
+                            *pr += r[row][0] * local[0] + r[row][1] * local[1] + r[row][2] * local[2];
                         }
-                        let by: Vec<u32> = (0..k)
-                            .filter(|&j| j != i && sqs[j].gauge_local(sqs[j].to_local(p)) < 1.0)
-                            .map(|j| j as u32)
-                            .collect();
-                        out.push(by);
+                        out.push(
+                            (0..k)
+                                .filter(|&j| j != i && items[j].inside(p))
+                                .map(|j| j as u32)
+                                .collect(),
+                        );
                     }
                 }
             }
             out
         })
+        .collect()
+}
+
+/// Unique-volume pruning: repeatedly drops the alive solid with the smallest
+/// share of volume no other alive solid covers, while that share is below
+/// `threshold`; at least one stays. The share is of the solid's own volume,
+/// or with `of_union` the smaller of that and its unique volume over the
+/// union's volume (which also drops small slivers that are mostly their own).
+/// Ties go to the later solid, so the earlier (larger-region) fit survives.
+/// Returns the removed indices in removal order.
+pub(crate) fn prune_unique<S: Solid>(items: &[S], threshold: f64, of_union: bool) -> Vec<usize> {
+    let k = items.len();
+    let covers = coverage(items);
+    // Each inside lattice point of solid i stands for volume(i) / (its inside
+    // points) when the volume is exact, else for one lattice cell of its box.
+    let cell: Vec<f64> = items
+        .iter()
+        .zip(&covers)
+        .map(|(s, c)| match s.exact_volume() {
+            Some(v) if !c.is_empty() => v / c.len() as f64,
+            Some(_) => 0.0,
+            None => {
+                let h = s.half_size();
+                8.0 * h[0] * h[1] * h[2] / (LATTICE * LATTICE * LATTICE) as f64
+            }
+        })
         .collect();
     let mut alive = vec![true; k];
     let mut removed = Vec::new();
     loop {
+        let unique: Vec<usize> = (0..k)
+            .map(|i| {
+                covers[i]
+                    .iter()
+                    .filter(|by| by.iter().all(|&j| !alive[j as usize]))
+                    .count()
+            })
+            .collect();
+        // The union's volume: each alive solid's points counted once, by the
+        // lowest alive index that contains them.
+        let union: f64 = if of_union {
+            (0..k)
+                .filter(|&i| alive[i])
+                .map(|i| {
+                    let first = covers[i]
+                        .iter()
+                        .filter(|by| by.iter().all(|&j| !alive[j as usize] || j as usize > i))
+                        .count();
+                    first as f64 * cell[i]
+                })
+                .sum()
+        } else {
+            0.0
+        };
         let mut worst: Option<(f64, usize)> = None;
         for i in (0..k).filter(|&i| alive[i]) {
             let total = covers[i].len();
-            let unique = covers[i]
-                .iter()
-                .filter(|by| by.iter().all(|&j| !alive[j as usize]))
-                .count();
-            let share = if total == 0 { 0.0 } else { unique as f64 / total as f64 };
-            if worst.is_none_or(|(w, _)| share < w) {
+            let own = if total == 0 {
+                0.0
+            } else {
+                unique[i] as f64 / total as f64
+            };
+            let share = if of_union {
+                let global = if union > 0.0 {
+                    unique[i] as f64 * cell[i] / union
+                } else {
+                    0.0
+                };
+                own.min(global)
+            } else {
+                own
+            };
+            if worst.is_none_or(|(w, _)| share <= w) {
                 worst = Some((share, i));
             }
         }
@@ -65,39 +191,41 @@ pub(crate) fn prune(sqs: &mut Vec<Sq>, threshold: f64) -> Vec<usize> {
             _ => break,
         }
     }
-    retain_alive(sqs, &alive);
     removed
 }
 
-/// Greedy pruning by occupancy: while removing some primitive keeps the voxel
-/// IoU between the union and the grid's interior ({TSDF ≤ 0}) within
-/// `tolerance` of the IoU before pruning (a total budget, not per step),
-/// remove the one whose removal leaves the highest IoU. Catches
-/// duplicates of one part (a poor local minimum beside a good fit) that the
-/// unique-volume test keeps because each covers some volume alone.
-pub(crate) fn prune_by_occupancy(
-    sqs: &mut Vec<Sq>,
+/// Greedy pruning by occupancy: while removing some solid keeps the voxel IoU
+/// between the union and the grid's interior ({TSDF ≤ 0}) within `tolerance`
+/// of the IoU before pruning (a total budget, not per step), remove the one
+/// whose removal leaves the highest IoU. Catches duplicates of one part (a
+/// poor local minimum beside a good fit) that the unique-volume test keeps
+/// because each covers some volume alone. `values` is the N³ grid (x slowest)
+/// of vertex-centred samples `lo + i·spacing`; NaN counts as outside.
+/// Returns the removed indices in removal order.
+pub(crate) fn prune_by_occupancy<S: Solid>(
+    items: &[S],
     values: &[f32],
     n: usize,
     lo: f64,
     spacing: f64,
     tolerance: f64,
 ) -> Vec<usize> {
-    let k = sqs.len();
-    if k < 2 {
+    let k = items.len();
+    if k < 2 || n == 0 {
         return Vec::new();
     }
-    // Voxels covered by each primitive (within its bounding box).
-    let covered: Vec<Vec<usize>> = sqs
+    // Voxels covered by each solid (within its bounding box).
+    let covered: Vec<Vec<usize>> = items
         .par_iter()
         .map(|s| {
+            let (size, r, t) = (s.half_size(), s.rot(), s.centre());
             let mut out = Vec::new();
             let mut blo = [0usize; 3];
             let mut bhi = [0usize; 3];
             for j in 0..3 {
-                let ext: f64 = (0..3).map(|i| s.r[j][i].abs() * s.size[i]).sum();
-                let a = ((s.t[j] - ext - lo) / spacing).floor().max(0.0);
-                let b = ((s.t[j] + ext - lo) / spacing).ceil().max(0.0);
+                let ext: f64 = (0..3).map(|i| r[j][i].abs() * size[i]).sum();
+                let a = ((t[j] - ext - lo) / spacing).floor().max(0.0);
+                let b = ((t[j] + ext - lo) / spacing).ceil().max(0.0);
                 blo[j] = (a as usize).min(n - 1);
                 bhi[j] = (b as usize).min(n - 1);
             }
@@ -109,7 +237,7 @@ pub(crate) fn prune_by_occupancy(
                             lo + iy as f64 * spacing,
                             lo + iz as f64 * spacing,
                         ];
-                        if s.gauge_local(s.to_local(p)) < 1.0 {
+                        if s.inside(p) {
                             out.push((ix * n + iy) * n + iz);
                         }
                     }
@@ -124,12 +252,13 @@ pub(crate) fn prune_by_occupancy(
             count[v] = count[v].saturating_add(1);
         }
     }
-    let inside_total = values.iter().filter(|v| **v <= 0.0).count() as f64;
+    let interior = |v: usize| values[v] <= 0.0;
+    let inside_total = (0..values.len()).filter(|&v| interior(v)).count() as f64;
     let mut inter = 0f64;
     let mut union = inside_total;
     for (v, &c) in count.iter().enumerate() {
         if c > 0 {
-            if values[v] <= 0.0 {
+            if interior(v) {
                 inter += 1.0;
             } else {
                 union += 1.0;
@@ -145,7 +274,7 @@ pub(crate) fn prune_by_occupancy(
             let (mut di, mut du) = (0.0, 0.0);
             for &v in &covered[i] {
                 if count[v] == 1 {
-                    if values[v] <= 0.0 {
+                    if interior(v) {
                         di += 1.0;
                     } else {
                         du += 1.0;
@@ -170,15 +299,14 @@ pub(crate) fn prune_by_occupancy(
             _ => break,
         }
     }
-    retain_alive(sqs, &alive);
     removed
 }
 
-/// Keeps the entries of `sqs` whose `alive` flag is set, in order.
-fn retain_alive(sqs: &mut Vec<Sq>, alive: &[bool]) {
+/// Removes the entries at `removed` (indices into `items`) in place, keeping order.
+pub(crate) fn remove_indices<T>(items: &mut Vec<T>, removed: &[usize]) {
     let mut idx = 0;
-    sqs.retain(|_| {
-        let keep = alive[idx];
+    items.retain(|_| {
+        let keep = !removed.contains(&idx);
         idx += 1;
         keep
     });

@@ -118,6 +118,33 @@ impl Region {
         best.1
     }
 
+    /// The region's second moments in voxel units: centroid, principal
+    /// axes (columns of a proper rotation) and the variance along each.
+    pub fn moments(&self, n: usize) -> ([[f64; 3]; 3], [f64; 3]) {
+        let c = self.centroid;
+        let mut cov = [[0f64; 3]; 3];
+        for &v in &self.voxels {
+            let p = unflatten(v, n);
+            let d = [p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]];
+            for i in 0..3 {
+                for j in 0..3 {
+                    cov[i][j] += d[i] * d[j];
+                }
+            }
+        }
+        let count = self.voxels.len().max(1) as f64;
+        for row in &mut cov {
+            for x in row.iter_mut() {
+                // + 1/12: a voxel is a unit cell, not a point.
+                *x /= count;
+            }
+        }
+        for (i, row) in cov.iter_mut().enumerate() {
+            row[i] += 1.0 / 12.0;
+        }
+        symmetric_eigen(cov)
+    }
+
     /// MP's ROI: the bounding box padded by `pad` below and `pad + 1` above
     /// (MATLAB's `ceil(BoundingBox)` arithmetic), clamped to the grid.
     pub fn roi(&self, n: usize, pad: usize) -> Roi {
@@ -128,5 +155,82 @@ impl Region {
             hi[k] = (self.max[k] + 1 + pad).min(n - 1);
         }
         Roi { lo, hi }
+    }
+}
+
+/// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations:
+/// (V, λ) with the eigenvectors as the columns of V, det V = +1. Converges
+/// to machine precision in a few sweeps; a diagonal input returns V = I.
+pub(crate) fn symmetric_eigen(mut a: [[f64; 3]; 3]) -> ([[f64; 3]; 3], [f64; 3]) {
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _sweep in 0..32 {
+        let off = a[0][1].abs() + a[0][2].abs() + a[1][2].abs();
+        let scale = a[0][0].abs() + a[1][1].abs() + a[2][2].abs();
+        if off <= 1e-15 * scale || off == 0.0 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q] == 0.0 {
+                continue;
+            }
+            // The rotation angle that zeroes a[p][q] (Golub & Van Loan 8.4.2).
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for row in &mut a {
+                let (akp, akq) = (row[p], row[q]);
+                row[p] = c * akp - s * akq;
+                row[q] = s * akp + c * akq;
+            }
+            let (rp, rq) = (a[p], a[q]);
+            for k in 0..3 {
+                a[p][k] = c * rp[k] - s * rq[k];
+                a[q][k] = s * rp[k] + c * rq[k];
+            }
+            for row in &mut v {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    let det = v[0][0] * (v[1][1] * v[2][2] - v[1][2] * v[2][1]) - v[0][1] * (v[1][0] * v[2][2] - v[1][2] * v[2][0])
+        + v[0][2] * (v[1][0] * v[2][1] - v[1][1] * v[2][0]);
+    if det < 0.0 {
+        for row in &mut v {
+            row[2] = -row[2];
+        }
+    }
+    (v, [a[0][0], a[1][1], a[2][2]])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_diagonalizes_a_rotated_matrix() {
+        let r = crate::fit::sq::rodrigues([0.3, -0.7, 0.4]);
+        let d = [4.0, 1.0, 0.25];
+        // A = R·diag(d)·Rᵀ.
+        let a: [[f64; 3]; 3] =
+            std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| r[i][k] * d[k] * r[j][k]).sum()));
+        let (v, l) = symmetric_eigen(a);
+        let mut sorted = l;
+        sorted.sort_by(|x, y| y.partial_cmp(x).unwrap());
+        for k in 0..3 {
+            assert!((sorted[k] - d[k]).abs() < 1e-12, "{l:?}");
+        }
+        // A·v = λ·v for each column.
+        for k in 0..3 {
+            for i in 0..3 {
+                let av: f64 = (0..3).map(|j| a[i][j] * v[j][k]).sum();
+                assert!((av - l[k] * v[i][k]).abs() < 1e-12);
+            }
+        }
+        let (v, _) = symmetric_eigen([[2.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 1.0]]);
+        assert_eq!(v, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
     }
 }

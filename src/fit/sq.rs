@@ -64,7 +64,9 @@ fn superellipse(p: f64, q: f64, e: f64, derivs: bool) -> Se {
     let ln_ratio = if n > 0.0 { (n / m).ln() } else { f64::NEG_INFINITY };
     let ln_rho = k * ln_ratio;
     let rho = ln_rho.exp();
-    let l1p = rho.ln_1p();
+    // ln(1 + ρ) rather than ln_1p: ρ ≤ 1 and only the absolute error of the
+    // logarithm reaches S (as a factor exp(e/2 · error)), and ln is cheaper.
+    let l1p = (1.0 + rho).ln();
     let s = m * (0.5 * e * l1p).exp();
     if !derivs {
         return Se {
@@ -127,6 +129,36 @@ impl Sq {
         let w = x[2].abs() / self.size[2];
         let h = superellipse(u, v, self.eps[1], false).s;
         superellipse(h, w, self.eps[0], false).s
+    }
+
+    /// Cheap bounds lo ≤ g ≤ hi on the gauge at a local point, valid when
+    /// ε1, ε2 ≤ 2 (`None` otherwise). Each level S(p, q; e) is the
+    /// L_{2/e} norm of (p, q), and for 2/e ≥ 1 that norm lies between
+    /// max(‖·‖∞, 2^(e/2−1)‖·‖₁) and min(‖·‖₁, 2^(e/2)‖·‖∞); S is monotone
+    /// in both arguments, so the bounds nest. `k` holds
+    /// [2^(ε2/2−1), 2^(ε2/2), 2^(ε1/2−1), 2^(ε1/2)] from [`Sq::bound_factors`].
+    #[inline]
+    pub fn gauge_bounds(&self, x: [f64; 3], k: &[f64; 4]) -> (f64, f64) {
+        let u = x[0].abs() / self.size[0];
+        let v = x[1].abs() / self.size[1];
+        let w = x[2].abs() / self.size[2];
+        let lo = |p: f64, q: f64, a: f64| p.max(q).max(a * (p + q));
+        let hi = |p: f64, q: f64, b: f64| (p + q).min(b * p.max(q));
+        let (hl, hh) = (lo(u, v, k[0]), hi(u, v, k[1]));
+        (lo(hl, w, k[2]), hi(hh, w, k[3]))
+    }
+
+    /// The factors [`Sq::gauge_bounds`] needs, or `None` when ε1 or ε2 > 2.
+    pub fn bound_factors(&self) -> Option<[f64; 4]> {
+        let [e1, e2] = self.eps;
+        (e1 <= 2.0 && e2 <= 2.0).then(|| {
+            [
+                (e2 / 2.0 - 1.0).exp2(),
+                (e2 / 2.0).exp2(),
+                (e1 / 2.0 - 1.0).exp2(),
+                (e1 / 2.0).exp2(),
+            ]
+        })
     }
 
     /// Radial distance d = |X|(1 − 1/g) at a world point (no gradient).
@@ -375,6 +407,38 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn gauge_bounds_enclose_the_gauge() {
+        let mut state = 7u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..2000 {
+            let sq = Sq {
+                eps: [0.01 + 1.99 * next(), 0.01 + 1.99 * next()],
+                size: [0.1 + next(), 0.1 + next(), 0.1 + next()],
+                r: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                t: [0.0; 3],
+            };
+            let k = sq.bound_factors().unwrap();
+            let x = [4.0 * next() - 2.0, 4.0 * next() - 2.0, 4.0 * next() - 2.0];
+            let g = sq.gauge_local(x);
+            let (lo, hi) = sq.gauge_bounds(x, &k);
+            assert!(
+                lo <= g * (1.0 + 1e-12) && g <= hi * (1.0 + 1e-12),
+                "{lo} {g} {hi} {sq:?} {x:?}"
+            );
+        }
+        let star = Sq {
+            eps: [1.0, 2.5],
+            ..sample_sq()
+        };
+        assert!(star.bound_factors().is_none());
     }
 
     #[test]

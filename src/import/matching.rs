@@ -64,12 +64,27 @@ pub struct MatchOptions {
     /// Relative cost margin within which the simpler candidate (fewer free
     /// exponents) is preferred. Default: 0.02.
     pub tie_tolerance: f64,
+    /// Also a tie: costs apart by less than this RMS residual, as a fraction
+    /// of the truncation, over the samples' total weight. Default: 0.02.
+    /// Two near-perfect fits differ by noise (a square column fits as an
+    /// exact cuboid and as a ε2 = 2 superelliptic cylinder, both at an RMS
+    /// residual of 3 % of the truncation), where a relative margin decides
+    /// by chance.
+    pub tie_rms: f64,
+    /// Compare the TSDF with the first-order distance (g − 1)/|∇ₓg| instead
+    /// of the radial distance |X|(1 − 1/g). Default: true. The radial
+    /// distance beside a flat face is the true one times |X|/|X·n|, so for
+    /// an exact box it grows without bound along a wide face, and the refit
+    /// shrinks a flat seat to lower it (chair_A: the seat's cuboid cost 2.4×
+    /// the raw superquadric's); the first-order distance of the max-norm gauge
+    /// is the box's exact signed distance inside and beside every face.
+    pub first_order: bool,
 }
 
 impl MatchOptions {
     /// The defaults.
     pub const DEFAULT: MatchOptions = MatchOptions {
-        boundary_margin: 0.1,
+        boundary_margin: 0.25,
         dual_margin: 0.5,
         dual_ratio: (0.8, 1.25),
         max_iterations: 12,
@@ -77,6 +92,8 @@ impl MatchOptions {
         band: 3.0,
         eps_max: 4.0,
         tie_tolerance: 0.02,
+        tie_rms: 0.02,
+        first_order: true,
     };
 }
 
@@ -138,6 +155,9 @@ struct Data {
     sdf: Vec<f64>,
     sqrt_w: Vec<f64>,
     truncation: f64,
+    first_order: bool,
+    /// The world box the samples were drawn from (the source's box dilated by the band).
+    region: ([f64; 3], [f64; 3]),
 }
 
 /// A primitive under refit: centre, rotation, sizes, exponents.
@@ -172,8 +192,9 @@ impl State {
         )
     }
 
-    /// Signed radial distance at a grid-frame point (spec §5.6).
-    fn distance(&self, gauge: &Gauge, p: [f64; 3]) -> f64 {
+    /// Signed distance at a grid-frame point: radial (spec §5.6), or with
+    /// `first_order` (g − 1)/|∇ₓg| (falling back to radial where ∇g vanishes).
+    fn distance(&self, gauge: &Gauge, p: [f64; 3], first_order: bool) -> f64 {
         let d = [p[0] - self.t[0], p[1] - self.t[1], p[2] - self.t[2]];
         let r = &self.r;
         let q = [
@@ -181,12 +202,32 @@ impl State {
             r[0][1] * d[0] + r[1][1] * d[1] + r[2][1] * d[2],
             r[0][2] * d[0] + r[1][2] * d[1] + r[2][2] * d[2],
         ];
+        let u = [q[0] / self.size[0], q[1] / self.size[1], q[2] / self.size[2]];
+        let g = gauge.eval(u);
+        if first_order {
+            let gu = gauge.gradient(u);
+            let gx = [gu[0] / self.size[0], gu[1] / self.size[1], gu[2] / self.size[2]];
+            let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
+            if norm.is_finite() && norm > 0.0 && g.is_finite() {
+                return (g - 1.0) / norm;
+            }
+        }
         let norm = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-        let g = gauge.eval([q[0] / self.size[0], q[1] / self.size[1], q[2] / self.size[2]]);
         if g <= 0.0 || norm == 0.0 {
             return -self.size[0].min(self.size[1]).min(self.size[2]);
         }
         norm * (1.0 - 1.0 / g)
+    }
+
+    /// Whether the oriented box stays inside the sampled region grown by
+    /// `margin`: outside it no sample constrains the refit, and a refit that
+    /// leaves it has escaped (a thin wing, say, growing into empty space
+    /// that the data does not cover).
+    fn within(&self, region: &([f64; 3], [f64; 3]), margin: f64) -> bool {
+        (0..3).all(|k| {
+            let ext: f64 = (0..3).map(|j| (self.r[k][j] * self.size[j]).abs()).sum();
+            self.t[k] - ext >= region.0[k] - margin && self.t[k] + ext <= region.1[k] + margin
+        })
     }
 
     fn gauge(&self) -> Gauge {
@@ -198,7 +239,8 @@ impl State {
         let t = data.truncation;
         let mut acc = 0.0;
         for i in 0..data.points.len() {
-            let r = data.sqrt_w[i] * (self.distance(&gauge, data.points[i]).clamp(-t, t) - data.sdf[i]);
+            let r =
+                data.sqrt_w[i] * (self.distance(&gauge, data.points[i], data.first_order).clamp(-t, t) - data.sdf[i]);
             acc += r * r;
         }
         acc
@@ -208,7 +250,7 @@ impl State {
         let gauge = self.gauge();
         let t = data.truncation;
         for (i, o) in out.iter_mut().enumerate() {
-            *o = data.sqrt_w[i] * (self.distance(&gauge, data.points[i]).clamp(-t, t) - data.sdf[i]);
+            *o = data.sqrt_w[i] * (self.distance(&gauge, data.points[i], data.first_order).clamp(-t, t) - data.sdf[i]);
         }
     }
 }
@@ -485,7 +527,7 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
                 if !v.is_finite() {
                     continue;
                 }
-                if src.distance(&gauge, p).abs() <= band {
+                if src.distance(&gauge, p, opts.first_order).abs() <= band {
                     points.push(p);
                     sdf.push(v);
                 }
@@ -509,7 +551,7 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
             } else if larger.iter().any(|o| o.contains(*p)) {
                 0.0
             } else {
-                let r = src.distance(&gauge, *p).clamp(-trunc, trunc) - s;
+                let r = src.distance(&gauge, *p, opts.first_order).clamp(-trunc, trunc) - s;
                 (-(r * r) / (4.0 * sigma * sigma)).exp()
             }
         })
@@ -519,6 +561,8 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
         sdf,
         sqrt_w,
         truncation: trunc,
+        first_order: opts.first_order,
+        region: (lo, hi),
     }
 }
 
@@ -543,8 +587,15 @@ fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &Match
     }
     let mut fits = Vec::new();
     let mut tried = Vec::new();
+    let margin = opts.band * grid.truncation();
     for (start, dual) in candidates(&src, opts) {
         let (s, c) = refit(start, &data, opts);
+        // An escaped refit keeps the candidate's start (classification only).
+        let (s, c) = if s.within(&data.region, margin) {
+            (s, c)
+        } else {
+            (start, start.cost(&data))
+        };
         tried.push(Candidate {
             kind: s.kind,
             dual,
@@ -553,12 +604,14 @@ fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &Match
         fits.push((s, c));
     }
     let lowest = fits.iter().map(|f| f.1).fold(f64::INFINITY, f64::min);
+    let weight: f64 = data.sqrt_w.iter().map(|w| w * w).sum();
+    let noise = (opts.tie_rms * data.truncation).powi(2) * weight;
     let complexity = |s: &State| free_exponents(s.kind, opts.eps_max as f64).iter().flatten().count();
     // First the simplest among the near-best, then the lowest cost; ties keep
     // the earlier candidate, so the choice is deterministic.
     let state = fits
         .iter()
-        .filter(|(_, c)| *c <= lowest * (1.0 + opts.tie_tolerance))
+        .filter(|(_, c)| *c <= lowest * (1.0 + opts.tie_tolerance) + noise)
         .min_by(|a, b| {
             complexity(&a.0)
                 .cmp(&complexity(&b.0))

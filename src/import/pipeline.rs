@@ -4,6 +4,7 @@
 use super::matching::{match_primitives, Candidate, MatchOptions};
 use super::prune::prune_redundant;
 use crate::error::{Error, Result};
+use crate::fit::prune::remove_indices;
 use crate::fit::{fit, FitOptions, FitReport};
 use crate::model::{Model, PrimType, Primitive, TriMesh};
 use crate::sdf::{compute_tsdf_with_progress, Normalization, Tsdf, TsdfOptions};
@@ -23,10 +24,15 @@ pub struct ImportOptions {
     pub raw: bool,
     /// Keep at most this many primitives, the largest by volume. Default: no limit.
     pub max_primitives: Option<usize>,
-    /// After matching, drop primitives whose share of volume no other covers
-    /// is below this fraction ([`prune_redundant`]); 0 turns it off.
-    /// Default: 0 (off): at 0.02 it removed real parts on the corpus
-    /// (openscad_CSG CD-L2 0.35 → 9.6 ×10⁻³, Duck 8 → 3 primitives).
+    /// After matching, drop primitives of which less than this share of
+    /// their own volume is covered by no other ([`prune_redundant`]); 0 turns
+    /// it off. Default: 0.1, the fit's own unique-volume threshold. Two
+    /// superquadrics of one part, or a box and the slivers the marching loop
+    /// fitted along its edges, become one cuboid covering all of them once
+    /// refitted: the copies go. (A rule on the voxel IoU of the union, as the
+    /// fit's second prune, removed the plane's wings: a part thinner than a
+    /// voxel covers no grid point. A rule on the share of the union's volume
+    /// removed real parts: openscad_CSG CD-L2 0.35 → 9.6 ×10⁻³.)
     pub prune_after_match: f64,
 }
 
@@ -38,7 +44,7 @@ impl ImportOptions {
         matching: MatchOptions::DEFAULT,
         raw: false,
         max_primitives: None,
-        prune_after_match: 0.0,
+        prune_after_match: 0.1,
     };
 }
 
@@ -147,7 +153,13 @@ pub fn import_mesh(
             .iter()
             .map(|p| map_primitive(p, &norm, true))
             .collect::<Result<_>>()?;
-        let matched = match_primitives(&in_grid, &grid, &opts.matching)?;
+        let mut matched = match_primitives(&in_grid, &grid, &opts.matching)?;
+        if opts.prune_after_match > 0.0 {
+            let chosen: Vec<Primitive> = matched.iter().map(|m| m.primitive).collect();
+            let keep = prune_redundant(&chosen, opts.prune_after_match);
+            let removed: Vec<usize> = (0..chosen.len()).filter(|i| !keep.contains(i)).collect();
+            remove_indices(&mut matched, &removed);
+        }
         primitives = matched
             .iter()
             .map(|m| map_primitive(&m.primitive, &norm, false))
@@ -163,20 +175,6 @@ pub fn import_mesh(
             })
             .collect();
         progress(Stage::Match, primitives.len(), primitives.len());
-        if opts.prune_after_match > 0.0 {
-            let keep = prune_redundant(&primitives, opts.prune_after_match);
-            if keep.len() < primitives.len() {
-                primitives = keep.iter().map(|&i| primitives[i]).collect();
-                records = keep
-                    .iter()
-                    .enumerate()
-                    .map(|(j, &i)| MatchRecord {
-                        index: j,
-                        ..records[i].clone()
-                    })
-                    .collect();
-            }
-        }
     }
     let t3 = Instant::now();
     if let Some(k) = opts.max_primitives {
