@@ -254,7 +254,12 @@ pub fn compute_tsdf_with_progress(
     Tsdf::new(n, lo, hi, trunc, norm, values)
 }
 
-/// Marks the voxels within `trunc` of some triangle's bounding box.
+/// Marks the voxels that may lie within `trunc` of some triangle: inside
+/// the triangle's bounding box dilated by `trunc` and within `trunc` of its
+/// plane (a lower bound on the distance to the triangle, so no voxel of the
+/// true band is missed). The plane test matters for large slanted
+/// triangles, whose boxes are mostly far from them: every band voxel costs
+/// an exact winding number and a nearest-triangle query.
 fn band_mask(tris: &[[[f64; 3]; 3]], n: usize, lo: f64, h: f64, trunc: f64) -> Vec<bool> {
     let mut band = vec![false; n * n * n];
     let last = (n - 1) as f64;
@@ -274,10 +279,45 @@ fn band_mask(tris: &[[[f64; 3]; 3]], n: usize, lo: f64, h: f64, trunc: f64) -> V
         if empty {
             continue;
         }
+        // Unit normal; a degenerate triangle keeps its whole box.
+        let e1 = [t[1][0] - t[0][0], t[1][1] - t[0][1], t[1][2] - t[0][2]];
+        let e2 = [t[2][0] - t[0][0], t[2][1] - t[0][1], t[2][2] - t[0][2]];
+        let c = [
+            e1[1] * e2[2] - e1[2] * e2[1],
+            e1[2] * e2[0] - e1[0] * e2[2],
+            e1[0] * e2[1] - e1[1] * e2[0],
+        ];
+        let len = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        let plane = (len.is_finite() && len > 0.0).then(|| {
+            let nrm = c.map(|v| v / len);
+            let off = nrm[0] * t[0][0] + nrm[1] * t[0][1] + nrm[2] * t[0][2];
+            (nrm, off)
+        });
+        // A little slack over rounding: the mask may only be conservative.
+        let reach = trunc * (1.0 + 1e-9) + 1e-12;
         for ix in r[0].0..=r[0].1 {
+            let x = lo + ix as f64 * h;
             for iy in r[1].0..=r[1].1 {
+                let y = lo + iy as f64 * h;
+                let (mut za, mut zb) = r[2];
+                if let Some((nrm, off)) = plane {
+                    // |nrm·p − off| ≤ reach along this z row.
+                    let rest = off - nrm[0] * x - nrm[1] * y;
+                    if nrm[2].abs() > 1e-12 {
+                        let (z0, z1) = ((rest - reach) / nrm[2], (rest + reach) / nrm[2]);
+                        let (z0, z1) = (z0.min(z1), z0.max(z1));
+                        let a = ((z0 - lo) / h).ceil().max(za as f64);
+                        let b = ((z1 - lo) / h).floor().min(zb as f64);
+                        if a > b {
+                            continue;
+                        }
+                        (za, zb) = (a as usize, b as usize);
+                    } else if rest.abs() > reach {
+                        continue;
+                    }
+                }
                 let row = (ix * n + iy) * n;
-                band[row + r[2].0..=row + r[2].1].fill(true);
+                band[row + za..=row + zb].fill(true);
             }
         }
     }
