@@ -469,12 +469,47 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
 /// Fits one region (found at threshold `tau`): EM from the start of
 /// [`FitOptions::init`], growing the ROI on the sides the
 /// primitive leaves (refitting from scratch) until it fits or meets the grid border.
-pub(crate) fn fit_region(view: &GridView, region: &Region, tau: f64, pad: usize, opts: &FitOptions) -> RegionFit {
+pub(crate) fn fit_region(
+    view: &GridView,
+    region: &Region,
+    tau: f64,
+    pad: usize,
+    min_voxels: usize,
+    opts: &FitOptions,
+) -> RegionFit {
+    let fit = fit_region_from(view, region, tau, pad, opts, opts.init);
+    if opts.init == Init::Mp || acceptance(fit.counts, min_voxels, opts).0 {
+        return fit;
+    }
+    // The moment start fails where the inertia ellipsoid is a poor guess (a
+    // ring, an L): a rejected fit is retried from MP's start before the
+    // region's seeds are given up.
+    fit_region_from(view, region, tau, pad, opts, Init::Mp)
+}
+
+/// MP's accept rule: (accepted, share of the primitive's inside that lies
+/// outside the shape). Rejected when that share exceeds
+/// `max_outside_ratio`, or it covers fewer than `min_voxels` inside voxels,
+/// or at most one unmasked interior voxel.
+pub(crate) fn acceptance(counts: [usize; 3], min_voxels: usize, opts: &FitOptions) -> (bool, f64) {
+    let [inside, outside, interior] = counts;
+    let share = if inside + outside > 0 {
+        outside as f64 / (inside + outside) as f64
+    } else {
+        1.0
+    };
+    (
+        !(share > opts.max_outside_ratio || inside < min_voxels || interior <= 1),
+        share,
+    )
+}
+
+fn fit_region_from(view: &GridView, region: &Region, tau: f64, pad: usize, opts: &FitOptions, init: Init) -> RegionFit {
     let n = view.n;
     let mut roi = region.roi(n, pad);
     let seed = region.seed(n);
     let centre = [view.coord(seed[0]), view.coord(seed[1]), view.coord(seed[2])];
-    let moments = (opts.init == Init::Moments).then(|| {
+    let moments = (init == Init::Moments).then(|| {
         let (axes, var) = region.moments(n);
         let grow = tau.abs().min(view.trunc) + 0.5 * view.spacing;
         let size = var.map(|l| (3.0 * l.max(0.0)).sqrt() * view.spacing + grow);

@@ -133,7 +133,7 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
         };
         let fits: Vec<em::RegionFit> = regions
             .par_iter()
-            .map(|r| em::fit_region(&view, r, tau, pad, opts))
+            .map(|r| em::fit_region(&view, r, tau, pad, min_voxels, opts))
             .collect();
         let mut round = RoundReport {
             round: counter,
@@ -145,13 +145,7 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
         // Accept or reject in region order; every fit saw the same state.
         let mut mask: Vec<usize> = Vec::new();
         for (r, f) in regions.iter().zip(&fits) {
-            let [inside, outside, interior] = f.counts;
-            let share = if inside + outside > 0 {
-                outside as f64 / (inside + outside) as f64
-            } else {
-                1.0
-            };
-            let accepted = !(share > opts.max_outside_ratio || inside < min_voxels || interior <= 1);
+            let (accepted, share) = em::acceptance(f.counts, min_voxels, opts);
             if accepted {
                 mask.extend_from_slice(&f.occupied);
                 fitted.push((f.sq, rounds.len()));

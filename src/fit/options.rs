@@ -51,7 +51,9 @@ pub enum Init {
     Mp,
     /// The region's inertia ellipsoid: centre = centroid, axes = principal
     /// axes, semi-axes = √(3λ) (a box's half-widths) plus the region's
-    /// erosion (|τ|) and half a voxel, ε = (1, 1).
+    /// erosion (|τ|) and half a voxel, ε = (1, 1). A fit from it that the
+    /// accept rule rejects (a ring's ellipsoid covers its hole) is retried
+    /// from MP's start.
     Moments,
 }
 

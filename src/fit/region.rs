@@ -98,13 +98,8 @@ impl Region {
     /// MP's start voxel: the voxel at floor(centroid) if it belongs to the
     /// region, else the region voxel nearest to it (first in index order on ties).
     pub fn seed(&self, n: usize) -> [usize; 3] {
-        let c = [
-            self.centroid[0].floor() as usize,
-            self.centroid[1].floor() as usize,
-            self.centroid[2].floor() as usize,
-        ];
-        let ci = (c[0] * n + c[1]) * n + c[2];
-        if self.voxels.binary_search(&ci).is_ok() {
+        let c = self.centroid.map(|v| v.floor() as usize);
+        if self.centroid_inside(n) {
             return c;
         }
         let mut best = (f64::INFINITY, c);
@@ -116,6 +111,13 @@ impl Region {
             }
         }
         best.1
+    }
+
+    /// Whether the voxel at floor(centroid) belongs to the region (false for
+    /// a ring, whose centroid lies in the hole).
+    pub fn centroid_inside(&self, n: usize) -> bool {
+        let c = self.centroid.map(|v| v.floor() as usize);
+        self.voxels.binary_search(&((c[0] * n + c[1]) * n + c[2])).is_ok()
     }
 
     /// The region's second moments in voxel units: centroid, principal
