@@ -26,7 +26,8 @@ pub struct ImportOptions {
     pub max_primitives: Option<usize>,
     /// After matching, drop primitives of which less than this share of
     /// their own volume is covered by no other ([`prune_redundant`]); 0 turns
-    /// it off. Default: 0.1, the fit's own unique-volume threshold. Two
+    /// it off. Default: 0.05 (at 0.08 spot lost a real part, CD-L2 0.060 →
+    /// 0.129 ×10⁻³; duplicates and edge slivers are below 0.05). Two
     /// superquadrics of one part, or a box and the slivers the marching loop
     /// fitted along its edges, become one cuboid covering all of them once
     /// refitted: the copies go. (A rule on the voxel IoU of the union, as the
@@ -44,7 +45,7 @@ impl ImportOptions {
         matching: MatchOptions::DEFAULT,
         raw: false,
         max_primitives: None,
-        prune_after_match: 0.1,
+        prune_after_match: 0.05,
     };
 }
 
