@@ -210,6 +210,11 @@ impl FitOptions {
         init: Init::Moments,
         warm_growth: true,
         max_active: Some(6000),
+        // Kept at MP's values although the small leftover regions they let
+        // through cost most of the fit's time on simple meshes (ketchup: 3 of
+        // 3.5 s): regions of ≥ ceil(N/5) voxels lost a cabinet part (CD-L2
+        // 0.70 → 3.13 ×10⁻³), and a 1.5-voxel mask lost parts of plane, bench
+        // and cabinet (13 DESIGN §8 meshes, 100k points).
         ..FitOptions::MP
     };
 
