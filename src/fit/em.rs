@@ -543,7 +543,7 @@ fn fit_region_from(view: &GridView, region: &Region, tau: f64, pad: usize, opts:
             warm = Some(run.sq);
         }
         let at_border = (0..3).any(|k| (!run.valid[k] && roi.lo[k] == 0) || (!run.valid[3 + k] && roi.hi[k] == n - 1));
-        if at_border {
+        if at_border || opts.max_roi_growths.is_some_and(|m| growths >= m) {
             break run;
         }
         for k in 0..3 {

@@ -100,6 +100,9 @@ pub struct FitOptions {
     /// After an ROI growth, continue from the primitive that left the old ROI
     /// instead of refitting from the start (MP refits from scratch).
     pub warm_growth: bool,
+    /// At most this many ROI growths per region (`None` = until the fit stays
+    /// inside or meets the grid border, as MP).
+    pub max_roi_growths: Option<u32>,
     /// Fit each M-step on at most this many active voxels, an even
     /// deterministic thinning in grid order (`None` = all, as MP). Eleven
     /// parameters need far fewer residuals than a large part's tens of
@@ -166,6 +169,7 @@ impl FitOptions {
         scale_init_ratio: 0.1,
         init: Init::Mp,
         warm_growth: false,
+        max_roi_growths: None,
         max_active: None,
         eps_min: 0.01,
         eps_max: 2.0,
@@ -209,6 +213,10 @@ impl FitOptions {
         canonicalize: true,
         init: Init::Moments,
         warm_growth: true,
+        // Leftover regions of a few voxels grew 3–5 times over explained
+        // voxels and were then rejected; two growths keep every part on the
+        // 13 DESIGN §8 meshes (plane CD-L2 0.210 → 0.096 ×10⁻³, ketchup 3.9 → 1.1 s).
+        max_roi_growths: Some(2),
         max_active: Some(6000),
         // Kept at MP's values although the small leftover regions they let
         // through cost most of the fit's time on simple meshes (ketchup: 3 of
@@ -254,6 +262,11 @@ impl FitOptions {
     /// Sets [`FitOptions::max_active`].
     pub const fn with_max_active(mut self, cap: Option<usize>) -> Self {
         self.max_active = cap;
+        self
+    }
+    /// Sets [`FitOptions::max_roi_growths`].
+    pub const fn with_max_roi_growths(mut self, n: Option<u32>) -> Self {
+        self.max_roi_growths = n;
         self
     }
     /// Sets [`FitOptions::warm_growth`].
