@@ -171,7 +171,11 @@ proptest! {
             (m.signed_volume() / exact - 1.0).abs()
         };
         let (coarse, fine) = (err(16), err(128));
-        prop_assert!(fine <= coarse + 1e-6, "{:?}: error {} at 16 segments, {} at 128", p, coarse, fine);
+        // Not strictly monotone: the error changes sign with the resolution
+        // for cusped shapes, and a coarse mesh can cancel to near zero by
+        // chance (a round star with ε2 = 6.7: 3.5e-6 at 16 segments, 5.8e-5
+        // at 128; 2.6e-5 and 1.2e-4 for ε2 = 5.1). Below 1e-3 either is converged.
+        prop_assert!(fine <= coarse.max(1e-3), "{:?}: error {} at 16 segments, {} at 128", p, coarse, fine);
         prop_assert!(fine < 2.5e-3, "{:?}: error {} at 128 segments", p, fine);
     }
 }
