@@ -87,13 +87,13 @@ impl GridView<'_> {
                         let index = (ix * n + iy) * n + iz;
                         let sdf = self.values[index];
                         let p = [x, y, self.coord(iz)];
+                        let l = sq.to_local(p);
                         if let Some(band) = shell {
                             if sdf.is_nan() {
                                 continue;
                             }
                             if let Some(k) = &factors {
                                 // d = r(1 − 1/g) grows with g at fixed r.
-                                let l = sq.to_local(p);
                                 let r = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
                                 let (glo, ghi) = sq.gauge_bounds(l, k);
                                 // A margin over rounding, so a skip never changes the set.
@@ -106,7 +106,7 @@ impl GridView<'_> {
                                 }
                             }
                         }
-                        let d = sq.distance(p);
+                        let d = sq.distance_local(l);
                         if keep(d) {
                             out.push(Voxel {
                                 index,
@@ -238,23 +238,18 @@ fn switch_candidates(sq: &Sq) -> Vec<Sq> {
     if near(ratio[0]) {
         out.push(profile_dual(sq));
     }
-    if near(ratio[1]) {
-        let k = dual_scale(e1) * b.min(c);
-        out.push(Sq {
-            eps: [e2, 2.0 - e1],
-            size: [k, k, a],
-            r: matmul(&axis1, &rot_z(45.0)),
-            t: sq.t,
-        });
-    }
-    if near(ratio[2]) {
-        let k = dual_scale(e1) * c.min(a);
-        out.push(Sq {
-            eps: [e2, 2.0 - e1],
-            size: [k, k, b],
-            r: matmul(&axis2, &rot_z(45.0)),
-            t: sq.t,
-        });
+    // The pair (b, c) turned 45° about the first permutation's axes, (c, a)
+    // about the second's: the same dual, with the third semi-axis kept.
+    for (r, axes, pair, third) in [(ratio[1], &axis1, b.min(c), a), (ratio[2], &axis2, c.min(a), b)] {
+        if near(r) {
+            let k = dual_scale(e1) * pair;
+            out.push(Sq {
+                eps: [e2, 2.0 - e1],
+                size: [k, k, third],
+                r: matmul(axes, &rot_z(45.0)),
+                t: sq.t,
+            });
+        }
     }
     out
 }

@@ -16,6 +16,8 @@
 //! The local increment replaces MP's Euler angles inside the solver: it has no
 //! gimbal lock and needs no bounds; Euler angles are recovered only on output.
 
+use crate::model::sign;
+
 /// Number of parameters: ε1, ε2, a, b, c, ω (3), t (3).
 pub(crate) const NPARAM: usize = 11;
 
@@ -94,6 +96,18 @@ fn superellipse(p: f64, q: f64, e: f64, derivs: bool) -> Se {
     Se { s, dp, dq, de }
 }
 
+/// Sets the shape part of `grad` (ε1, ε2, a, b, c) to `f` times ∂g/∂θ, from
+/// the two superellipse levels h = S(u, v; ε2) and g = S(h, w; ε1) at the
+/// normalized |coordinates| `u`, with `dg_du` = ∂g/∂uᵢ.
+#[inline]
+fn shape_gradient(grad: &mut [f64; NPARAM], f: f64, g: &Se, h: &Se, dg_du: [f64; 3], u: [f64; 3], s: [f64; 3]) {
+    grad[0] = f * g.de;
+    grad[1] = f * g.dp * h.de;
+    for i in 0..3 {
+        grad[2 + i] = -f * dg_du[i] * u[i] / s[i];
+    }
+}
+
 /// The radial distance at one point and, optionally, its gradient w.r.t. the
 /// 11 parameters (ε1, ε2, a, b, c, ω, t).
 #[derive(Debug, Clone, Copy)]
@@ -164,7 +178,12 @@ impl Sq {
     /// Radial distance d = |X|(1 − 1/g) at a world point (no gradient).
     #[inline]
     pub fn distance(&self, p: [f64; 3]) -> f64 {
-        let x = self.to_local(p);
+        self.distance_local(self.to_local(p))
+    }
+
+    /// Radial distance at a local point `x` = [`Sq::to_local`] of a world point.
+    #[inline]
+    pub fn distance_local(&self, x: [f64; 3]) -> f64 {
         let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
         let g = self.gauge_local(x);
         if r == 0.0 || g <= 0.0 {
@@ -193,32 +212,23 @@ impl Sq {
         let dd_dg = r / (gs * gs);
         // ∂g/∂u_i
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
-        grad[0] = dd_dg * g.de;
-        grad[1] = dd_dg * g.dp * h.de;
-        for i in 0..3 {
-            grad[2 + i] = -dd_dg * dg_du[i] * u[i] / s[i];
-        }
+        shape_gradient(&mut grad, dd_dg, &g, &h, dg_du, u, s);
         // ∇ₓd
-        let mut gx = [0.0; 3];
-        for i in 0..3 {
-            let sign = if x[i] > 0.0 {
-                1.0
-            } else if x[i] < 0.0 {
-                -1.0
-            } else {
-                0.0
-            };
-            gx[i] = x[i] / r * (1.0 - 1.0 / gs) + dd_dg * dg_du[i] * sign / s[i];
-        }
-        // ∂d/∂ω = ∇ₓd × X
+        let gx: [f64; 3] = std::array::from_fn(|i| x[i] / r * (1.0 - 1.0 / gs) + dd_dg * dg_du[i] * sign(x[i]) / s[i]);
+        self.pose_gradient(&mut grad, gx, x);
+        Eval { d, grad }
+    }
+
+    /// Sets the pose part of `grad` from ∇ₓd at local `x`: ∂d/∂ω = ∇ₓd × X
+    /// (rotation increment) and ∂d/∂t = −R ∇ₓd.
+    #[inline]
+    fn pose_gradient(&self, grad: &mut [f64; NPARAM], gx: [f64; 3], x: [f64; 3]) {
         grad[5] = gx[1] * x[2] - gx[2] * x[1];
         grad[6] = gx[2] * x[0] - gx[0] * x[2];
         grad[7] = gx[0] * x[1] - gx[1] * x[0];
-        // ∂d/∂t = −R ∇ₓd
         for i in 0..3 {
             grad[8 + i] = -(self.r[i][0] * gx[0] + self.r[i][1] * gx[1] + self.r[i][2] * gx[2]);
         }
-        Eval { d, grad }
     }
 
     /// First-order (Taubin) distance d ≈ (g − 1)/|∇ₓg| and its Gauss–Newton
@@ -236,17 +246,7 @@ impl Sq {
         let g = superellipse(h.s, u[2], self.eps[0], true);
         let mut grad = [0.0; NPARAM];
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
-        let mut gx = [0.0; 3];
-        for i in 0..3 {
-            let sign = if x[i] > 0.0 {
-                1.0
-            } else if x[i] < 0.0 {
-                -1.0
-            } else {
-                0.0
-            };
-            gx[i] = dg_du[i] * sign / s[i];
-        }
+        let gx: [f64; 3] = std::array::from_fn(|i| dg_du[i] * sign(x[i]) / s[i]);
         let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
         if norm.is_nan() || norm <= 0.0 || !norm.is_finite() {
             return Eval {
@@ -259,18 +259,8 @@ impl Sq {
             return Eval { d, grad };
         }
         let k = 1.0 / norm;
-        grad[0] = k * g.de;
-        grad[1] = k * g.dp * h.de;
-        for i in 0..3 {
-            grad[2 + i] = -k * dg_du[i] * u[i] / s[i];
-        }
-        let gx = [k * gx[0], k * gx[1], k * gx[2]];
-        grad[5] = gx[1] * x[2] - gx[2] * x[1];
-        grad[6] = gx[2] * x[0] - gx[0] * x[2];
-        grad[7] = gx[0] * x[1] - gx[1] * x[0];
-        for i in 0..3 {
-            grad[8 + i] = -(self.r[i][0] * gx[0] + self.r[i][1] * gx[1] + self.r[i][2] * gx[2]);
-        }
+        shape_gradient(&mut grad, k, &g, &h, dg_du, u, s);
+        self.pose_gradient(&mut grad, [k * gx[0], k * gx[1], k * gx[2]], x);
         Eval { d, grad }
     }
 

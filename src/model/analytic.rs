@@ -90,7 +90,10 @@ impl Combine {
     }
 }
 
-fn sign(t: f64) -> f64 {
+/// sign(t) with sign(0) = 0: the symmetric subgradient of |t|
+/// (`f64::signum` gives 1 at +0).
+#[inline]
+pub(crate) fn sign(t: f64) -> f64 {
     if t > 0.0 {
         1.0
     } else if t < 0.0 {

@@ -10,6 +10,7 @@ mod pose;
 mod primitive;
 mod shape;
 
+pub(crate) use analytic::sign;
 pub use analytic::{beta, meridian_integral, superellipse_area};
 pub use document::*;
 pub use mesh::TriMesh;
