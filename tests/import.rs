@@ -201,3 +201,71 @@ fn convert_covers_every_pair() {
     let glb = std::fs::read(p("chair.glb")).unwrap();
     assert_eq!(&glb[..4], b"glTF");
 }
+
+// Issue 6: cases of the property above that once failed, kept as fixed
+// tests. Rectangular domes came back with two flat domes on their poles that
+// stuck out of the surface (5–10 % of their volume their own, so the
+// unique-volume prune kept them); the evidence prune removes them.
+#[test]
+fn single_primitive_regressions() {
+    // (type, size, rotation, translation)
+    type Case = (PrimType, [f32; 3], [f32; 3], [f32; 3]);
+    let cases: [Case; 2] = [
+        (
+            PrimType::RectangularDome,
+            [0.689_772_6, 0.444_545_75, 0.896_761_2],
+            [-0.525_048_7, -0.401_842, -0.254_358_53],
+            [1.931_877_1, 1.189_124_1, -1.070_410_3],
+        ),
+        (
+            PrimType::RectangularDome,
+            [0.687_771_4, 0.455_327_5, 0.794_729_95],
+            [0.528_862_4, 0.513_162_4, -0.551_405_97],
+            [-1.661_933_9, 0.577_004_9, -1.062_270_4],
+        ),
+    ];
+    for (kind, size, rot, t) in cases {
+        let truth = Primitive::new(kind, size, shape(kind), t, rot).unwrap();
+        let mesh = tessellate(&truth, &TessOptions::DEFAULT).unwrap();
+        let out = import_mesh(&mesh, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap();
+        let prims = out.model.primitives();
+        assert_eq!(prims.len(), 1, "{prims:?}");
+        assert_eq!(prims[0].kind(), kind, "{:?}", prims[0]);
+        let score = iou(&prims[0], &truth);
+        assert!(score >= 0.95, "IoU {score} for {:?}", prims[0]);
+    }
+}
+
+// Issue 6: the prune flags of `prim import` reach the options and the
+// metadata; a bad value is an error (exit 2) that writes nothing.
+#[test]
+fn import_prune_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let sample = concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/samples/chair.obj");
+    let out = dir.path().join("chair.prim");
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_prim"))
+            .args(["import", sample, "-o", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let r = run(&["--evidence-tolerance", "-1"]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(!out.exists());
+    let r = run(&["--no-evidence-prune"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let model = prim::io::read_model(&out).unwrap();
+    assert_eq!(model.get_metadata("import.prune_by_evidence"), Some("off"));
+    let r = run(&["--evidence-tolerance", "0.01"]);
+    assert!(r.status.success());
+    let model = prim::io::read_model(&out).unwrap();
+    assert_eq!(model.get_metadata("import.prune_by_evidence"), Some("0.01"));
+    assert!(run(&[]).status.success());
+    let model = prim::io::read_model(&out).unwrap();
+    assert_eq!(
+        model.get_metadata("import.prune_by_evidence"),
+        None,
+        "the default is not written"
+    );
+}

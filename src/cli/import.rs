@@ -35,6 +35,14 @@ pub struct Args {
     /// own volume is covered by no other (0 turns the post-match prune off).
     #[arg(long, value_name = "SHARE", default_value_t = ImportOptions::DEFAULT.prune_after_match)]
     prune_after_match: f64,
+    /// Then drop primitives whose removal raises the union's misfit to the
+    /// TSDF by no more than this share of it (0: only removals that do not
+    /// worsen the fit).
+    #[arg(long, value_name = "SHARE", default_value_t = ImportOptions::DEFAULT.prune_by_evidence.unwrap_or(0.0), conflicts_with = "no_evidence_prune")]
+    evidence_tolerance: f64,
+    /// Turn the evidence prune off.
+    #[arg(long)]
+    no_evidence_prune: bool,
     /// Keep at most K primitives (the largest by volume).
     #[arg(long, value_name = "K")]
     max_primitives: Option<usize>,
@@ -101,6 +109,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--prune-after-match must be in [0, 1), got {}", args.prune_after_match);
     }
     options.prune_after_match = args.prune_after_match;
+    if !(args.evidence_tolerance.is_finite() && args.evidence_tolerance >= 0.0) {
+        anyhow::bail!("--evidence-tolerance must be ≥ 0, got {}", args.evidence_tolerance);
+    }
+    options.prune_by_evidence = (!args.no_evidence_prune).then_some(args.evidence_tolerance);
     let settings = ImportSettings {
         options,
         eval: args.eval,

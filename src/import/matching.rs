@@ -162,7 +162,7 @@ struct Data {
 
 /// A primitive under refit: centre, rotation, sizes, exponents.
 #[derive(Debug, Clone, Copy)]
-struct State {
+pub(super) struct State {
     kind: PrimType,
     size: [f64; 3],
     eps: [f64; 2],
@@ -171,7 +171,7 @@ struct State {
 }
 
 impl State {
-    fn from_primitive(p: &Primitive) -> State {
+    pub(super) fn from_primitive(p: &Primitive) -> State {
         State {
             kind: p.kind(),
             size: p.size().map(|v| v as f64),
@@ -194,7 +194,7 @@ impl State {
 
     /// Signed distance at a grid-frame point: radial (spec §5.6), or with
     /// `first_order` (g − 1)/|∇ₓg| (falling back to radial where ∇g vanishes).
-    fn distance(&self, gauge: &Gauge, p: [f64; 3], first_order: bool) -> f64 {
+    pub(super) fn distance(&self, gauge: &Gauge, p: [f64; 3], first_order: bool) -> f64 {
         let d = [p[0] - self.t[0], p[1] - self.t[1], p[2] - self.t[2]];
         let r = &self.r;
         let q = [
@@ -224,13 +224,20 @@ impl State {
     /// leaves it has escaped (a thin wing, say, growing into empty space
     /// that the data does not cover).
     fn within(&self, region: &([f64; 3], [f64; 3]), margin: f64) -> bool {
-        (0..3).all(|k| {
-            let ext: f64 = (0..3).map(|j| (self.r[k][j] * self.size[j]).abs()).sum();
-            self.t[k] - ext >= region.0[k] - margin && self.t[k] + ext <= region.1[k] + margin
-        })
+        let (lo, hi) = self.world_box();
+        (0..3).all(|k| lo[k] >= region.0[k] - margin && hi[k] <= region.1[k] + margin)
     }
 
-    fn gauge(&self) -> Gauge {
+    /// The axis-aligned world box of the oriented box.
+    pub(super) fn world_box(&self) -> ([f64; 3], [f64; 3]) {
+        let ext = [0, 1, 2].map(|k| (0..3).map(|j| (self.r[k][j] * self.size[j]).abs()).sum::<f64>());
+        (
+            [0, 1, 2].map(|k| self.t[k] - ext[k]),
+            [0, 1, 2].map(|k| self.t[k] + ext[k]),
+        )
+    }
+
+    pub(super) fn gauge(&self) -> Gauge {
         Gauge::new(self.kind, [self.eps[0] as f32, self.eps[1] as f32])
     }
 
@@ -503,25 +510,15 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
     let band = opts.band * trunc;
     let gauge = src.gauge();
     // World AABB of the source's oriented box, dilated by the band.
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for k in 0..3 {
-        let ext: f64 = (0..3).map(|j| (src.r[k][j] * src.size[j]).abs()).sum();
-        lo[k] = src.t[k] - ext - band;
-        hi[k] = src.t[k] + ext + band;
-    }
-    let n = grid.n();
-    let sp = grid.spacing();
-    let idx = |v: f64, up: bool| -> usize {
-        let f = (v - grid.lo()) / sp;
-        let i = if up { f.ceil() } else { f.floor() };
-        i.clamp(0.0, (n - 1) as f64) as usize
-    };
+    let (lo, hi) = src.world_box();
+    let lo = lo.map(|v| v - band);
+    let hi = hi.map(|v| v + band);
+    let [bx, by, bz] = grid.index_box(lo, hi);
     let mut points = Vec::new();
     let mut sdf = Vec::new();
-    for ix in idx(lo[0], false)..=idx(hi[0], true) {
-        for iy in idx(lo[1], false)..=idx(hi[1], true) {
-            for iz in idx(lo[2], false)..=idx(hi[2], true) {
+    for ix in bx.0..=bx.1 {
+        for iy in by.0..=by.1 {
+            for iz in bz.0..=bz.1 {
                 let p = grid.point(ix, iy, iz);
                 let v = grid.get(ix, iy, iz) as f64;
                 if !v.is_finite() {

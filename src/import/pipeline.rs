@@ -2,7 +2,7 @@
 //! coordinates → (optional) evaluation → [`Model`].
 
 use super::matching::{match_primitives, Candidate, MatchOptions};
-use super::prune::prune_redundant;
+use super::prune::{prune_by_evidence, prune_redundant};
 use crate::error::{Error, Result};
 use crate::fit::prune::remove_indices;
 use crate::fit::{fit, FitOptions, FitReport};
@@ -35,6 +35,11 @@ pub struct ImportOptions {
     /// voxel covers no grid point. A rule on the share of the union's volume
     /// removed real parts: openscad_CSG CD-L2 0.35 → 9.6 ×10⁻³.)
     pub prune_after_match: f64,
+    /// Then drop primitives whose removal does not raise the union's misfit
+    /// to the TSDF by more than this share (the evidence prune of `import::prune`); `None`
+    /// turns it off. Default: `Some(0.0)`, a removal may not worsen the fit
+    /// at all.
+    pub prune_by_evidence: Option<f64>,
 }
 
 impl ImportOptions {
@@ -46,6 +51,7 @@ impl ImportOptions {
         raw: false,
         max_primitives: None,
         prune_after_match: 0.05,
+        prune_by_evidence: Some(0.0),
     };
 }
 
@@ -161,6 +167,11 @@ pub fn import_mesh(
             let removed: Vec<usize> = (0..chosen.len()).filter(|i| !keep.contains(i)).collect();
             remove_indices(&mut matched, &removed);
         }
+        if let Some(tolerance) = opts.prune_by_evidence {
+            let chosen: Vec<Primitive> = matched.iter().map(|m| m.primitive).collect();
+            let removed = prune_by_evidence(&chosen, &grid, opts.matching.first_order, tolerance);
+            remove_indices(&mut matched, &removed);
+        }
         primitives = matched
             .iter()
             .map(|m| map_primitive(&m.primitive, &norm, false))
@@ -254,6 +265,12 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
     ));
     if let Some(k) = opts.max_primitives {
         out.push(("import.max_primitives".to_string(), k.to_string()));
+    }
+    if opts.prune_by_evidence != ImportOptions::DEFAULT.prune_by_evidence {
+        out.push((
+            "import.prune_by_evidence".to_string(),
+            opts.prune_by_evidence.map_or("off".to_string(), |t| t.to_string()),
+        ));
     }
     if opts.prune_after_match != ImportOptions::DEFAULT.prune_after_match {
         out.push((

@@ -141,6 +141,20 @@ impl Tsdf {
     pub fn coord(&self, i: usize) -> f64 {
         self.lo + i as f64 * self.spacing()
     }
+    /// Per-axis index ranges `(first, last)` of the samples in the box
+    /// `[lo, hi]` (normalized units), widened to whole samples (floor / ceil)
+    /// and clamped to the grid.
+    pub fn index_box(&self, lo: [f64; 3], hi: [f64; 3]) -> [(usize, usize); 3] {
+        let last = (self.n - 1) as f64;
+        let sp = self.spacing();
+        let at = |v: f64| (v - self.lo) / sp;
+        [0, 1, 2].map(|k| {
+            (
+                at(lo[k]).floor().clamp(0.0, last) as usize,
+                at(hi[k]).ceil().clamp(0.0, last) as usize,
+            )
+        })
+    }
     /// Position of sample `(ix, iy, iz)` in normalized units.
     #[inline]
     pub fn point(&self, ix: usize, iy: usize, iz: usize) -> [f64; 3] {
