@@ -165,6 +165,24 @@ proptest! {
         prop_assert!((euler - g).abs() < 1e-9 * (1.0 + g), "{:?}: ∇g·p = {} vs g = {}", p, euler, g);
     }
 
+    // spec §5: the fused value-and-gradient of the gauge equals the separate
+    // evaluations, including on the axes (n = 0) and for every class.
+    #[test]
+    fn gauge_eval_gradient_is_eval_and_gradient(p in arb_primitive(), q in prop::array::uniform3(-2.0f64..2.0), axis in 0usize..4) {
+        let mut u = q;
+        if axis < 3 {
+            u[axis] = 0.0;
+        }
+        let rules = p.gauge_rules();
+        let (g, d) = rules.eval_gradient(u);
+        let g0 = rules.eval(u);
+        let d0 = rules.gradient(u);
+        prop_assert!((g - g0).abs() <= 1e-12 * (1.0 + g0), "{:?} at {:?}: g {} vs {}", p, u, g, g0);
+        for k in 0..3 {
+            prop_assert!((d[k] - d0[k]).abs() <= 1e-9 * (1.0 + d0[k].abs()), "{:?} at {:?}: ∂{} {} vs {}", p, u, k, d[k], d0[k]);
+        }
+    }
+
     // Classification: the type of (ε1, ε2) has both exponents in its intervals.
     #[test]
     fn classify_matches_intervals(e1 in 0.001f32..8.0, e2 in 0.001f32..8.0) {

@@ -43,6 +43,10 @@ pub struct Args {
     /// Turn the evidence prune off.
     #[arg(long)]
     no_evidence_prune: bool,
+    /// Skip the refit of the matched primitives against the whole union's
+    /// misfit to the TSDF.
+    #[arg(long)]
+    no_union_refit: bool,
     /// Keep at most K primitives (the largest by volume).
     #[arg(long, value_name = "K")]
     max_primitives: Option<usize>,
@@ -113,6 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--evidence-tolerance must be ≥ 0, got {}", args.evidence_tolerance);
     }
     options.prune_by_evidence = (!args.no_evidence_prune).then_some(args.evidence_tolerance);
+    options.refine_union = !args.no_union_refit;
     let settings = ImportSettings {
         options,
         eval: args.eval,

@@ -31,11 +31,18 @@
 //!    among candidates within [`MatchOptions::tie_tolerance`] of it, the one
 //!    with the fewest free exponents (an exact rectangle beats a superellipse
 //!    at ε2 = 2 that draws the same rhombus: the square leg turned 45°).
+//! 5. The pipeline then refits the chosen primitives against the whole
+//!    union's misfit ([`refine_union`]).
+//!
+//! The distance d is the first-order (g − 1)/|∇g| by default
+//! ([`MatchOptions::first_order`]), and for the flat-ended types the
+//! distance of an extrusion of their profile.
 
 use crate::error::Result;
 use crate::fit::sq::{matmul, rodrigues};
 use crate::model::{
-    euler_from_matrix, rotation_matrix, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH, CLASS_LOW, EPS_MIN,
+    euler_from_matrix, rotation_matrix, Combine, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH, CLASS_LOW,
+    EPS_MIN,
 };
 use crate::sdf::Tsdf;
 use rayon::prelude::*;
@@ -78,7 +85,13 @@ pub struct MatchOptions {
     /// shrinks a flat seat to lower it (chair_A: the seat's cuboid cost 2.4×
     /// the raw superquadric's); the first-order distance of the max-norm gauge
     /// is the box's exact signed distance inside and beside every face.
+    /// Flat-ended types (ε1 in the Low class) go further and use the
+    /// distance of an extrusion of their profile, exact for a box also
+    /// beyond its edges and corners (`State::extrusion_distance`).
     pub first_order: bool,
+    /// Levenberg–Marquardt iterations per primitive of [`refine_union`]
+    /// (it starts from the matched fit). Default: 6.
+    pub union_iterations: u32,
 }
 
 impl MatchOptions {
@@ -94,6 +107,7 @@ impl MatchOptions {
         tie_tolerance: 0.02,
         tie_rms: 0.02,
         first_order: true,
+        union_iterations: 6,
     };
 }
 
@@ -149,6 +163,9 @@ pub fn match_primitives(sources: &[Primitive], grid: &Tsdf, opts: &MatchOptions)
         .collect()
 }
 
+/// An axis-aligned world box (lower, upper corner).
+type WorldBox = ([f64; 3], [f64; 3]);
+
 /// Samples of the residual: positions, TSDF values and √weights.
 struct Data {
     points: Vec<[f64; 3]>,
@@ -156,8 +173,12 @@ struct Data {
     sqrt_w: Vec<f64>,
     truncation: f64,
     first_order: bool,
+    /// With [`refine_union`]: the clipped distance of the union of the other
+    /// primitives at each point; the residual then compares the union's
+    /// distance min(d, other) with the TSDF.
+    others: Option<Vec<f64>>,
     /// The world box the samples were drawn from (the source's box dilated by the band).
-    region: ([f64; 3], [f64; 3]),
+    region: WorldBox,
 }
 
 /// A primitive under refit: centre, rotation, sizes, exponents.
@@ -203,15 +224,20 @@ impl State {
             r[0][2] * d[0] + r[1][2] * d[1] + r[2][2] * d[2],
         ];
         let u = [q[0] / self.size[0], q[1] / self.size[1], q[2] / self.size[2]];
-        let g = gauge.eval(u);
+        if first_order && gauge.meridian == Combine::Max {
+            if let Some(d) = self.extrusion_distance(gauge.profile, q) {
+                return d;
+            }
+        }
         if first_order {
-            let gu = gauge.gradient(u);
+            let (g, gu) = gauge.eval_gradient(u);
             let gx = [gu[0] / self.size[0], gu[1] / self.size[1], gu[2] / self.size[2]];
             let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
             if norm.is_finite() && norm > 0.0 && g.is_finite() {
                 return (g - 1.0) / norm;
             }
         }
+        let g = gauge.eval(u);
         let norm = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
         if g <= 0.0 || norm == 0.0 {
             return -self.size[0].min(self.size[1]).min(self.size[2]);
@@ -219,17 +245,56 @@ impl State {
         norm * (1.0 - 1.0 / g)
     }
 
+    /// The signed distance of a flat-ended type (ε1 in the Low class: the
+    /// profile extruded over z ∈ [−c, c]) at local point `q`: the distance of
+    /// an extrusion, √(max(d₂, 0)² + max(|z| − c, 0)²) outside and
+    /// max(d₂, |z| − c) inside, with d₂ the profile's 2-D distance: exact for
+    /// the rectangle, first order (h − 1)/|∇h| for a superellipse. `None`
+    /// where the profile's gradient vanishes (the axis of a star).
+    ///
+    /// Why: the first-order distance of the max-norm gauge is exact beside a
+    /// face but is the max-norm distance beyond an edge, shorter than the true
+    /// one; around a leg one or two voxels thick most of the band lies beyond
+    /// an edge, and the refit shrinks the leg to make up for it.
+    fn extrusion_distance(&self, profile: Combine, q: [f64; 3]) -> Option<f64> {
+        let [a, b, c] = self.size;
+        let dz = q[2].abs() - c;
+        let d2 = match profile {
+            Combine::Max => {
+                let (qx, qy) = (q[0].abs() - a, q[1].abs() - b);
+                if qx > 0.0 || qy > 0.0 {
+                    qx.max(0.0).hypot(qy.max(0.0))
+                } else {
+                    qx.max(qy)
+                }
+            }
+            Combine::Super(_) => {
+                let (h, [hu, hv]) = profile.eval_gradient(q[0] / a, q[1] / b);
+                let norm = (hu / a).hypot(hv / b);
+                if !(norm.is_finite() && norm > 0.0 && h.is_finite()) {
+                    return None;
+                }
+                (h - 1.0) / norm
+            }
+        };
+        Some(if d2 > 0.0 || dz > 0.0 {
+            d2.max(0.0).hypot(dz.max(0.0))
+        } else {
+            d2.max(dz)
+        })
+    }
+
     /// Whether the oriented box stays inside the sampled region grown by
     /// `margin`: outside it no sample constrains the refit, and a refit that
     /// leaves it has escaped (a thin wing, say, growing into empty space
     /// that the data does not cover).
-    fn within(&self, region: &([f64; 3], [f64; 3]), margin: f64) -> bool {
+    fn within(&self, region: &WorldBox, margin: f64) -> bool {
         let (lo, hi) = self.world_box();
         (0..3).all(|k| lo[k] >= region.0[k] - margin && hi[k] <= region.1[k] + margin)
     }
 
     /// The axis-aligned world box of the oriented box.
-    pub(super) fn world_box(&self) -> ([f64; 3], [f64; 3]) {
+    pub(super) fn world_box(&self) -> WorldBox {
         let ext = [0, 1, 2].map(|k| (0..3).map(|j| (self.r[k][j] * self.size[j]).abs()).sum::<f64>());
         (
             [0, 1, 2].map(|k| self.t[k] - ext[k]),
@@ -243,22 +308,48 @@ impl State {
 
     fn cost(&self, data: &Data) -> f64 {
         let gauge = self.gauge();
-        let t = data.truncation;
-        let mut acc = 0.0;
-        for i in 0..data.points.len() {
-            let r =
-                data.sqrt_w[i] * (self.distance(&gauge, data.points[i], data.first_order).clamp(-t, t) - data.sdf[i]);
-            acc += r * r;
-        }
-        acc
+        (0..data.points.len())
+            .map(|i| {
+                let r = self.residual(&gauge, data, i);
+                r * r
+            })
+            .sum()
     }
 
     fn residuals(&self, data: &Data, out: &mut [f64]) {
         let gauge = self.gauge();
-        let t = data.truncation;
         for (i, o) in out.iter_mut().enumerate() {
-            *o = data.sqrt_w[i] * (self.distance(&gauge, data.points[i], data.first_order).clamp(-t, t) - data.sdf[i]);
+            *o = self.residual(&gauge, data, i);
         }
+    }
+
+    /// The IoU of the inside of the union (the data's other primitives and
+    /// this one) with the TSDF's inside {TSDF < 0}, counted on the samples.
+    fn sample_iou(&self, data: &Data) -> f64 {
+        let gauge = self.gauge();
+        let (mut inter, mut union) = (0usize, 0usize);
+        for i in 0..data.points.len() {
+            let mut d = self.distance(&gauge, data.points[i], data.first_order);
+            if let Some(o) = &data.others {
+                d = d.min(o[i]);
+            }
+            let (a, b) = (d < 0.0, data.sdf[i] < 0.0);
+            inter += (a && b) as usize;
+            union += (a || b) as usize;
+        }
+        inter as f64 / union.max(1) as f64
+    }
+
+    /// √w·(clip(d, ±τ) − TSDF) at sample `i`, d the union's distance when
+    /// the data carries the other primitives'.
+    #[inline]
+    fn residual(&self, gauge: &Gauge, data: &Data, i: usize) -> f64 {
+        let t = data.truncation;
+        let mut d = self.distance(gauge, data.points[i], data.first_order).clamp(-t, t);
+        if let Some(o) = &data.others {
+            d = d.min(o[i]);
+        }
+        data.sqrt_w[i] * (d - data.sdf[i])
     }
 }
 
@@ -432,7 +523,7 @@ fn cholesky_solve(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
 }
 
 /// Levenberg–Marquardt from `start`; returns the refitted state and its cost.
-fn refit(start: State, data: &Data, opts: &MatchOptions) -> (State, f64) {
+fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (State, f64) {
     let param = Param {
         base: start,
         free: free_exponents(start.kind, opts.eps_max as f64),
@@ -444,17 +535,24 @@ fn refit(start: State, data: &Data, opts: &MatchOptions) -> (State, f64) {
     let mut cost = param.state(&x).cost(data);
     let mut lambda = 1e-3;
     let mut r0 = vec![0.0; m];
-    let mut r1 = vec![0.0; m];
     let mut jac = vec![0.0; m * n];
-    for _ in 0..opts.max_iterations {
+    for _ in 0..iterations {
         param.state(&x).residuals(data, &mut r0);
-        for k in 0..n {
-            let h = 1e-6 * x[k].abs().max(1e-2);
-            let mut xk = x.clone();
-            xk[k] += h;
-            param.state(&xk).residuals(data, &mut r1);
+        // Columns in parallel: each is one independent residual evaluation.
+        let columns: Vec<Vec<f64>> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let h = 1e-6 * x[k].abs().max(1e-2);
+                let mut xk = x.clone();
+                xk[k] += h;
+                let mut r1 = vec![0.0; m];
+                param.state(&xk).residuals(data, &mut r1);
+                r1.iter().zip(&r0).map(|(a, b)| (a - b) / h).collect()
+            })
+            .collect();
+        for (k, col) in columns.iter().enumerate() {
             for i in 0..m {
-                jac[i * n + k] = (r1[i] - r0[i]) / h;
+                jac[i * n + k] = col[i];
             }
         }
         let mut jtj = vec![0.0; n * n];
@@ -504,33 +602,35 @@ fn refit(start: State, data: &Data, opts: &MatchOptions) -> (State, f64) {
     (param.state(&x), cost)
 }
 
-/// Gathers the residual voxels around a source superquadric (grid frame).
-fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Data {
-    let trunc = grid.truncation();
-    let band = opts.band * trunc;
+/// Grid voxels within the band of `src`'s surface, evenly thinned to at
+/// most `max_samples` in index order: positions, TSDF values and the world
+/// box they were drawn from.
+fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> (Vec<[f64; 3]>, Vec<f64>, WorldBox) {
+    let band = opts.band * grid.truncation();
     let gauge = src.gauge();
     // World AABB of the source's oriented box, dilated by the band.
     let (lo, hi) = src.world_box();
     let lo = lo.map(|v| v - band);
     let hi = hi.map(|v| v + band);
     let [bx, by, bz] = grid.index_box(lo, hi);
-    let mut points = Vec::new();
-    let mut sdf = Vec::new();
-    for ix in bx.0..=bx.1 {
-        for iy in by.0..=by.1 {
-            for iz in bz.0..=bz.1 {
-                let p = grid.point(ix, iy, iz);
-                let v = grid.get(ix, iy, iz) as f64;
-                if !v.is_finite() {
-                    continue;
-                }
-                if src.distance(&gauge, p, opts.first_order).abs() <= band {
-                    points.push(p);
-                    sdf.push(v);
+    // Slabs in parallel, concatenated in index order.
+    let slabs: Vec<Vec<([f64; 3], f64)>> = (bx.0..=bx.1)
+        .into_par_iter()
+        .map(|ix| {
+            let mut out = Vec::new();
+            for iy in by.0..=by.1 {
+                for iz in bz.0..=bz.1 {
+                    let p = grid.point(ix, iy, iz);
+                    let v = grid.get(ix, iy, iz) as f64;
+                    if v.is_finite() && src.distance(&gauge, p, opts.first_order).abs() <= band {
+                        out.push((p, v));
+                    }
                 }
             }
-        }
-    }
+            out
+        })
+        .collect();
+    let (mut points, mut sdf): (Vec<[f64; 3]>, Vec<f64>) = slabs.into_iter().flatten().unzip();
     if points.len() > opts.max_samples {
         // Deterministic even thinning in index order.
         let m = points.len();
@@ -538,6 +638,14 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
         points = keep.iter().map(|&i| points[i]).collect();
         sdf = keep.iter().map(|&i| sdf[i]).collect();
     }
+    (points, sdf, (lo, hi))
+}
+
+/// Gathers the residual voxels around a source superquadric (grid frame).
+fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Data {
+    let trunc = grid.truncation();
+    let gauge = src.gauge();
+    let (points, sdf, (lo, hi)) = shell(src, grid, opts);
     let sigma = 0.5 * trunc;
     let sqrt_w = points
         .iter()
@@ -559,8 +667,78 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
         sqrt_w,
         truncation: trunc,
         first_order: opts.first_order,
+        others: None,
         region: (lo, hi),
     }
+}
+
+/// Refits every primitive, its type kept, against the misfit of the whole
+/// union to the TSDF: Σ (clip(min(d, d_others), ±τ) − TSDF)² over the voxels
+/// within the band of its surface, d_others the distance of the union of the
+/// other primitives, held fixed. One pass, largest primitive first, each
+/// against the others' latest state (Gauss–Seidel; the Jacobian columns and
+/// the gathers run in parallel, so the result does not depend on the thread
+/// count). A refit is kept only if it lowers the misfit, stays in its sampled
+/// region and does not lower the union's IoU with {TSDF < 0} on the samples.
+///
+/// Why: each primitive's matching refit weighs interior voxels by how well
+/// the source explains them, so that it is not dragged into a neighbour's
+/// part; it cannot see which interior no primitive covers, nor where it
+/// sticks out beside a neighbour. Under the union's distance a voxel another
+/// primitive already explains costs nothing either way, and interior that no
+/// one covers pulls the closest primitive over it.
+pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Vec<Primitive>> {
+    let trunc = grid.truncation();
+    let margin = opts.band * trunc;
+    let mut states: Vec<State> = prims.iter().map(State::from_primitive).collect();
+    let mut out = prims.to_vec();
+    // Largest first, so that small parts refit against the final state of
+    // the parts they sit on; ties in index order.
+    let mut order: Vec<usize> = (0..prims.len()).collect();
+    let volumes: Vec<f64> = prims.iter().map(Primitive::volume).collect();
+    order.sort_by(|&a, &b| volumes[b].total_cmp(&volumes[a]).then(a.cmp(&b)));
+    for i in order {
+        let src = states[i];
+        let (points, sdf, region) = shell(&src, grid, opts);
+        if points.is_empty() {
+            continue;
+        }
+        let boxes: Vec<WorldBox> = states
+            .iter()
+            .map(|s| {
+                let (lo, hi) = s.world_box();
+                (lo.map(|v| v - trunc), hi.map(|v| v + trunc))
+            })
+            .collect();
+        let others = points
+            .par_iter()
+            .map(|p| {
+                (0..states.len())
+                    .filter(|&j| j != i && (0..3).all(|k| p[k] >= boxes[j].0[k] && p[k] <= boxes[j].1[k]))
+                    .map(|j| states[j].distance(&states[j].gauge(), *p, opts.first_order))
+                    .fold(trunc, f64::min)
+                    .max(-trunc)
+            })
+            .collect();
+        let data = Data {
+            sqrt_w: vec![1.0; points.len()],
+            points,
+            sdf,
+            truncation: trunc,
+            first_order: opts.first_order,
+            others: Some(others),
+            region,
+        };
+        let before = src.cost(&data);
+        let (s, c) = refit(src, &data, opts, opts.union_iterations);
+        // The sample IoU guard: a lower misfit bought by giving up covered
+        // interior (a thin part thinned further) is refused.
+        if c < before && s.within(&data.region, margin) && s.sample_iou(&data) >= src.sample_iou(&data) {
+            out[i] = s.to_primitive()?;
+            states[i] = State::from_primitive(&out[i]);
+        }
+    }
+    Ok(out)
 }
 
 fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Matched> {
@@ -586,7 +764,7 @@ fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &Match
     let mut tried = Vec::new();
     let margin = opts.band * grid.truncation();
     for (start, dual) in candidates(&src, opts) {
-        let (s, c) = refit(start, &data, opts);
+        let (s, c) = refit(start, &data, opts, opts.max_iterations);
         // An escaped refit keeps the candidate's start (classification only).
         let (s, c) = if s.within(&data.region, margin) {
             (s, c)
@@ -626,6 +804,63 @@ fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &Match
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::import::prune::tests::{boxes_tsdf, cuboid};
+
+    #[test]
+    fn flat_ended_types_use_the_extrusion_distance() {
+        let cub = State::from_primitive(&cuboid([0.0; 3], [0.5, 0.2, 0.1]));
+        let g = cub.gauge();
+        // (The sizes are f32.)
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-7;
+        // Beside a face, inside, beyond an edge and beyond a corner: the box's
+        // exact Euclidean signed distance.
+        assert!(close(cub.distance(&g, [0.0, 0.5, 0.0], true), 0.3));
+        assert!(close(cub.distance(&g, [0.0, 0.15, 0.0], true), -0.05));
+        assert!(close(cub.distance(&g, [0.0, 0.5, 0.5], true), 0.3f64.hypot(0.4)));
+        assert!(close(
+            cub.distance(&g, [0.8, 0.6, 0.4], true),
+            (0.09f64 + 0.16 + 0.09).sqrt()
+        ));
+        // A circular cylinder (ε2 = 1) of radius 0.3, half-height 0.2: beyond
+        // the rim the distance is hypot(ρ − 0.3, z − 0.2).
+        let cyl = Primitive::new(
+            PrimType::SuperellipticCylinder,
+            [0.3, 0.3, 0.2],
+            [0.1, 1.0],
+            [0.0; 3],
+            [0.0; 3],
+        )
+        .unwrap();
+        let cyl = State::from_primitive(&cyl);
+        let g = cyl.gauge();
+        let p = [0.5 * 0.6f64, 0.5 * 0.8, 0.5];
+        assert!((cyl.distance(&g, p, true) - 0.2f64.hypot(0.3)).abs() < 1e-6);
+        assert!((cyl.distance(&g, [0.0, 0.0, 0.15], true) + 0.05).abs() < 1e-7);
+    }
+
+    #[test]
+    fn union_refit_closes_a_gap_and_keeps_exact_fits() {
+        // Two boxes side by side, x ∈ [−0.6, 0] and [0, 0.6]; the right one
+        // was fitted too narrow, leaving interior between x = 0.4 and 0.6
+        // that no primitive covers.
+        let grid = boxes_tsdf(
+            41,
+            &[([-0.3, 0.0, 0.0], [0.3, 0.3, 0.3]), ([0.3, 0.0, 0.0], [0.3, 0.3, 0.3])],
+        );
+        let left = cuboid([-0.3, 0.0, 0.0], [0.3, 0.3, 0.3]);
+        let right = cuboid([0.2, 0.0, 0.0], [0.2, 0.3, 0.3]);
+        let out = refine_union(&[left, right], &grid, &MatchOptions::DEFAULT).unwrap();
+        assert_eq!(out.len(), 2);
+        assert!(out.iter().all(|p| p.kind() == PrimType::Cuboid));
+        // The right box now reaches x = 0.6 (within a tenth of a voxel).
+        let reach = out[1].translation()[0] + out[1].size()[0];
+        assert!((reach - 0.6).abs() < 0.005, "{:?}", out[1]);
+        // The left one was exact: whatever it moved, it still is.
+        for k in 0..3 {
+            assert!((out[0].translation()[k] - left.translation()[k]).abs() < 0.005);
+            assert!((out[0].size()[k] - left.size()[k]).abs() < 0.005);
+        }
+    }
 
     #[test]
     fn neighbours_near_boundaries() {

@@ -8,5 +8,6 @@ pub mod matching;
 mod pipeline;
 mod prune;
 
+pub use matching::refine_union;
 pub use pipeline::{describe_counts, fidelity, import_mesh, Import, ImportOptions, MatchRecord, Stage, StageSeconds};
 pub use prune::prune_redundant;

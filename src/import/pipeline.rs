@@ -1,7 +1,7 @@
 //! The whole import: read → TSDF → fit → match → back to the input's
 //! coordinates → (optional) evaluation → [`Model`].
 
-use super::matching::{match_primitives, Candidate, MatchOptions};
+use super::matching::{match_primitives, refine_union, Candidate, MatchOptions};
 use super::prune::{prune_by_evidence, prune_redundant};
 use crate::error::{Error, Result};
 use crate::fit::prune::remove_indices;
@@ -40,6 +40,12 @@ pub struct ImportOptions {
     /// turns it off. Default: `Some(0.0)`, a removal may not worsen the fit
     /// at all.
     pub prune_by_evidence: Option<f64>,
+    /// Between the two prunes, refit every matched primitive against the
+    /// misfit of the whole union to the TSDF ([`refine_union`]). Default:
+    /// true. Measured on the 13 meshes of DESIGN §8 (README): mean CD-L2
+    /// 0.190 → 0.172 ×10⁻³ and mean IoU 0.904 → 0.910, matched no worse than
+    /// raw on both 8 → 9 of 13.
+    pub refine_union: bool,
 }
 
 impl ImportOptions {
@@ -52,6 +58,7 @@ impl ImportOptions {
         max_primitives: None,
         prune_after_match: 0.05,
         prune_by_evidence: Some(0.0),
+        refine_union: true,
     };
 }
 
@@ -167,6 +174,13 @@ pub fn import_mesh(
             let removed: Vec<usize> = (0..chosen.len()).filter(|i| !keep.contains(i)).collect();
             remove_indices(&mut matched, &removed);
         }
+        if opts.refine_union {
+            let chosen: Vec<Primitive> = matched.iter().map(|m| m.primitive).collect();
+            let refined = refine_union(&chosen, &grid, &opts.matching)?;
+            for (m, p) in matched.iter_mut().zip(refined) {
+                m.primitive = p;
+            }
+        }
         if let Some(tolerance) = opts.prune_by_evidence {
             let chosen: Vec<Primitive> = matched.iter().map(|m| m.primitive).collect();
             let removed = prune_by_evidence(&chosen, &grid, opts.matching.first_order, tolerance);
@@ -265,6 +279,9 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
     ));
     if let Some(k) = opts.max_primitives {
         out.push(("import.max_primitives".to_string(), k.to_string()));
+    }
+    if !opts.refine_union {
+        out.push(("import.refine_union".to_string(), "off".to_string()));
     }
     if opts.prune_by_evidence != ImportOptions::DEFAULT.prune_by_evidence {
         out.push((

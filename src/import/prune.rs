@@ -130,7 +130,7 @@ pub(crate) fn prune_by_evidence(prims: &[Primitive], grid: &Tsdf, first_order: b
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::model::PrimType;
 
@@ -163,7 +163,7 @@ mod tests {
 
     /// The exact TSDF of a union of axis-aligned boxes (centre, half sizes)
     /// on an n³ grid over [−1, 1]³, truncated at two voxels.
-    fn boxes_tsdf(n: usize, boxes: &[([f64; 3], [f64; 3])]) -> Tsdf {
+    pub(crate) fn boxes_tsdf(n: usize, boxes: &[([f64; 3], [f64; 3])]) -> Tsdf {
         let h = 2.0 / (n - 1) as f64;
         let trunc = 2.0 * h;
         let sd = |p: [f64; 3], (c, e): ([f64; 3], [f64; 3])| {
@@ -184,7 +184,7 @@ mod tests {
         Tsdf::new(n, -1.0, 1.0, trunc, crate::sdf::Normalization::IDENTITY, values).unwrap()
     }
 
-    fn cuboid(c: [f32; 3], e: [f32; 3]) -> Primitive {
+    pub(crate) fn cuboid(c: [f32; 3], e: [f32; 3]) -> Primitive {
         Primitive::new(PrimType::Cuboid, e, [0.1, 0.1], c, [0.0; 3]).unwrap()
     }
 
@@ -220,7 +220,10 @@ mod tests {
             .count();
         assert_eq!(inside, 0, "the plate must fall between grid points");
         assert!(prune_by_evidence(&parts, &grid, true, 0.0).is_empty());
-        // With a budget of the whole misfit even a real part may go.
-        assert_eq!(prune_by_evidence(&parts, &grid, true, 1e9).len(), 1);
+        // With a budget of many times the misfit even a real part may go
+        // (the body fitted a little short, so that the misfit is not zero).
+        let parts = [cuboid([0.0; 3], [0.48, 0.3, 0.3]), parts[1]];
+        assert!(prune_by_evidence(&parts, &grid, true, 0.0).is_empty());
+        assert_eq!(prune_by_evidence(&parts, &grid, true, 1e3).len(), 1);
     }
 }

@@ -84,6 +84,36 @@ impl Combine {
             }
         }
     }
+    /// The value and the gradient at once: `(f, [∂f/∂x, ∂f/∂y])`, equal to
+    /// [`Combine::eval`] and [`Combine::gradient`] up to rounding.
+    ///
+    /// How: with m = max, n = min of |x|, |y|, r = n/m, ρ = r^(2/ε) and
+    /// L = ln(1 + ρ): f = m·e^(εL/2), ∂f/∂m = (m/f)^(2/ε−1) = e^((ε/2−1)L) and
+    /// ∂f/∂n = ∂f/∂m · ρ/r; two logarithms and three exponentials where the
+    /// separate calls take eight powers.
+    #[inline]
+    pub fn eval_gradient(self, x: f64, y: f64) -> (f64, [f64; 2]) {
+        let Combine::Super(eps) = self else {
+            return (self.eval(x, y), self.gradient(x, y));
+        };
+        let (ax, ay) = (x.abs(), y.abs());
+        let swap = ay > ax;
+        let (m, n) = if swap { (ay, ax) } else { (ax, ay) };
+        if m == 0.0 {
+            return (0.0, [0.0, 0.0]);
+        }
+        let (f, dm, dn) = if n == 0.0 {
+            (m, 1.0, 0.0)
+        } else {
+            let r = n / m;
+            let rho = (2.0 / eps * r.ln()).exp();
+            let l = (1.0 + rho).ln();
+            let dm = ((0.5 * eps - 1.0) * l).exp();
+            (m * (0.5 * eps * l).exp(), dm, dm * rho / r)
+        };
+        let (gx, gy) = if swap { (dn, dm) } else { (dm, dn) };
+        (f, [sign(x) * gx, sign(y) * gy])
+    }
     /// ρ(ω) = 1 / combine(cos ω, sin ω): the polar radius of the unit curve.
     pub fn polar_radius(self, omega: f64) -> f64 {
         1.0 / self.eval(omega.cos(), omega.sin())
@@ -111,6 +141,13 @@ impl Gauge {
         let [hu, hv] = self.profile.gradient(u[0], u[1]);
         let [gh, gw] = self.meridian.gradient(h, u[2]);
         [gh * hu, gh * hv, gw]
+    }
+    /// g and ∇g at once ([`Combine::eval_gradient`] for both levels).
+    #[inline]
+    pub fn eval_gradient(&self, u: [f64; 3]) -> (f64, [f64; 3]) {
+        let (h, [hu, hv]) = self.profile.eval_gradient(u[0], u[1]);
+        let (g, [gh, gw]) = self.meridian.eval_gradient(h, u[2]);
+        (g, [gh * hu, gh * hv, gw])
     }
     /// ρ(ω) = 1 / h(cos ω, sin ω), the polar radius of the x-y profile (spec §5.5).
     pub fn profile_radius(&self, omega: f64) -> f64 {
