@@ -268,4 +268,14 @@ fn import_prune_flags() {
         None,
         "the default is not written"
     );
+    // By default the fit runs unpruned before matching, and the metadata
+    // says so; --prune-in-fit (and --raw) keep the mode's preset.
+    assert_eq!(model.get_metadata("fit.prune_unique_volume"), Some("0.0"));
+    assert_eq!(model.get_metadata("fit.prune_iou_tolerance"), Some("null"));
+    for flag in ["--prune-in-fit", "--raw"] {
+        assert!(run(&[flag]).status.success());
+        let model = prim::io::read_model(&out).unwrap();
+        assert_eq!(model.get_metadata("fit.prune_unique_volume"), None, "{flag}");
+        assert_eq!(model.get_metadata("fit.prune_iou_tolerance"), None, "{flag}");
+    }
 }

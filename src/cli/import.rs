@@ -47,6 +47,10 @@ pub struct Args {
     /// misfit to the TSDF.
     #[arg(long)]
     no_union_refit: bool,
+    /// Keep the fit's own prunes when matching (by default the fit runs
+    /// unpruned and the matching stage prunes; `--raw` always prunes in the fit).
+    #[arg(long)]
+    prune_in_fit: bool,
     /// Keep at most K primitives (the largest by volume).
     #[arg(long, value_name = "K")]
     max_primitives: Option<usize>,
@@ -118,6 +122,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     options.prune_by_evidence = (!args.no_evidence_prune).then_some(args.evidence_tolerance);
     options.refine_union = !args.no_union_refit;
+    options.prune_in_fit = args.prune_in_fit;
     let settings = ImportSettings {
         options,
         eval: args.eval,

@@ -36,19 +36,46 @@ pub struct ImportOptions {
     /// removed real parts: openscad_CSG CD-L2 0.35 → 9.6 ×10⁻³.)
     pub prune_after_match: f64,
     /// Then drop primitives whose removal does not raise the union's misfit
-    /// to the TSDF by more than this share (the evidence prune of `import::prune`); `None`
-    /// turns it off. Default: `Some(0.0)`, a removal may not worsen the fit
-    /// at all.
+    /// to the TSDF by more than this share (the evidence prune of
+    /// `import::prune`); `None` turns it off. Default: `Some(0.0)`, a removal
+    /// may not worsen the fit at all. It removes the caps a rectangular dome
+    /// came back with (tests/import.rs); on DESIGN §8's 13 meshes it removed
+    /// one of bench's 13 primitives and nothing else.
     pub prune_by_evidence: Option<f64>,
     /// Between the two prunes, refit every matched primitive against the
     /// misfit of the whole union to the TSDF ([`refine_union`]). Default:
-    /// true. Measured on the 13 meshes of DESIGN §8 (README): mean CD-L2
+    /// true. Measured on the 13 meshes of DESIGN §8 (README), before the
+    /// extrusion distance of the flat-ended types came in: mean CD-L2
     /// 0.190 → 0.172 ×10⁻³ and mean IoU 0.904 → 0.910, matched no worse than
     /// raw on both 8 → 9 of 13.
     pub refine_union: bool,
+    /// Keep the fit's own prunes (`FitOptions::prune_unique_volume`,
+    /// `FitOptions::prune_iou_tolerance`) when matching. Default: false: the
+    /// fit runs unpruned and the matching stage prunes (the two prunes above),
+    /// on the matched primitives, with the TSDF's evidence. With `raw` the
+    /// fit's prunes always run, since nothing prunes after them. Measured on
+    /// DESIGN §8's 13 meshes (README): the matched import's mean CD-L2 went
+    /// from 0.168 to 0.042 ×10⁻³ and mean IoU from 0.919 to 0.940; the fit's
+    /// prunes had dropped real parts that matching would have kept
+    /// (table_medium, 4 primitives: CD-L2 0.748 → 0.026), at a median import
+    /// time of 4.3 s against 3.9 s.
+    pub prune_in_fit: bool,
 }
 
 impl ImportOptions {
+    /// The fit settings the import runs: [`ImportOptions::fit`] without its
+    /// prunes when matching follows and [`ImportOptions::prune_in_fit`] is
+    /// false (the matching stage prunes later, on the matched primitives and
+    /// with the TSDF's evidence).
+    pub fn effective_fit(&self) -> FitOptions {
+        let mut fit = self.fit;
+        if !self.raw && !self.prune_in_fit {
+            fit.prune_unique_volume = 0.0;
+            fit.prune_iou_tolerance = None;
+        }
+        fit
+    }
+
     /// The defaults.
     pub const DEFAULT: ImportOptions = ImportOptions {
         tsdf: TsdfOptions::DEFAULT,
@@ -59,6 +86,7 @@ impl ImportOptions {
         prune_after_match: 0.05,
         prune_by_evidence: Some(0.0),
         refine_union: true,
+        prune_in_fit: false,
     };
 }
 
@@ -155,7 +183,7 @@ pub fn import_mesh(
     let grid = compute_tsdf_with_progress(mesh, &opts.tsdf, &|d, t| progress(Stage::Tsdf, d, t))?;
     let t1 = Instant::now();
     progress(Stage::Fit, 0, 1);
-    let fitted = fit(&grid, &opts.fit)?;
+    let fitted = fit(&grid, &opts.effective_fit())?;
     progress(Stage::Fit, 1, 1);
     let t2 = Instant::now();
     let norm = grid.normalization();
@@ -254,7 +282,7 @@ pub fn import_mesh(
 pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
     let preset = FitOptions::for_mode(opts.fit.mode).metadata();
     let mut out: Vec<(String, String)> = Vec::new();
-    for (k, v) in opts.fit.metadata() {
+    for (k, v) in opts.effective_fit().metadata() {
         let is_mode = k == "fit.mode";
         if is_mode || !preset.iter().any(|(pk, pv)| *pk == k && *pv == v) {
             out.push((k, v));

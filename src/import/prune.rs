@@ -5,6 +5,9 @@
 //! of its own volume that no other remaining primitive covers, while it is
 //! below the threshold: the rule the fit applies to raw superquadrics
 //! (`fit::prune`, the same code), here with the matched types' exact inside tests.
+//!
+//! Then, after the union refit, [`prune_by_evidence`] drops primitives whose
+//! removal does not worsen the union's misfit to the TSDF.
 
 use super::matching::State;
 use crate::fit::prune::prune_unique;
