@@ -279,3 +279,37 @@ fn import_prune_flags() {
         assert_eq!(model.get_metadata("fit.prune_iou_tolerance"), None, "{flag}");
     }
 }
+
+// Issue 6: no refit may shrink a semi-axis to a value that rounds to 0 in
+// the f32 record (spec §8.11). Matching the cabinet with fewer samples and
+// iterations than the defaults, then the union refit at its defaults, once
+// drove a semi-axis there, and the import failed with a validation error.
+#[test]
+fn refits_never_reach_a_zero_semi_axis() {
+    use prim::import::matching::{match_primitives, MatchOptions};
+    let Some(root) = shared_corpus() else { return };
+    let path = root.join("gltf/polyhaven_painted_wooden_cabinet/painted_wooden_cabinet_1k.gltf");
+    let read = prim::io::read_mesh(&path, &prim::io::MeshReadOptions::DEFAULT).unwrap();
+    let opts = ImportOptions::DEFAULT;
+    let grid = prim::sdf::compute_tsdf(&read.mesh, &opts.tsdf).unwrap();
+    let fitted = prim::fit::fit(&grid, &opts.effective_fit()).unwrap();
+    // The fit's primitives in the grid's frame.
+    let norm = grid.normalization();
+    let in_grid: Vec<Primitive> = fitted
+        .primitives
+        .iter()
+        .map(|p| {
+            let size = p.size().map(|v| (v as f64 * norm.scale) as f32);
+            let t = norm.forward(p.translation().map(|v| v as f64)).map(|v| v as f32);
+            Primitive::new(p.kind(), size, p.eps(), t, p.rotation()).unwrap()
+        })
+        .collect();
+    let mut coarse = MatchOptions::DEFAULT;
+    coarse.max_samples = 1000;
+    coarse.max_iterations = 8;
+    let matched = match_primitives(&in_grid, &grid, &coarse).unwrap();
+    let chosen: Vec<Primitive> = matched.iter().map(|m| m.primitive).collect();
+    let refined = prim::import::refine_union(&chosen, &grid, &MatchOptions::DEFAULT).unwrap();
+    assert_eq!(refined.len(), chosen.len());
+    assert!(refined.iter().all(|p| p.size().iter().all(|s| *s > 0.0)));
+}

@@ -211,6 +211,8 @@ impl State {
             self.t.map(|v| v as f32),
             e.map(|v| v as f32),
         )
+        // The refit's bounds keep every field valid: a failure here is ours.
+        .map_err(|e| crate::error::Error::internal(format!("refitted primitive failed validation: {e}")))
     }
 
     /// Signed distance at a grid-frame point: radial (spec §5.6), or with
@@ -451,6 +453,10 @@ fn candidates(src: &State, opts: &MatchOptions) -> Vec<(State, bool)> {
 struct Param {
     base: State,
     free: [Option<(f64, f64)>; 2],
+    /// ln of the smallest semi-axis a refit may reach: a part the data
+    /// rejects shrinks towards it (and a prune then removes it) instead of
+    /// to a size that rounds to 0 in the f32 record (spec §8.11).
+    min_log_size: f64,
 }
 
 impl Param {
@@ -469,6 +475,9 @@ impl Param {
         x
     }
     fn project(&self, x: &mut [f64]) {
+        for v in &mut x[..3] {
+            *v = v.max(self.min_log_size);
+        }
         for (k, (lo, hi)) in (3..).zip(self.free.iter().flatten()) {
             x[k] = x[k].clamp(*lo, *hi);
         }
@@ -527,6 +536,8 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
     let param = Param {
         base: start,
         free: free_exponents(start.kind, opts.eps_max as f64),
+        // A hundredth of the truncation, a fraction of a voxel.
+        min_log_size: (0.01 * data.truncation).ln(),
     };
     let n = param.dim();
     let m = data.points.len();
