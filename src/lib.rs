@@ -4,7 +4,8 @@
 //!
 //! ```text
 //! mesh file ─read─> TriMesh ─normalize─> TSDF grid ─marching primitives─> superquadrics
-//!    ─classify (ε1, ε2)─> nine types ─refit per type─> primitives ─map back─> .prim
+//!    ─classify (ε1, ε2)─> nine types ─refit per type─> ─refit the union, prune─> primitives
+//!    ─map back─> .prim
 //! .prim ─tessellate (polar forms)─> TriMesh ─write─> OBJ / STL / glTF / GLB
 //! candidate (.prim or mesh) + reference mesh ─sample─> CD, IoU, F1, NC
 //! ```
