@@ -291,13 +291,14 @@ impl State {
     /// leaves it has escaped (a thin wing, say, growing into empty space
     /// that the data does not cover).
     fn within(&self, region: &WorldBox, margin: f64) -> bool {
-        let (lo, hi) = self.world_box();
+        let (lo, hi) = self.dilated_box(0.0);
         (0..3).all(|k| lo[k] >= region.0[k] - margin && hi[k] <= region.1[k] + margin)
     }
 
-    /// The axis-aligned world box of the oriented box.
-    pub(super) fn world_box(&self) -> WorldBox {
-        let ext = [0, 1, 2].map(|k| (0..3).map(|j| (self.r[k][j] * self.size[j]).abs()).sum::<f64>());
+    /// The axis-aligned world box of the oriented box, grown by `margin` on
+    /// every side.
+    pub(super) fn dilated_box(&self, margin: f64) -> WorldBox {
+        let ext = [0, 1, 2].map(|k| (0..3).map(|j| (self.r[k][j] * self.size[j]).abs()).sum::<f64>() + margin);
         (
             [0, 1, 2].map(|k| self.t[k] - ext[k]),
             [0, 1, 2].map(|k| self.t[k] + ext[k]),
@@ -331,27 +332,31 @@ impl State {
         let gauge = self.gauge();
         let (mut inter, mut union) = (0usize, 0usize);
         for i in 0..data.points.len() {
-            let mut d = self.distance(&gauge, data.points[i], data.first_order);
-            if let Some(o) = &data.others {
-                d = d.min(o[i]);
-            }
-            let (a, b) = (d < 0.0, data.sdf[i] < 0.0);
+            let (a, b) = (self.union_distance(&gauge, data, i) < 0.0, data.sdf[i] < 0.0);
             inter += (a && b) as usize;
             union += (a || b) as usize;
         }
         inter as f64 / union.max(1) as f64
     }
 
-    /// √w·(clip(d, ±τ) − TSDF) at sample `i`, d the union's distance when
-    /// the data carries the other primitives'.
+    /// The distance at sample `i`: this primitive's, or with the other
+    /// primitives' in the data the union's, min(d, other).
+    #[inline]
+    fn union_distance(&self, gauge: &Gauge, data: &Data, i: usize) -> f64 {
+        let d = self.distance(gauge, data.points[i], data.first_order);
+        match &data.others {
+            Some(o) => d.min(o[i]),
+            None => d,
+        }
+    }
+
+    /// √w·(clip(d, ±τ) − TSDF) at sample `i`, d from [`State::union_distance`]
+    /// (the others' distances are clipped already, so clipping after the
+    /// min is the same as before it).
     #[inline]
     fn residual(&self, gauge: &Gauge, data: &Data, i: usize) -> f64 {
         let t = data.truncation;
-        let mut d = self.distance(gauge, data.points[i], data.first_order).clamp(-t, t);
-        if let Some(o) = &data.others {
-            d = d.min(o[i]);
-        }
-        data.sqrt_w[i] * (d - data.sdf[i])
+        data.sqrt_w[i] * (self.union_distance(gauge, data, i).clamp(-t, t) - data.sdf[i])
     }
 }
 
@@ -620,9 +625,7 @@ fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> (Vec<[f64; 3]>, Vec<f
     let band = opts.band * grid.truncation();
     let gauge = src.gauge();
     // World AABB of the source's oriented box, dilated by the band.
-    let (lo, hi) = src.world_box();
-    let lo = lo.map(|v| v - band);
-    let hi = hi.map(|v| v + band);
+    let (lo, hi) = src.dilated_box(band);
     let [bx, by, bz] = grid.index_box(lo, hi);
     // Slabs in parallel, concatenated in index order.
     let slabs: Vec<Vec<([f64; 3], f64)>> = (bx.0..=bx.1)
@@ -702,6 +705,10 @@ pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Re
     let trunc = grid.truncation();
     let margin = opts.band * trunc;
     let mut states: Vec<State> = prims.iter().map(State::from_primitive).collect();
+    // Each state's gauge and its box dilated by τ (beyond it the distance
+    // reads +τ and cannot change the union); updated with the state.
+    let mut gauges: Vec<Gauge> = states.iter().map(State::gauge).collect();
+    let mut boxes: Vec<WorldBox> = states.iter().map(|s| s.dilated_box(trunc)).collect();
     let mut out = prims.to_vec();
     // Largest first, so that small parts refit against the final state of
     // the parts they sit on; ties in index order.
@@ -714,19 +721,12 @@ pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Re
         if points.is_empty() {
             continue;
         }
-        let boxes: Vec<WorldBox> = states
-            .iter()
-            .map(|s| {
-                let (lo, hi) = s.world_box();
-                (lo.map(|v| v - trunc), hi.map(|v| v + trunc))
-            })
-            .collect();
         let others = points
             .par_iter()
             .map(|p| {
                 (0..states.len())
                     .filter(|&j| j != i && (0..3).all(|k| p[k] >= boxes[j].0[k] && p[k] <= boxes[j].1[k]))
-                    .map(|j| states[j].distance(&states[j].gauge(), *p, opts.first_order))
+                    .map(|j| states[j].distance(&gauges[j], *p, opts.first_order))
                     .fold(trunc, f64::min)
                     .max(-trunc)
             })
@@ -747,6 +747,8 @@ pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Re
         if c < before && s.within(&data.region, margin) && s.sample_iou(&data) >= src.sample_iou(&data) {
             out[i] = s.to_primitive()?;
             states[i] = State::from_primitive(&out[i]);
+            gauges[i] = states[i].gauge();
+            boxes[i] = states[i].dilated_box(trunc);
         }
     }
     Ok(out)

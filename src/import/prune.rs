@@ -27,7 +27,8 @@ pub fn prune_redundant(prims: &[Primitive], threshold: f64) -> Vec<usize> {
 /// union's misfit to the TSDF the most, while some removal does not raise it
 /// by more than `tolerance` (a share of the misfit before pruning, a total
 /// budget); at least one primitive stays. Returns the removed indices in
-/// removal order.
+/// removal order (none for more than 65 535 primitives, the index width of
+/// the voxel lists).
 ///
 /// How: the misfit is Σ (clip(d∪(x), ±τ) − TSDF(x))² over the grid voxels
 /// with d∪ = min over the primitives of their signed distance (first-order
@@ -56,8 +57,8 @@ pub(crate) fn prune_by_evidence(prims: &[Primitive], grid: &Tsdf, first_order: b
         .flat_map_iter(|i| {
             let s = State::from_primitive(&prims[i]);
             let gauge = s.gauge();
-            let (lo, hi) = s.world_box();
-            let [bx, by, bz] = grid.index_box(lo.map(|v| v - trunc), hi.map(|v| v + trunc));
+            let (lo, hi) = s.dilated_box(trunc);
+            let [bx, by, bz] = grid.index_box(lo, hi);
             let mut out = Vec::new();
             for ix in bx.0..=bx.1 {
                 for iy in by.0..=by.1 {
