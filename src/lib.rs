@@ -28,6 +28,8 @@ pub mod metrics;
 pub mod model;
 pub mod sdf;
 pub mod tess;
+#[cfg(test)]
+mod testing;
 
 pub use error::{Error, ErrorKind, Finding, Position, Report, Result};
 pub use limits::Limits;

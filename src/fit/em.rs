@@ -4,7 +4,7 @@
 use super::lm::{self, Bounds, Data, LmSettings};
 use super::options::{Distance, FitOptions, Init, Sigma2Init};
 use super::region::{Region, Roi};
-use super::sq::{circshift_cols, matmul, rot_z, Sq, NPARAM};
+use super::sq::{circshift_cols, matmul, rot_z, Sq, LANES, NPARAM};
 use rayon::prelude::*;
 
 /// The masked grid every region of a round is fitted against.
@@ -80,6 +80,19 @@ impl GridView<'_> {
             .into_par_iter()
             .map(|ix| {
                 let mut out = Vec::new();
+                // Candidates wait in a block so their distances run as one
+                // vector evaluation; flushing in order keeps the gather's order.
+                let mut block: Vec<Voxel> = Vec::with_capacity(LANES);
+                let mut local = [[0.0; 3]; LANES];
+                let mut dist = [0.0; LANES];
+                let mut flush = |block: &mut Vec<Voxel>, local: &[[f64; 3]; LANES], out: &mut Vec<Voxel>| {
+                    sq.distance_local_block(&local[..block.len()], &mut dist);
+                    for (v, &d) in block.drain(..).zip(dist.iter()) {
+                        if keep(d) {
+                            out.push(Voxel { d, ..v });
+                        }
+                    }
+                };
                 let x = self.coord(ix);
                 for iy in lo[1]..=hi[1] {
                     let y = self.coord(iy);
@@ -106,17 +119,19 @@ impl GridView<'_> {
                                 }
                             }
                         }
-                        let d = sq.distance_local(l);
-                        if keep(d) {
-                            out.push(Voxel {
-                                index,
-                                point: p,
-                                sdf,
-                                d,
-                            });
+                        local[block.len()] = l;
+                        block.push(Voxel {
+                            index,
+                            point: p,
+                            sdf,
+                            d: 0.0,
+                        });
+                        if block.len() == LANES {
+                            flush(&mut block, &local, &mut out);
                         }
                     }
                 }
+                flush(&mut block, &local, &mut out);
                 out
             })
             .collect();

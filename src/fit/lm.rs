@@ -13,7 +13,7 @@
 //! outward is frozen for the step (a simple active set), and the step is then
 //! projected onto the box.
 
-use super::sq::{Sq, NPARAM};
+use super::sq::{Eval, Sq, LANES, NPARAM};
 use rayon::prelude::*;
 
 /// Residuals per parallel chunk; fixed so the summation order never depends on
@@ -29,25 +29,6 @@ pub(crate) struct Data<'a> {
     pub truncation: f64,
     /// Residual distance: radial (MP) or first-order (Taubin).
     pub taubin: bool,
-}
-
-impl Data<'_> {
-    #[inline]
-    fn distance(&self, sq: &Sq, p: [f64; 3]) -> f64 {
-        if self.taubin {
-            sq.eval_taubin(p, false).d
-        } else {
-            sq.distance(p)
-        }
-    }
-    #[inline]
-    fn eval(&self, sq: &Sq, p: [f64; 3]) -> super::sq::Eval {
-        if self.taubin {
-            sq.eval_taubin(p, true)
-        } else {
-            sq.eval(p)
-        }
-    }
 }
 
 /// Box bounds on the bounded slots of [`Sq::bounded`], indexed by parameter slot.
@@ -77,11 +58,14 @@ pub(crate) fn cost(sq: &Sq, data: &Data) -> f64 {
         .map(|(ci, pts)| {
             let base = ci * CHUNK;
             let mut acc = 0.0;
-            for (j, p) in pts.iter().enumerate() {
-                let i = base + j;
-                let d = data.distance(sq, *p).clamp(-t, t);
-                let r = data.sqrt_w[i] * (d - data.sdf[i]);
-                acc += r * r;
+            let mut d = [0.0; LANES];
+            for (bi, block) in pts.chunks(LANES).enumerate() {
+                sq.distance_block(block, data.taubin, &mut d);
+                for (j, d) in d[..block.len()].iter().enumerate() {
+                    let i = base + bi * LANES + j;
+                    let r = data.sqrt_w[i] * (d.clamp(-t, t) - data.sdf[i]);
+                    acc += r * r;
+                }
             }
             acc
         })
@@ -109,10 +93,18 @@ fn normal_equations(sq: &Sq, data: &Data) -> Normal {
                 jtj: [[0.0; NPARAM]; NPARAM],
                 jtr: [0.0; NPARAM],
             };
-            for (j, p) in pts.iter().enumerate() {
+            let mut evals = [Eval {
+                d: 0.0,
+                grad: [0.0; NPARAM],
+            }; LANES];
+            for j in 0..pts.len() {
+                if j % LANES == 0 {
+                    let end = (j + LANES).min(pts.len());
+                    sq.eval_block(&pts[j..end], data.taubin, &mut evals);
+                }
+                let e = evals[j % LANES];
                 let i = base + j;
                 let sw = data.sqrt_w[i];
-                let e = data.eval(sq, *p);
                 let r = sw * (e.d.clamp(-t, t) - data.sdf[i]);
                 n.cost += r * r;
                 // The clip has zero derivative outside ±trunc.

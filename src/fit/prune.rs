@@ -34,6 +34,12 @@ pub(crate) trait Solid: Sync {
         let (r, t) = (self.rot(), self.centre());
         let d = [p[0] - t[0], p[1] - t[1], p[2] - t[2]];
         let local = [0, 1, 2].map(|j| r[0][j] * d[0] + r[1][j] * d[1] + r[2][j] * d[2]);
+        // Every gauge is at least the max-norm of (x/a, y/b, z/c), so nothing
+        // outside the local box is inside: most of the coverage tests stop here.
+        let h = self.half_size();
+        if (0..3).any(|k| local[k].abs() >= h[k]) {
+            return false;
+        }
         self.gauge_at(local) < 1.0
     }
 }

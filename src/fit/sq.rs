@@ -16,6 +16,7 @@
 //! The local increment replaces MP's Euler angles inside the solver: it has no
 //! gimbal lock and needs no bounds; Euler angles are recovered only on output.
 
+use crate::model::fastmath::{exp, ln};
 use crate::model::sign;
 
 /// Number of parameters: ε1, ε2, a, b, c, ω (3), t (3).
@@ -35,7 +36,7 @@ pub(crate) struct Sq {
 }
 
 /// One superellipse S(p, q; e) with its partial derivatives.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Se {
     s: f64,
     dp: f64,
@@ -44,56 +45,159 @@ struct Se {
 }
 
 /// S(p, q; e) for p, q ≥ 0, evaluated as m·(1 + (n/m)^(2/e))^(e/2) with
-/// m = max, n = min so that small e cannot overflow, with its derivatives.
+/// m = max, n = min so that small e cannot overflow, with its derivatives
+/// when `DERIVS`.
 ///
 /// Every logarithm is derived from ln(n/m) and ρ = (n/m)^(2/e): the weights are
 /// α_m = (m/S)^(2/e) = 1/(1 + ρ) and α_n = ρ/(1 + ρ), ∂S/∂m = α_m·S/m,
 /// ∂S/∂n = α_n·S/n, and ln α_m = −ln(1 + ρ), ln α_n = ln ρ − ln(1 + ρ); so one
-/// evaluation costs two exp, one ln and one ln_1p.
-#[inline]
-fn superellipse(p: f64, q: f64, e: f64, derivs: bool) -> Se {
+/// evaluation costs two exp and two ln.
+///
+/// Branch-free (every `if` is a select on values already computed) and
+/// built on [`crate::model::fastmath`], so the loops of [`se_block`] vectorize;
+/// the scalar callers use this same function, so a point gives the same bits
+/// alone or in a block.
+#[inline(always)]
+fn superellipse<const DERIVS: bool>(p: f64, q: f64, e: f64) -> Se {
     let swap = q > p;
-    let (m, n) = if swap { (q, p) } else { (p, q) };
-    if m == 0.0 {
-        return Se {
-            s: 0.0,
-            dp: 0.0,
-            dq: 0.0,
-            de: 0.0,
-        };
-    }
+    let m = if swap { q } else { p };
+    let n = if swap { p } else { q };
     let k = 2.0 / e;
-    let ln_ratio = if n > 0.0 { (n / m).ln() } else { f64::NEG_INFINITY };
-    let ln_rho = k * ln_ratio;
-    let rho = ln_rho.exp();
+    // n = 0 gives ln 0 = −∞ and ρ = 0; m = 0 gives NaN here, replaced below.
+    let ln_rho = k * ln(n / m);
+    let rho = exp(ln_rho);
     // ln(1 + ρ) rather than ln_1p: ρ ≤ 1 and only the absolute error of the
-    // logarithm reaches S (as a factor exp(e/2 · error)), and ln is cheaper.
-    let l1p = (1.0 + rho).ln();
-    let s = m * (0.5 * e * l1p).exp();
-    if !derivs {
+    // logarithm reaches S (as a factor exp(e/2 · error)).
+    let l1p = ln(1.0 + rho);
+    let s = m * exp(0.5 * e * l1p);
+    if !DERIVS {
         return Se {
-            s,
-            dp: 0.0,
-            dq: 0.0,
-            de: 0.0,
+            s: if m == 0.0 { 0.0 } else { s },
+            ..Se::default()
         };
     }
     let am = 1.0 / (1.0 + rho);
     let an = rho * am;
     let dm = am * s / m;
-    let dn = if n > 0.0 {
-        an * s / n
-    } else if k > 1.0 {
+    let dn = if n > 0.0 { an * s / n } else { dn_at_zero(k) };
+    let ent = -am * l1p + if rho > 0.0 { an * (ln_rho - l1p) } else { 0.0 };
+    let de = -0.5 * s * ent;
+    let dp = if swap { dn } else { dm };
+    let dq = if swap { dm } else { dn };
+    if m == 0.0 {
+        Se::default()
+    } else {
+        Se { s, dp, dq, de }
+    }
+}
+
+/// ∂S/∂n at n = 0 for k = 2/e: the limit of (n/S)^(k−1).
+#[inline(always)]
+fn dn_at_zero(k: f64) -> f64 {
+    if k > 1.0 {
         0.0
     } else if k == 1.0 {
         1.0
     } else {
         1e12
-    };
-    let ent = -am * l1p + if rho > 0.0 { an * (ln_rho - l1p) } else { 0.0 };
-    let de = -0.5 * s * ent;
-    let (dp, dq) = if swap { (dn, dm) } else { (dm, dn) };
-    Se { s, dp, dq, de }
+    }
+}
+
+/// Points per block of the batch evaluations.
+pub(crate) const LANES: usize = 32;
+
+/// The superellipse levels of one block, structure of arrays.
+struct SeBlock {
+    s: [f64; LANES],
+    dp: [f64; LANES],
+    dq: [f64; LANES],
+    de: [f64; LANES],
+}
+
+impl SeBlock {
+    fn new() -> SeBlock {
+        SeBlock {
+            s: [0.0; LANES],
+            dp: [0.0; LANES],
+            dq: [0.0; LANES],
+            de: [0.0; LANES],
+        }
+    }
+    #[inline(always)]
+    fn get(&self, i: usize) -> Se {
+        Se {
+            s: self.s[i],
+            dp: self.dp[i],
+            dq: self.dq[i],
+            de: self.de[i],
+        }
+    }
+}
+
+/// [`superellipse`] over a block: the one loop of the fit that runs e^x and
+/// ln x, compiled for AVX2 as well as the baseline and chosen at run time. The
+/// kernel uses no fused multiply-add, so both versions give the same bits.
+///
+/// Why in stages: each of ln → exp → ln → exp depends on the one before, a
+/// chain of some 100 dependent operations per lane. One loop per stage gives
+/// the processor independent lanes to overlap; the fused loop was bound by that
+/// latency (3× slower on the 2-core EPYC the benchmarks run on). The
+/// arithmetic is [`superellipse`]'s, operation for operation, so a lane gives
+/// the same bits as the scalar call (a test checks it).
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn se_block(p: &[f64; LANES], q: &[f64; LANES], e: f64, derivs: bool, out: &mut SeBlock) {
+    let k = 2.0 / e;
+    let mut m = [0.0; LANES];
+    let mut n = [0.0; LANES];
+    let mut ln_rho = [0.0; LANES];
+    for i in 0..LANES {
+        let swap = q[i] > p[i];
+        m[i] = if swap { q[i] } else { p[i] };
+        n[i] = if swap { p[i] } else { q[i] };
+        ln_rho[i] = k * ln(n[i] / m[i]);
+    }
+    let mut rho = [0.0; LANES];
+    for i in 0..LANES {
+        rho[i] = exp(ln_rho[i]);
+    }
+    let mut l1p = [0.0; LANES];
+    for i in 0..LANES {
+        l1p[i] = ln(1.0 + rho[i]);
+    }
+    for i in 0..LANES {
+        let s = m[i] * exp(0.5 * e * l1p[i]);
+        out.s[i] = if m[i] == 0.0 { 0.0 } else { s };
+    }
+    if !derivs {
+        return;
+    }
+    let dn_at_zero = dn_at_zero(k);
+    for i in 0..LANES {
+        let (m, n, rho, l1p, s) = (m[i], n[i], rho[i], l1p[i], out.s[i]);
+        let am = 1.0 / (1.0 + rho);
+        let an = rho * am;
+        let dm = am * s / m;
+        let dn = if n > 0.0 { an * s / n } else { dn_at_zero };
+        let ent = -am * l1p + if rho > 0.0 { an * (ln_rho[i] - l1p) } else { 0.0 };
+        let de = -0.5 * s * ent;
+        let swap = q[i] > p[i];
+        let zero = m == 0.0;
+        out.dp[i] = if zero {
+            0.0
+        } else if swap {
+            dn
+        } else {
+            dm
+        };
+        out.dq[i] = if zero {
+            0.0
+        } else if swap {
+            dm
+        } else {
+            dn
+        };
+        out.de[i] = if zero { 0.0 } else { de };
+    }
 }
 
 /// Sets the shape part of `grad` (ε1, ε2, a, b, c) to `f` times ∂g/∂θ, from
@@ -141,8 +245,8 @@ impl Sq {
         let u = x[0].abs() / self.size[0];
         let v = x[1].abs() / self.size[1];
         let w = x[2].abs() / self.size[2];
-        let h = superellipse(u, v, self.eps[1], false).s;
-        superellipse(h, w, self.eps[0], false).s
+        let h = superellipse::<false>(u, v, self.eps[1]).s;
+        superellipse::<false>(h, w, self.eps[0]).s
     }
 
     /// Cheap bounds lo ≤ g ≤ hi on the gauge at a local point, valid when
@@ -177,29 +281,116 @@ impl Sq {
 
     /// Radial distance d = |X|(1 − 1/g) at a world point (no gradient).
     #[inline]
+    #[cfg(test)] // the solver and the gather use the block forms; tests check they agree
     pub fn distance(&self, p: [f64; 3]) -> f64 {
         self.distance_local(self.to_local(p))
     }
 
     /// Radial distance at a local point `x` = [`Sq::to_local`] of a world point.
     #[inline]
+    #[cfg(test)] // the solver and the gather use the block forms; tests check they agree
     pub fn distance_local(&self, x: [f64; 3]) -> f64 {
+        self.radial_from_gauge(x, self.gauge_local(x))
+    }
+
+    /// d = |X|(1 − 1/g) from the gauge at local `x`.
+    #[inline]
+    fn radial_from_gauge(&self, x: [f64; 3], g: f64) -> f64 {
         let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-        let g = self.gauge_local(x);
         if r == 0.0 || g <= 0.0 {
             return -self.size[0].min(self.size[1]).min(self.size[2]);
         }
         r * (1.0 - 1.0 / g)
     }
 
+    /// Normalized |coordinates| (|x|/a, |y|/b, |z|/c) of a local point.
+    #[inline]
+    fn normalized(&self, x: [f64; 3]) -> [f64; 3] {
+        let s = self.size;
+        [x[0].abs() / s[0], x[1].abs() / s[1], x[2].abs() / s[2]]
+    }
+
+    /// [`Sq::distance_local`] at every point of `local` (at most [`LANES`]),
+    /// with the two superellipse levels evaluated as one vector block each.
+    pub fn distance_local_block(&self, local: &[[f64; 3]], out: &mut [f64]) {
+        let (_, g) = self.levels_block(local, false);
+        for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
+            *o = self.radial_from_gauge(*x, g.s[i]);
+        }
+    }
+
+    /// The distance (radial, or first-order when `taubin`) at every world point
+    /// of `points` (at most [`LANES`]); the same values as the one-point calls.
+    pub fn distance_block(&self, points: &[[f64; 3]], taubin: bool, out: &mut [f64]) {
+        let mut local = [[0.0; 3]; LANES];
+        for (l, p) in local.iter_mut().zip(points) {
+            *l = self.to_local(*p);
+        }
+        let local = &local[..points.len()];
+        if taubin {
+            let (h, g) = self.levels_block(local, true);
+            for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
+                *o = self.taubin_from_levels(*x, &h.get(i), &g.get(i), false).d;
+            }
+        } else {
+            self.distance_local_block(local, out);
+        }
+    }
+
+    /// [`Sq::eval`] or [`Sq::eval_taubin`] (with gradient) at every world point
+    /// of `points` (at most [`LANES`]).
+    pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, out: &mut [Eval]) {
+        let mut local = [[0.0; 3]; LANES];
+        for (l, p) in local.iter_mut().zip(points) {
+            *l = self.to_local(*p);
+        }
+        let local = &local[..points.len()];
+        let (h, g) = self.levels_block(local, true);
+        for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
+            let (h, g) = (h.get(i), g.get(i));
+            *o = if taubin {
+                self.taubin_from_levels(*x, &h, &g, true)
+            } else {
+                self.radial_from_levels(*x, &h, &g)
+            };
+        }
+    }
+
+    /// Both superellipse levels h = S(u, v; ε2), g = S(h, w; ε1) over a block
+    /// of local points; lanes past `local.len()` hold the unit point's values
+    /// and are never read.
+    fn levels_block(&self, local: &[[f64; 3]], derivs: bool) -> (SeBlock, SeBlock) {
+        debug_assert!(local.len() <= LANES);
+        let mut u = [[1.0; LANES]; 3];
+        for (i, x) in local.iter().enumerate() {
+            let n = self.normalized(*x);
+            for k in 0..3 {
+                u[k][i] = n[k];
+            }
+        }
+        let mut h = SeBlock::new();
+        se_block(&u[0], &u[1], self.eps[1], derivs, &mut h);
+        let mut g = SeBlock::new();
+        se_block(&h.s, &u[2], self.eps[0], derivs, &mut g);
+        (h, g)
+    }
+
     /// Radial distance and its gradient at a world point.
+    #[cfg(test)] // the solver and the gather use the block forms; tests check they agree
     pub fn eval(&self, p: [f64; 3]) -> Eval {
         let x = self.to_local(p);
-        let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        let u = self.normalized(x);
+        let h = superellipse::<true>(u[0], u[1], self.eps[1]);
+        let g = superellipse::<true>(h.s, u[2], self.eps[0]);
+        self.radial_from_levels(x, &h, &g)
+    }
+
+    /// The radial distance and its gradient at local `x` from its two levels.
+    #[inline]
+    fn radial_from_levels(&self, x: [f64; 3], h: &Se, g: &Se) -> Eval {
         let s = self.size;
-        let u = [x[0].abs() / s[0], x[1].abs() / s[1], x[2].abs() / s[2]];
-        let h = superellipse(u[0], u[1], self.eps[1], true);
-        let g = superellipse(h.s, u[2], self.eps[0], true);
+        let u = self.normalized(x);
+        let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
         let mut grad = [0.0; NPARAM];
         if r == 0.0 || g.s <= 0.0 {
             return Eval {
@@ -212,7 +403,7 @@ impl Sq {
         let dd_dg = r / (gs * gs);
         // ∂g/∂u_i
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
-        shape_gradient(&mut grad, dd_dg, &g, &h, dg_du, u, s);
+        shape_gradient(&mut grad, dd_dg, g, h, dg_du, u, s);
         // ∇ₓd
         let gx: [f64; 3] = std::array::from_fn(|i| x[i] / r * (1.0 - 1.0 / gs) + dd_dg * dg_du[i] * sign(x[i]) / s[i]);
         self.pose_gradient(&mut grad, gx, x);
@@ -238,12 +429,21 @@ impl Sq {
     /// Jacobian drops the term (g − 1)·∂(1/|∇ₓg|)/∂θ, which vanishes on the
     /// surface; the solver accepts steps only on the true cost, so the
     /// approximation changes the path, not the minimum.
+    #[cfg(test)] // the solver and the gather use the block forms; tests check they agree
     pub fn eval_taubin(&self, p: [f64; 3], want_grad: bool) -> Eval {
         let x = self.to_local(p);
+        let u = self.normalized(x);
+        let h = superellipse::<true>(u[0], u[1], self.eps[1]);
+        let g = superellipse::<true>(h.s, u[2], self.eps[0]);
+        self.taubin_from_levels(x, &h, &g, want_grad)
+    }
+
+    /// The first-order distance (and its Jacobian row) at local `x` from its
+    /// two levels.
+    #[inline]
+    fn taubin_from_levels(&self, x: [f64; 3], h: &Se, g: &Se, want_grad: bool) -> Eval {
         let s = self.size;
-        let u = [x[0].abs() / s[0], x[1].abs() / s[1], x[2].abs() / s[2]];
-        let h = superellipse(u[0], u[1], self.eps[1], true);
-        let g = superellipse(h.s, u[2], self.eps[0], true);
+        let u = self.normalized(x);
         let mut grad = [0.0; NPARAM];
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
         let gx: [f64; 3] = std::array::from_fn(|i| dg_du[i] * sign(x[i]) / s[i]);
@@ -259,7 +459,7 @@ impl Sq {
             return Eval { d, grad };
         }
         let k = 1.0 / norm;
-        shape_gradient(&mut grad, k, &g, &h, dg_du, u, s);
+        shape_gradient(&mut grad, k, g, h, dg_du, u, s);
         self.pose_gradient(&mut grad, [k * gx[0], k * gx[1], k * gx[2]], x);
         Eval { d, grad }
     }
@@ -399,15 +599,76 @@ mod tests {
         }
     }
 
+    /// A lane of [`se_block`] gives the scalar [`superellipse`]'s bits, for
+    /// values and derivatives, zeros and ties included; and so do the block
+    /// evaluations of [`Sq`] against the one-point calls.
+    #[test]
+    fn blocks_give_the_scalar_bits() {
+        let mut state = 3u64;
+        let mut next = || crate::testing::lcg(&mut state);
+        for round in 0..200 {
+            let e = 0.05 + 3.0 * next();
+            let mut p = [0.0; LANES];
+            let mut q = [0.0; LANES];
+            for i in 0..LANES {
+                p[i] = if i % 7 == 0 { 0.0 } else { 3.0 * next() };
+                q[i] = match i % 5 {
+                    0 => 0.0,
+                    1 => p[i],
+                    _ => 3.0 * next(),
+                };
+            }
+            for derivs in [false, true] {
+                let mut out = SeBlock::new();
+                se_block(&p, &q, e, derivs, &mut out);
+                for i in 0..LANES {
+                    let (b, s) = if derivs {
+                        (out.get(i), superellipse::<true>(p[i], q[i], e))
+                    } else {
+                        (
+                            Se {
+                                s: out.s[i],
+                                ..Se::default()
+                            },
+                            superellipse::<false>(p[i], q[i], e),
+                        )
+                    };
+                    let bits = |x: Se| [x.s, x.dp, x.dq, x.de].map(f64::to_bits);
+                    assert_eq!(bits(b), bits(s), "round {round} lane {i}: {b:?} vs {s:?}");
+                }
+            }
+            let mut sq = sample_sq();
+            sq.eps = [0.1 + 1.9 * next(), 0.1 + 1.9 * next()];
+            let pts: Vec<[f64; 3]> = (0..LANES - round % 3)
+                .map(|_| [next() - 0.5, next() - 0.5, next() - 0.5])
+                .collect();
+            for taubin in [false, true] {
+                let mut d = [0.0; LANES];
+                sq.distance_block(&pts, taubin, &mut d);
+                let mut ev = [Eval {
+                    d: 0.0,
+                    grad: [0.0; NPARAM],
+                }; LANES];
+                sq.eval_block(&pts, taubin, &mut ev);
+                for (i, p) in pts.iter().enumerate() {
+                    let one = if taubin { sq.eval_taubin(*p, true) } else { sq.eval(*p) };
+                    let d1 = if taubin {
+                        sq.eval_taubin(*p, false).d
+                    } else {
+                        sq.distance(*p)
+                    };
+                    assert_eq!(d[i].to_bits(), d1.to_bits());
+                    assert_eq!(ev[i].d.to_bits(), one.d.to_bits());
+                    assert_eq!(ev[i].grad.map(f64::to_bits), one.grad.map(f64::to_bits));
+                }
+            }
+        }
+    }
+
     #[test]
     fn gauge_bounds_enclose_the_gauge() {
         let mut state = 7u64;
-        let mut next = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = || crate::testing::lcg(&mut state);
         for _ in 0..2000 {
             let sq = Sq {
                 eps: [0.01 + 1.99 * next(), 0.01 + 1.99 * next()],

@@ -5,6 +5,7 @@
 
 mod analytic;
 mod document;
+pub(crate) mod fastmath;
 mod mesh;
 mod pose;
 mod primitive;
