@@ -2,7 +2,9 @@
 //! the gauge test and against textbook values, gradients against finite
 //! differences, polar forms on the surface, classification.
 
-use prim::model::{beta, meridian_integral, superellipse_area, ExponentClass, PrimType, Primitive};
+use prim::model::{
+    beta, meridian_integral, superellipse, superellipse_area, Combine, ExponentClass, PrimType, Primitive,
+};
 use proptest::prelude::*;
 
 /// A small deterministic generator (xorshift64*), so Monte Carlo runs are reproducible.
@@ -181,6 +183,21 @@ proptest! {
         for k in 0..3 {
             prop_assert!((d[k] - d0[k]).abs() <= 1e-9 * (1.0 + d0[k].abs()), "{:?} at {:?}: ∂{} {} vs {}", p, u, k, d[k], d0[k]);
         }
+    }
+
+    // spec §5.1: ∂S/∂ε of the superellipse, in the entropy form, agrees with
+    // a central difference of the value.
+    #[test]
+    fn superellipse_eps_derivative_matches_central_differences(
+        x in -2.0f64..2.0, y in -2.0f64..2.0, eps in 0.05f64..6.0, on_axis in 0usize..4,
+    ) {
+        let y = if on_axis == 0 { 0.0 } else { y };
+        let (f, _, de) = Combine::Super(eps).eval_gradient_eps(x, y);
+        prop_assert!((f - superellipse(x, y, eps)).abs() <= 1e-12 * (1.0 + f));
+        let h = 1e-6 * eps;
+        let fd = (superellipse(x, y, eps + h) - superellipse(x, y, eps - h)) / (2.0 * h);
+        prop_assert!((de - fd).abs() <= 1e-5 * (1.0 + fd.abs()), "({x}, {y}; {eps}): {de} vs {fd}");
+        prop_assert_eq!(Combine::Max.eval_gradient_eps(x, y).2, 0.0);
     }
 
     // Classification: the type of (ε1, ε2) has both exponents in its intervals.

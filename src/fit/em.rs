@@ -99,12 +99,12 @@ impl GridView<'_> {
                     for iz in lo[2]..=hi[2] {
                         let index = (ix * n + iy) * n + iz;
                         let sdf = self.values[index];
+                        if shell.is_some() && sdf.is_nan() {
+                            continue;
+                        }
                         let p = [x, y, self.coord(iz)];
                         let l = sq.to_local(p);
                         if let Some(band) = shell {
-                            if sdf.is_nan() {
-                                continue;
-                            }
                             if let Some(k) = &factors {
                                 // d = r(1 − 1/g) grows with g at fixed r.
                                 let r = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();

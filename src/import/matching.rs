@@ -23,10 +23,14 @@
 //! 3. Refit. Levenberg–Marquardt on r = √w·(clip(d, ±trunc) − TSDF) with the
 //!    exact gauge of the candidate type (max-norms for the Rect and Prism
 //!    classes), over log-sizes, the free exponents (bounded to the type's
-//!    interval), a rotation increment and the translation. Forward-difference
-//!    Jacobian: the exact Rect / Prism gauges are not differentiable on their
-//!    ridges, and with at most 11 parameters and a few thousand residuals a
-//!    column-wise difference costs a few milliseconds.
+//!    interval), a rotation increment and the translation. Analytic Jacobian
+//!    rows (`State::distance_at`): exact for the radial distance,
+//!    Gauss–Newton's ∂g/∂θ / |∇g| for the first-order ones, one-sided on the
+//!    ridges of the exact Rect / Prism gauges (where a max or the clip
+//!    binds). They replaced forward differences, one residual pass per
+//!    parameter, which took half the matching time; the rotation increment is
+//!    re-based on the current state each iteration, so ∂d/∂ω = ∇d × q holds
+//!    exactly where the row is taken.
 //! 4. Choice. The candidate with the lowest cost on the same data and weights;
 //!    among candidates within [`MatchOptions::tie_tolerance`] of it, the one
 //!    with the fewest free exponents (an exact rectangle beats a superellipse
@@ -41,8 +45,8 @@
 use crate::error::Result;
 use crate::fit::sq::{matmul, rodrigues};
 use crate::model::{
-    euler_from_matrix, rotation_matrix, Combine, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH, CLASS_LOW,
-    EPS_MIN,
+    euler_from_matrix, rotation_matrix, sign, Combine, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH,
+    CLASS_LOW, EPS_MIN,
 };
 use crate::sdf::Tsdf;
 use rayon::prelude::*;
@@ -191,6 +195,30 @@ pub(super) struct State {
     t: [f64; 3],
 }
 
+/// The derivatives of [`State::distance`] at one point: w.r.t. the local
+/// point q = Rᵀ(p − t) (from which the pose's follow), the log semi-axes and
+/// the exponents (ε1, ε2).
+#[derive(Debug, Clone, Copy, Default)]
+struct DGrad {
+    local: [f64; 3],
+    q: [f64; 3],
+    log_size: [f64; 3],
+    eps: [f64; 2],
+}
+
+impl DGrad {
+    /// Sets the derivatives of `k`·g, g the gauge with ∂g/∂uᵢ = `gu` at
+    /// normalized coordinates `u` = q/s and ∂g/∂ε = `ge`.
+    #[inline]
+    fn set_gauge(&mut self, k: f64, gu: [f64; 3], u: [f64; 3], ge: [f64; 2], s: [f64; 3]) {
+        for i in 0..3 {
+            self.q[i] = k * gu[i] / s[i];
+            self.log_size[i] = -k * gu[i] * u[i];
+        }
+        self.eps = [k * ge[0], k * ge[1]];
+    }
+}
+
 impl State {
     pub(super) fn from_primitive(p: &Primitive) -> State {
         State {
@@ -218,6 +246,17 @@ impl State {
     /// Signed distance at a grid-frame point: radial (spec §5.6), or with
     /// `first_order` (g − 1)/|∇ₓg| (falling back to radial where ∇g vanishes).
     pub(super) fn distance(&self, gauge: &Gauge, p: [f64; 3], first_order: bool) -> f64 {
+        self.distance_at::<false>(gauge, p, first_order).0
+    }
+
+    /// [`State::distance`] and, when `GRAD`, its derivatives ([`DGrad`]).
+    ///
+    /// The radial distance's are exact. For the first-order distances they
+    /// are Gauss–Newton's, ∂g/∂θ / |∇ₓg|: the dropped term
+    /// (g − 1)·∂(1/|∇ₓg|)/∂θ vanishes on the surface, and the solver accepts
+    /// steps on the true cost, so it changes the path, not the minimum (the
+    /// fit's first-order residual does the same, `fit::sq`).
+    fn distance_at<const GRAD: bool>(&self, gauge: &Gauge, p: [f64; 3], first_order: bool) -> (f64, DGrad) {
         let d = [p[0] - self.t[0], p[1] - self.t[1], p[2] - self.t[2]];
         let r = &self.r;
         let q = [
@@ -225,26 +264,56 @@ impl State {
             r[0][1] * d[0] + r[1][1] * d[1] + r[2][1] * d[2],
             r[0][2] * d[0] + r[1][2] * d[1] + r[2][2] * d[2],
         ];
-        let u = [q[0] / self.size[0], q[1] / self.size[1], q[2] / self.size[2]];
+        let s = self.size;
+        let u = [q[0] / s[0], q[1] / s[1], q[2] / s[2]];
+        let mut grad = DGrad {
+            local: q,
+            ..DGrad::default()
+        };
         if first_order && gauge.meridian == Combine::Max {
-            if let Some(d) = self.extrusion_distance(gauge.profile, q) {
-                return d;
+            if let Some(d) = self.extrusion_distance::<GRAD>(gauge.profile, q, &mut grad) {
+                return (d, grad);
             }
         }
         if first_order {
-            let (g, gu) = gauge.eval_gradient(u);
-            let gx = [gu[0] / self.size[0], gu[1] / self.size[1], gu[2] / self.size[2]];
+            let (h, [hu, hv], he) = gauge.profile.eval_gradient_eps(u[0], u[1]);
+            let (g, [gh, gw], ge) = gauge.meridian.eval_gradient_eps(h, u[2]);
+            let gu = [gh * hu, gh * hv, gw];
+            let gx = [gu[0] / s[0], gu[1] / s[1], gu[2] / s[2]];
             let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
             if norm.is_finite() && norm > 0.0 && g.is_finite() {
-                return (g - 1.0) / norm;
+                if GRAD {
+                    let k = 1.0 / norm;
+                    grad.set_gauge(k, gu, u, [ge, gh * he], s);
+                }
+                return ((g - 1.0) / norm, grad);
             }
         }
-        let g = gauge.eval(u);
         let norm = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+        let g = if GRAD {
+            let (h, [hu, hv], he) = gauge.profile.eval_gradient_eps(u[0], u[1]);
+            let (g, [gh, gw], ge) = gauge.meridian.eval_gradient_eps(h, u[2]);
+            if g > 0.0 && norm > 0.0 {
+                // d = |q|(1 − 1/g): ∂d/∂g = |q|/g², plus the |q| term in q.
+                grad.set_gauge(norm / (g * g), [gh * hu, gh * hv, gw], u, [ge, gh * he], s);
+                for (gq, qk) in grad.q.iter_mut().zip(q) {
+                    *gq += qk / norm * (1.0 - 1.0 / g);
+                }
+            }
+            g
+        } else {
+            gauge.eval(u)
+        };
         if g <= 0.0 || norm == 0.0 {
-            return -self.size[0].min(self.size[1]).min(self.size[2]);
+            return (
+                -s[0].min(s[1]).min(s[2]),
+                DGrad {
+                    local: q,
+                    ..DGrad::default()
+                },
+            );
         }
-        norm * (1.0 - 1.0 / g)
+        (norm * (1.0 - 1.0 / g), grad)
     }
 
     /// The signed distance of a flat-ended type (ε1 in the Low class: the
@@ -252,38 +321,80 @@ impl State {
     /// an extrusion, √(max(d₂, 0)² + max(|z| − c, 0)²) outside and
     /// max(d₂, |z| − c) inside, with d₂ the profile's 2-D distance: exact for
     /// the rectangle, first order (h − 1)/|∇h| for a superellipse. `None`
-    /// where the profile's gradient vanishes (the axis of a star).
+    /// where the profile's gradient vanishes (the axis of a star). With
+    /// `GRAD`, its derivatives go into `grad` (Gauss–Newton's for the
+    /// first-order profile, as in [`State::distance_at`]).
     ///
     /// Why: the first-order distance of the max-norm gauge is exact beside a
     /// face but is the max-norm distance beyond an edge, shorter than the true
     /// one; around a leg one or two voxels thick most of the band lies beyond
     /// an edge, and the refit shrinks the leg to make up for it.
-    fn extrusion_distance(&self, profile: Combine, q: [f64; 3]) -> Option<f64> {
+    fn extrusion_distance<const GRAD: bool>(&self, profile: Combine, q: [f64; 3], grad: &mut DGrad) -> Option<f64> {
         let [a, b, c] = self.size;
         let dz = q[2].abs() - c;
+        // ∂d₂ as (∂/∂q₀, ∂/∂q₁, ∂/∂ln a, ∂/∂ln b, ∂/∂ε2).
+        let mut g2 = [0.0; 5];
         let d2 = match profile {
             Combine::Max => {
                 let (qx, qy) = (q[0].abs() - a, q[1].abs() - b);
                 if qx > 0.0 || qy > 0.0 {
-                    qx.max(0.0).hypot(qy.max(0.0))
+                    let (px, py) = (qx.max(0.0), qy.max(0.0));
+                    let d2 = px.hypot(py);
+                    if GRAD && d2 > 0.0 {
+                        g2 = [
+                            sign(q[0]) * px / d2,
+                            sign(q[1]) * py / d2,
+                            -a * px / d2,
+                            -b * py / d2,
+                            0.0,
+                        ];
+                    }
+                    d2
                 } else {
+                    if GRAD {
+                        g2 = if qx >= qy {
+                            [sign(q[0]), 0.0, -a, 0.0, 0.0]
+                        } else {
+                            [0.0, sign(q[1]), 0.0, -b, 0.0]
+                        };
+                    }
                     qx.max(qy)
                 }
             }
             Combine::Super(_) => {
-                let (h, [hu, hv]) = profile.eval_gradient(q[0] / a, q[1] / b);
+                let (u, v) = (q[0] / a, q[1] / b);
+                let (h, [hu, hv], he) = profile.eval_gradient_eps(u, v);
                 let norm = (hu / a).hypot(hv / b);
                 if !(norm.is_finite() && norm > 0.0 && h.is_finite()) {
                     return None;
                 }
+                if GRAD {
+                    let k = 1.0 / norm;
+                    g2 = [k * hu / a, k * hv / b, -k * hu * u, -k * hv * v, k * he];
+                }
                 (h - 1.0) / norm
             }
         };
-        Some(if d2 > 0.0 || dz > 0.0 {
-            d2.max(0.0).hypot(dz.max(0.0))
+        // ∂dz: ∂/∂q₂ = sign(q₂), ∂/∂ln c = −c.
+        let (d, w2, wz) = if d2 > 0.0 || dz > 0.0 {
+            let (p2, pz) = (d2.max(0.0), dz.max(0.0));
+            let d = p2.hypot(pz);
+            if d > 0.0 {
+                (d, p2 / d, pz / d)
+            } else {
+                (d, 0.0, 0.0)
+            }
+        } else if d2 >= dz {
+            (d2, 1.0, 0.0)
         } else {
-            d2.max(dz)
-        })
+            (dz, 0.0, 1.0)
+        };
+        if GRAD {
+            grad.q = [w2 * g2[0], w2 * g2[1], wz * sign(q[2])];
+            grad.log_size = [w2 * g2[2], w2 * g2[3], -wz * c];
+            grad.eps = [0.0, w2 * g2[4]];
+        }
+        Some(d)
     }
 
     /// Whether the oriented box stays inside the sampled region grown by
@@ -487,6 +598,26 @@ impl Param {
             x[k] = x[k].clamp(*lo, *hi);
         }
     }
+    /// The Jacobian row of the distance at one point, in [`Param::initial`]'s
+    /// order, from its derivatives at `st` = the base state (rotation
+    /// increment 0): ∂d/∂ω = ∇_q d × q and ∂d/∂t = −R∇_q d.
+    fn row(&self, st: &State, g: &DGrad, out: &mut [f64]) {
+        out[..3].copy_from_slice(&g.log_size);
+        let mut k = 3;
+        for i in 0..2 {
+            if self.free[i].is_some() {
+                out[k] = g.eps[i];
+                k += 1;
+            }
+        }
+        let (gq, q) = (g.q, g.local);
+        out[k] = gq[1] * q[2] - gq[2] * q[1];
+        out[k + 1] = gq[2] * q[0] - gq[0] * q[2];
+        out[k + 2] = gq[0] * q[1] - gq[1] * q[0];
+        for i in 0..3 {
+            out[k + 3 + i] = -(st.r[i][0] * gq[0] + st.r[i][1] * gq[1] + st.r[i][2] * gq[2]);
+        }
+    }
     fn state(&self, x: &[f64]) -> State {
         let mut s = self.base;
         s.size = [x[0].exp(), x[1].exp(), x[2].exp()];
@@ -538,7 +669,7 @@ fn cholesky_solve(a: &[f64], b: &[f64], n: usize) -> Option<Vec<f64>> {
 
 /// Levenberg–Marquardt from `start`; returns the refitted state and its cost.
 fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (State, f64) {
-    let param = Param {
+    let mut param = Param {
         base: start,
         free: free_exponents(start.kind, opts.eps_max as f64),
         // A hundredth of the truncation, a fraction of a voxel.
@@ -552,25 +683,33 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
     let mut lambda = 1e-3;
     let mut r0 = vec![0.0; m];
     let mut jac = vec![0.0; m * n];
+    let t = data.truncation;
     for _ in 0..iterations {
-        param.state(&x).residuals(data, &mut r0);
-        // Columns in parallel: each is one independent residual evaluation.
-        let columns: Vec<Vec<f64>> = (0..n)
-            .into_par_iter()
-            .map(|k| {
-                let h = 1e-6 * x[k].abs().max(1e-2);
-                let mut xk = x.clone();
-                xk[k] += h;
-                let mut r1 = vec![0.0; m];
-                param.state(&xk).residuals(data, &mut r1);
-                r1.iter().zip(&r0).map(|(a, b)| (a - b) / h).collect()
-            })
-            .collect();
-        for (k, col) in columns.iter().enumerate() {
-            for i in 0..m {
-                jac[i * n + k] = col[i];
+        // Re-base on the current state, so the rotation increment is 0 where
+        // the Jacobian is taken and ∂d/∂ω = ∇_q d × q holds exactly.
+        param.base = param.state(&x);
+        x = param.initial();
+        let st = param.base;
+        st.residuals(data, &mut r0);
+        let gauge = st.gauge();
+        // Analytic rows, in parallel over fixed chunks (each row is independent).
+        jac.par_chunks_mut(n * 256).enumerate().for_each(|(ci, rows)| {
+            for (j, row) in rows.chunks_mut(n).enumerate() {
+                let i = ci * 256 + j;
+                let (d, g) = st.distance_at::<true>(&gauge, data.points[i], data.first_order);
+                // The clip and the union's min pass no derivative where they bind.
+                let other = data.others.as_ref().map_or(f64::INFINITY, |o| o[i]);
+                let w = data.sqrt_w[i];
+                if w == 0.0 || d > other || d.abs() >= t {
+                    row.fill(0.0);
+                } else {
+                    param.row(&st, &g, row);
+                    for v in row.iter_mut() {
+                        *v *= w;
+                    }
+                }
             }
-        }
+        });
         let mut jtj = vec![0.0; n * n];
         let mut jtr = vec![0.0; n];
         for i in 0..m {
@@ -818,6 +957,88 @@ fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &Match
 mod tests {
     use super::*;
     use crate::import::prune::tests::{boxes_tsdf, cuboid};
+
+    /// The analytic Jacobian rows of the refit agree with central differences
+    /// of the distance through [`Param::state`]: everywhere for the radial
+    /// distance (its derivatives are exact), and on the surface for the
+    /// first-order and extrusion distances (where Gauss–Newton's dropped term
+    /// vanishes), for every type.
+    #[test]
+    fn analytic_rows_match_central_differences() {
+        let mut seed = 17u64;
+        let mut next = || crate::testing::lcg(&mut seed);
+        for kind in PrimType::ALL {
+            let (c1, c2) = kind.classes().unwrap_or((ExponentClass::Mid, ExponentClass::Mid));
+            let pick = |c: ExponentClass, x: f64| match c {
+                ExponentClass::Low => 0.3,
+                ExponentClass::Mid => 0.6 + 1.2 * x,
+                ExponentClass::High => 2.3 + 1.5 * x,
+            };
+            for case in 0..40 {
+                let base = State {
+                    kind,
+                    size: [0.2 + 0.3 * next(), 0.2 + 0.3 * next(), 0.2 + 0.3 * next()],
+                    eps: [pick(c1, next()), pick(c2, next())],
+                    r: rotation_matrix([3.0 * next() as f32, next() as f32 - 0.5, 2.0 * next() as f32]),
+                    t: [next() - 0.5, next() - 0.5, next() - 0.5],
+                };
+                let gauge = base.gauge();
+                let param = Param {
+                    base,
+                    free: free_exponents(kind, 4.0),
+                    min_log_size: -20.0,
+                };
+                let x0 = param.initial();
+                let dir = [next() - 0.5, next() - 0.5, next() - 0.5];
+                let world =
+                    |l: [f64; 3]| [0, 1, 2].map(|k| base.t[k] + (0..3).map(|j| base.r[k][j] * l[j]).sum::<f64>());
+                for first_order in [false, true] {
+                    let local = if first_order {
+                        // Onto the surface along the ray: g is homogeneous of degree 1.
+                        let g = gauge.eval([0, 1, 2].map(|k| dir[k] / base.size[k]));
+                        dir.map(|v| v / g)
+                    } else {
+                        dir.map(|v| 1.5 * v)
+                    };
+                    let p = world(local);
+                    let (d, g) = base.distance_at::<true>(&gauge, p, first_order);
+                    assert!((d - base.distance(&gauge, p, first_order)).abs() < 1e-12);
+                    let mut row = vec![0.0; param.dim()];
+                    param.row(&base, &g, &mut row);
+                    for k in 0..param.dim() {
+                        let h = 1e-6;
+                        let (mut xp, mut xm) = (x0.clone(), x0.clone());
+                        xp[k] += h;
+                        xm[k] -= h;
+                        let fd = (param.state(&xp).distance(&gauge_of(&param, &xp), p, first_order)
+                            - param.state(&xm).distance(&gauge_of(&param, &xm), p, first_order))
+                            / (2.0 * h);
+                        assert!(
+                            (fd - row[k]).abs() < 1e-4 * (1.0 + fd.abs()),
+                            "{kind:?} case {case} first_order {first_order} slot {k}: analytic {} vs {fd}",
+                            row[k]
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// The gauge of the state at `x`, exponents unrounded (the refit's f32
+    /// rounding in [`State::gauge`] would swamp a central difference).
+    fn gauge_of(param: &Param, x: &[f64]) -> Gauge {
+        let s = param.state(x);
+        match s.kind.classes() {
+            None => Gauge {
+                profile: Combine::Super(s.eps[1]),
+                meridian: Combine::Super(s.eps[0]),
+            },
+            Some((c1, c2)) => Gauge {
+                profile: Combine::for_class(c2, s.eps[1]),
+                meridian: Combine::for_class(c1, s.eps[0]),
+            },
+        }
+    }
 
     #[test]
     fn flat_ended_types_use_the_extrusion_distance() {

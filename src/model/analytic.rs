@@ -86,33 +86,44 @@ impl Combine {
     }
     /// The value and the gradient at once: `(f, [∂f/∂x, ∂f/∂y])`, equal to
     /// [`Combine::eval`] and [`Combine::gradient`] up to rounding.
-    ///
-    /// How: with m = max, n = min of |x|, |y|, r = n/m, ρ = r^(2/ε) and
-    /// L = ln(1 + ρ): f = m·e^(εL/2), ∂f/∂m = (m/f)^(2/ε−1) = e^((ε/2−1)L) and
-    /// ∂f/∂n = ∂f/∂m · ρ/r; two logarithms and three exponentials where the
-    /// separate calls take eight powers.
     #[inline]
     pub fn eval_gradient(self, x: f64, y: f64) -> (f64, [f64; 2]) {
+        let (f, g, _) = self.eval_gradient_eps(x, y);
+        (f, g)
+    }
+
+    /// [`Combine::eval_gradient`] with ∂f/∂ε as well (0 for the exact max).
+    ///
+    /// How: with m = max, n = min of |x|, |y|, r = n/m, ρ = r^(2/ε) and
+    /// L = ln(1 + ρ): f = m·e^(εL/2), ∂f/∂m = (m/f)^(2/ε−1) = e^((ε/2−1)L),
+    /// ∂f/∂n = ∂f/∂m · ρ/r, and ∂f/∂ε = (f/2)·(L − β ln ρ) with
+    /// β = ρ/(1 + ρ) (the entropy form, finite as ρ → 0); two logarithms and
+    /// three exponentials where the separate calls take eight powers.
+    #[inline]
+    pub fn eval_gradient_eps(self, x: f64, y: f64) -> (f64, [f64; 2], f64) {
         let Combine::Super(eps) = self else {
-            return (self.eval(x, y), self.gradient(x, y));
+            return (self.eval(x, y), self.gradient(x, y), 0.0);
         };
         let (ax, ay) = (x.abs(), y.abs());
         let swap = ay > ax;
         let (m, n) = if swap { (ay, ax) } else { (ax, ay) };
         if m == 0.0 {
-            return (0.0, [0.0, 0.0]);
+            return (0.0, [0.0, 0.0], 0.0);
         }
-        let (f, dm, dn) = if n == 0.0 {
-            (m, 1.0, 0.0)
+        let (f, dm, dn, de) = if n == 0.0 {
+            (m, 1.0, 0.0, 0.0)
         } else {
             let r = n / m;
-            let rho = (2.0 / eps * r.ln()).exp();
+            let ln_rho = 2.0 / eps * r.ln();
+            let rho = ln_rho.exp();
             let l = (1.0 + rho).ln();
             let dm = ((0.5 * eps - 1.0) * l).exp();
-            (m * (0.5 * eps * l).exp(), dm, dm * rho / r)
+            let f = m * (0.5 * eps * l).exp();
+            let beta = rho / (1.0 + rho);
+            (f, dm, dm * rho / r, 0.5 * f * (l - beta * ln_rho))
         };
         let (gx, gy) = if swap { (dn, dm) } else { (dm, dn) };
-        (f, [sign(x) * gx, sign(y) * gy])
+        (f, [sign(x) * gx, sign(y) * gy], de)
     }
     /// ρ(ω) = 1 / combine(cos ω, sin ω): the polar radius of the unit curve.
     pub fn polar_radius(self, omega: f64) -> f64 {
