@@ -97,28 +97,26 @@ fn normal_equations(sq: &Sq, data: &Data) -> Normal {
                 d: 0.0,
                 grad: [0.0; NPARAM],
             }; LANES];
-            for j in 0..pts.len() {
-                if j % LANES == 0 {
-                    let end = (j + LANES).min(pts.len());
-                    sq.eval_block(&pts[j..end], data.taubin, &mut evals);
-                }
-                let e = evals[j % LANES];
-                let i = base + j;
-                let sw = data.sqrt_w[i];
-                let r = sw * (e.d.clamp(-t, t) - data.sdf[i]);
-                n.cost += r * r;
-                // The clip has zero derivative outside ±trunc.
-                if e.d.abs() >= t || sw == 0.0 {
-                    continue;
-                }
-                let mut row = e.grad;
-                for v in row.iter_mut() {
-                    *v *= sw;
-                }
-                for a in 0..NPARAM {
-                    n.jtr[a] += row[a] * r;
-                    for b in a..NPARAM {
-                        n.jtj[a][b] += row[a] * row[b];
+            for (bi, block) in pts.chunks(LANES).enumerate() {
+                sq.eval_block(block, data.taubin, &mut evals);
+                for (j, e) in evals[..block.len()].iter().enumerate() {
+                    let i = base + bi * LANES + j;
+                    let sw = data.sqrt_w[i];
+                    let r = sw * (e.d.clamp(-t, t) - data.sdf[i]);
+                    n.cost += r * r;
+                    // The clip has zero derivative outside ±trunc.
+                    if e.d.abs() >= t || sw == 0.0 {
+                        continue;
+                    }
+                    let mut row = e.grad;
+                    for v in row.iter_mut() {
+                        *v *= sw;
+                    }
+                    for a in 0..NPARAM {
+                        n.jtr[a] += row[a] * r;
+                        for b in a..NPARAM {
+                            n.jtj[a][b] += row[a] * row[b];
+                        }
                     }
                 }
             }

@@ -69,17 +69,35 @@ fn superellipse<const DERIVS: bool>(p: f64, q: f64, e: f64) -> Se {
     // ln(1 + ρ) rather than ln_1p: ρ ≤ 1 and only the absolute error of the
     // logarithm reaches S (as a factor exp(e/2 · error)).
     let l1p = ln(1.0 + rho);
-    let s = m * exp(0.5 * e * l1p);
+    let s = se_value(m, e, l1p);
     if !DERIVS {
-        return Se {
-            s: if m == 0.0 { 0.0 } else { s },
-            ..Se::default()
-        };
+        return Se { s, ..Se::default() };
     }
+    se_derivatives(swap, m, n, ln_rho, rho, l1p, s, dn_at_zero(k))
+}
+
+/// The last exp of [`superellipse`]: S = m·(1 + ρ)^(e/2) from L = ln(1 + ρ),
+/// 0 where m = 0.
+#[inline(always)]
+fn se_value(m: f64, e: f64, l1p: f64) -> f64 {
+    let s = m * exp(0.5 * e * l1p);
+    if m == 0.0 {
+        0.0
+    } else {
+        s
+    }
+}
+
+/// The derivatives of [`superellipse`] from its intermediate values (no
+/// transcendental function; all zero where m = 0). `dn_at_zero` is
+/// [`dn_at_zero`] of k = 2/e, hoisted out of [`se_block`]'s loop.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn se_derivatives(swap: bool, m: f64, n: f64, ln_rho: f64, rho: f64, l1p: f64, s: f64, dn_at_zero: f64) -> Se {
     let am = 1.0 / (1.0 + rho);
     let an = rho * am;
     let dm = am * s / m;
-    let dn = if n > 0.0 { an * s / n } else { dn_at_zero(k) };
+    let dn = if n > 0.0 { an * s / n } else { dn_at_zero };
     let ent = -am * l1p + if rho > 0.0 { an * (ln_rho - l1p) } else { 0.0 };
     let de = -0.5 * s * ent;
     let dp = if swap { dn } else { dm };
@@ -165,38 +183,18 @@ fn se_block(p: &[f64; LANES], q: &[f64; LANES], e: f64, derivs: bool, out: &mut 
         l1p[i] = ln(1.0 + rho[i]);
     }
     for i in 0..LANES {
-        let s = m[i] * exp(0.5 * e * l1p[i]);
-        out.s[i] = if m[i] == 0.0 { 0.0 } else { s };
+        out.s[i] = se_value(m[i], e, l1p[i]);
     }
     if !derivs {
         return;
     }
     let dn_at_zero = dn_at_zero(k);
     for i in 0..LANES {
-        let (m, n, rho, l1p, s) = (m[i], n[i], rho[i], l1p[i], out.s[i]);
-        let am = 1.0 / (1.0 + rho);
-        let an = rho * am;
-        let dm = am * s / m;
-        let dn = if n > 0.0 { an * s / n } else { dn_at_zero };
-        let ent = -am * l1p + if rho > 0.0 { an * (ln_rho[i] - l1p) } else { 0.0 };
-        let de = -0.5 * s * ent;
         let swap = q[i] > p[i];
-        let zero = m == 0.0;
-        out.dp[i] = if zero {
-            0.0
-        } else if swap {
-            dn
-        } else {
-            dm
-        };
-        out.dq[i] = if zero {
-            0.0
-        } else if swap {
-            dm
-        } else {
-            dn
-        };
-        out.de[i] = if zero { 0.0 } else { de };
+        let se = se_derivatives(swap, m[i], n[i], ln_rho[i], rho[i], l1p[i], out.s[i], dn_at_zero);
+        out.dp[i] = se.dp;
+        out.dq[i] = se.dq;
+        out.de[i] = se.de;
     }
 }
 
@@ -322,10 +320,7 @@ impl Sq {
     /// The distance (radial, or first-order when `taubin`) at every world point
     /// of `points` (at most [`LANES`]); the same values as the one-point calls.
     pub fn distance_block(&self, points: &[[f64; 3]], taubin: bool, out: &mut [f64]) {
-        let mut local = [[0.0; 3]; LANES];
-        for (l, p) in local.iter_mut().zip(points) {
-            *l = self.to_local(*p);
-        }
+        let local = self.locals_of(points);
         let local = &local[..points.len()];
         if taubin {
             let (h, g) = self.levels_block(local, true);
@@ -340,10 +335,7 @@ impl Sq {
     /// [`Sq::eval`] or [`Sq::eval_taubin`] (with gradient) at every world point
     /// of `points` (at most [`LANES`]).
     pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, out: &mut [Eval]) {
-        let mut local = [[0.0; 3]; LANES];
-        for (l, p) in local.iter_mut().zip(points) {
-            *l = self.to_local(*p);
-        }
+        let local = self.locals_of(points);
         let local = &local[..points.len()];
         let (h, g) = self.levels_block(local, true);
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
@@ -354,6 +346,15 @@ impl Sq {
                 self.radial_from_levels(*x, &h, &g)
             };
         }
+    }
+
+    /// [`Sq::to_local`] of each of `points` (at most [`LANES`]).
+    fn locals_of(&self, points: &[[f64; 3]]) -> [[f64; 3]; LANES] {
+        let mut local = [[0.0; 3]; LANES];
+        for (l, p) in local.iter_mut().zip(points) {
+            *l = self.to_local(*p);
+        }
+        local
     }
 
     /// Both superellipse levels h = S(u, v; ε2), g = S(h, w; ε1) over a block

@@ -275,43 +275,36 @@ impl State {
                 return (d, grad);
             }
         }
-        if first_order {
-            let (h, [hu, hv], he) = gauge.profile.eval_gradient_eps(u[0], u[1]);
-            let (g, [gh, gw], ge) = gauge.meridian.eval_gradient_eps(h, u[2]);
-            let gu = [gh * hu, gh * hv, gw];
+        // g, ∂g/∂u and ∂g/∂ε: the first-order distance needs them, and the
+        // radial one too when its derivatives are wanted.
+        let levels = (first_order || GRAD).then(|| gauge.eval_gradient_eps(u));
+        if let (true, Some((g, gu, ge))) = (first_order, levels) {
             let gx = [gu[0] / s[0], gu[1] / s[1], gu[2] / s[2]];
             let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
             if norm.is_finite() && norm > 0.0 && g.is_finite() {
                 if GRAD {
-                    let k = 1.0 / norm;
-                    grad.set_gauge(k, gu, u, [ge, gh * he], s);
+                    grad.set_gauge(1.0 / norm, gu, u, ge, s);
                 }
                 return ((g - 1.0) / norm, grad);
             }
         }
         let norm = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-        let g = if GRAD {
-            let (h, [hu, hv], he) = gauge.profile.eval_gradient_eps(u[0], u[1]);
-            let (g, [gh, gw], ge) = gauge.meridian.eval_gradient_eps(h, u[2]);
-            if g > 0.0 && norm > 0.0 {
-                // d = |q|(1 − 1/g): ∂d/∂g = |q|/g², plus the |q| term in q.
-                grad.set_gauge(norm / (g * g), [gh * hu, gh * hv, gw], u, [ge, gh * he], s);
-                for (gq, qk) in grad.q.iter_mut().zip(q) {
-                    *gq += qk / norm * (1.0 - 1.0 / g);
+        let g = match levels {
+            Some((g, gu, ge)) if GRAD => {
+                if g > 0.0 && norm > 0.0 {
+                    // d = |q|(1 − 1/g): ∂d/∂g = |q|/g², plus the |q| term in q.
+                    grad.set_gauge(norm / (g * g), gu, u, ge, s);
+                    for (gq, qk) in grad.q.iter_mut().zip(q) {
+                        *gq += qk / norm * (1.0 - 1.0 / g);
+                    }
                 }
+                g
             }
-            g
-        } else {
-            gauge.eval(u)
+            _ => gauge.eval(u),
         };
         if g <= 0.0 || norm == 0.0 {
-            return (
-                -s[0].min(s[1]).min(s[2]),
-                DGrad {
-                    local: q,
-                    ..DGrad::default()
-                },
-            );
+            // grad is still all zero here: set_gauge ran only for g > 0, |q| > 0.
+            return (-s[0].min(s[1]).min(s[2]), grad);
         }
         (norm * (1.0 - 1.0 / g), grad)
     }
@@ -693,9 +686,10 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
         st.residuals(data, &mut r0);
         let gauge = st.gauge();
         // Analytic rows, in parallel over fixed chunks (each row is independent).
-        jac.par_chunks_mut(n * 256).enumerate().for_each(|(ci, rows)| {
+        const ROWS: usize = 256;
+        jac.par_chunks_mut(n * ROWS).enumerate().for_each(|(ci, rows)| {
             for (j, row) in rows.chunks_mut(n).enumerate() {
-                let i = ci * 256 + j;
+                let i = ci * ROWS + j;
                 let (d, g) = st.distance_at::<true>(&gauge, data.points[i], data.first_order);
                 // The clip and the union's min pass no derivative where they bind.
                 let other = data.others.as_ref().map_or(f64::INFINITY, |o| o[i]);
@@ -1028,16 +1022,7 @@ mod tests {
     /// rounding in [`State::gauge`] would swamp a central difference).
     fn gauge_of(param: &Param, x: &[f64]) -> Gauge {
         let s = param.state(x);
-        match s.kind.classes() {
-            None => Gauge {
-                profile: Combine::Super(s.eps[1]),
-                meridian: Combine::Super(s.eps[0]),
-            },
-            Some((c1, c2)) => Gauge {
-                profile: Combine::for_class(c2, s.eps[1]),
-                meridian: Combine::for_class(c1, s.eps[0]),
-            },
-        }
+        Gauge::with_exponents(s.kind, s.eps)
     }
 
     #[test]

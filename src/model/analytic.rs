@@ -156,9 +156,16 @@ impl Gauge {
     /// g and ∇g at once ([`Combine::eval_gradient`] for both levels).
     #[inline]
     pub fn eval_gradient(&self, u: [f64; 3]) -> (f64, [f64; 3]) {
-        let (h, [hu, hv]) = self.profile.eval_gradient(u[0], u[1]);
-        let (g, [gh, gw]) = self.meridian.eval_gradient(h, u[2]);
-        (g, [gh * hu, gh * hv, gw])
+        let (g, gu, _) = self.eval_gradient_eps(u);
+        (g, gu)
+    }
+    /// [`Gauge::eval_gradient`] with (∂g/∂ε1, ∂g/∂ε2) as well
+    /// ([`Combine::eval_gradient_eps`] for both levels; 0 for an exact max).
+    #[inline]
+    pub fn eval_gradient_eps(&self, u: [f64; 3]) -> (f64, [f64; 3], [f64; 2]) {
+        let (h, [hu, hv], he) = self.profile.eval_gradient_eps(u[0], u[1]);
+        let (g, [gh, gw], ge) = self.meridian.eval_gradient_eps(h, u[2]);
+        (g, [gh * hu, gh * hv, gw], [ge, gh * he])
     }
     /// ρ(ω) = 1 / h(cos ω, sin ω), the polar radius of the x-y profile (spec §5.5).
     pub fn profile_radius(&self, omega: f64) -> f64 {

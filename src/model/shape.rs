@@ -61,7 +61,12 @@ impl Gauge {
     /// The gauge of a type with exponents (ε1, ε2). Type 0 uses the superellipse
     /// formula for both, whatever the exponents (spec §5.4).
     pub fn new(kind: PrimType, eps: [f32; 2]) -> Gauge {
-        let (e1, e2) = (eps[0] as f64, eps[1] as f64);
+        Gauge::with_exponents(kind, [eps[0] as f64, eps[1] as f64])
+    }
+    /// [`Gauge::new`] with f64 exponents, as a solver holds them between
+    /// records (no rounding to the record's f32).
+    pub fn with_exponents(kind: PrimType, eps: [f64; 2]) -> Gauge {
+        let [e1, e2] = eps;
         match kind.classes() {
             None => Gauge {
                 profile: Combine::Super(e2),
