@@ -8,3 +8,20 @@ pub(crate) fn lcg(state: &mut u64) -> f64 {
         .wrapping_add(1_442_695_040_888_963_407);
     (*state >> 11) as f64 / (1u64 << 53) as f64
 }
+
+/// The TSDF of an exact signed distance function on an n³ grid over
+/// [−1, 1]³ (identity normalization), truncated at `voxels` grid spacings.
+pub(crate) fn grid_from(n: usize, voxels: f64, sdf: impl Fn([f64; 3]) -> f64) -> crate::sdf::Tsdf {
+    let h = 2.0 / (n - 1) as f64;
+    let trunc = voxels * h;
+    let mut values = Vec::with_capacity(n * n * n);
+    for ix in 0..n {
+        for iy in 0..n {
+            for iz in 0..n {
+                let p = [ix, iy, iz].map(|i| -1.0 + i as f64 * h);
+                values.push(sdf(p).clamp(-trunc, trunc) as f32);
+            }
+        }
+    }
+    crate::sdf::Tsdf::new(n, -1.0, 1.0, trunc, crate::sdf::Normalization::IDENTITY, values).unwrap()
+}

@@ -80,3 +80,68 @@ fn fit_errors_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(!dir.path().join("y.prim").exists());
 }
+
+/// `--set` reaches the fit (the report's `pruned` list and the settings in
+/// the metadata follow it) and bad names or values exit 2 before any output.
+#[test]
+fn set_overrides_fit_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let chair = concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/samples/chair.obj");
+    assert!(prim(&["tsdf", chair, "-o", &d("g.npy"), "--resolution", "60"])
+        .status
+        .success());
+    let run = |name: &str, flags: &[&str]| {
+        let mut args = vec!["fit", "g.npy", "-o", name, "--report", "r.json"];
+        args.extend_from_slice(flags);
+        let args: Vec<String> = args
+            .iter()
+            .map(|a| {
+                if a.ends_with(".npy") || a.ends_with(".prim") || a.ends_with(".json") {
+                    d(a)
+                } else {
+                    a.to_string()
+                }
+            })
+            .collect();
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        prim(&args)
+    };
+    let out = run(
+        "none.prim",
+        &[
+            "--set",
+            "prune_unique_volume=0",
+            "--set",
+            "prune_iou_tolerance=null",
+            "--set",
+            "prune_evidence = null",
+        ],
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(d("r.json")).unwrap()).unwrap();
+    assert_eq!(r["pruned"].as_array().map(Vec::len), Some(0), "no prune ran");
+    assert_eq!(r["accepted"], r["primitives"]);
+    let model = prim::io::read_model(Path::new(&d("none.prim"))).unwrap();
+    assert_eq!(model.get_metadata("fit.prune_unique_volume"), Some("0.0"));
+    assert_eq!(model.get_metadata("fit.prune_evidence"), Some("null"));
+
+    let out = run("ev.prim", &["--set", "prune_evidence=0.01", "--set", "distance=taubin"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let model = prim::io::read_model(Path::new(&d("ev.prim"))).unwrap();
+    assert_eq!(model.get_metadata("fit.prune_evidence"), Some("0.01"));
+    assert_eq!(model.get_metadata("fit.distance"), Some("taubin"));
+
+    for bad in [
+        ["--set", "prune_unique_volume=1.5"],
+        ["--set", "prune_evidence=-1"],
+        ["--set", "prune_evidence=lots"],
+        ["--set", "no_such_setting=1"],
+        ["--set", "mode=mp"],
+        ["--set", "lm_iterations"],
+    ] {
+        let out = run("bad.prim", &bad);
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        assert!(!dir.path().join("bad.prim").exists(), "{bad:?} left an output");
+    }
+}

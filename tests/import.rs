@@ -270,13 +270,15 @@ fn import_prune_flags() {
     );
     // By default the fit runs unpruned before matching, and the metadata
     // says so; --prune-in-fit (and --raw) keep the mode's preset.
-    assert_eq!(model.get_metadata("fit.prune_unique_volume"), Some("0.0"));
-    assert_eq!(model.get_metadata("fit.prune_iou_tolerance"), Some("null"));
+    // (The default preset prunes by evidence only, so that is the one entry
+    // that differs.)
+    assert_eq!(model.get_metadata("fit.prune_evidence"), Some("null"));
+    assert_eq!(model.get_metadata("fit.prune_unique_volume"), None);
+    assert_eq!(model.get_metadata("fit.prune_iou_tolerance"), None);
     for flag in ["--prune-in-fit", "--raw"] {
         assert!(run(&[flag]).status.success());
         let model = prim::io::read_model(&out).unwrap();
-        assert_eq!(model.get_metadata("fit.prune_unique_volume"), None, "{flag}");
-        assert_eq!(model.get_metadata("fit.prune_iou_tolerance"), None, "{flag}");
+        assert_eq!(model.get_metadata("fit.prune_evidence"), None, "{flag}");
     }
 }
 

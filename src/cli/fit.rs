@@ -25,6 +25,11 @@ pub struct Args {
     /// (Marching-Primitives as released).
     #[arg(long, value_enum, default_value_t = ModeArg::Default)]
     mode: ModeArg,
+    /// Override one fit setting, `NAME=VALUE` (repeatable): any field of the
+    /// `fit.*` metadata, e.g. `prune_evidence=0.01`, `prune_iou_tolerance=null`,
+    /// `lm_iterations=3`, `distance=taubin`. Applied over the mode's preset.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    settings: Vec<String>,
     /// Write the fit report (rounds, regions, timing, settings) as JSON here.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -50,7 +55,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ModeArg::Default => FitMode::Default,
         ModeArg::Mp => FitMode::Mp,
     };
-    let options = FitOptions::for_mode(mode);
+    let mut options = FitOptions::for_mode(mode);
+    for setting in &args.settings {
+        let Some((name, value)) = setting.split_once('=') else {
+            anyhow::bail!("--set expects NAME=VALUE, got `{setting}`");
+        };
+        options = options.with_setting(name.trim(), value.trim()).context("--set")?;
+    }
     let result = fit(&grid, &options).context("fitting")?;
     let mut model = Model::new(result.primitives.clone());
     for (k, v) in options.metadata() {

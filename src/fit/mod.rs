@@ -177,6 +177,14 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
         let removed = prune::prune_by_occupancy(&sqs, grid.values(), n, grid.lo(), spacing, tol);
         pruned.extend(removed.iter().map(|&i| order[i]));
         prune::remove_indices(&mut sqs, &removed);
+        prune::remove_indices(&mut order, &removed);
+    }
+    if let Some(tol) = opts.prune_evidence {
+        let taubin = opts.distance == Distance::Taubin;
+        let items: Vec<prune::SqDistance> = sqs.iter().map(|&sq| prune::SqDistance { sq, taubin }).collect();
+        let removed = prune::prune_by_evidence(&items, grid, tol);
+        pruned.extend(removed.iter().map(|&i| order[i]));
+        prune::remove_indices(&mut sqs, &removed);
     }
     if opts.canonicalize {
         for s in &mut sqs {

@@ -75,7 +75,8 @@ pub enum Distance {
 /// Build from [`FitOptions::DEFAULT`] or [`FitOptions::MP`] and adjust with the
 /// `with_*` methods; [`fit`](super::fit) checks every value and returns
 /// [`ErrorKind::Parameter`](crate::ErrorKind::Parameter) for a bad one.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 #[non_exhaustive]
 pub struct FitOptions {
     /// The preset these options started from (recorded in reports and metadata).
@@ -151,6 +152,10 @@ pub struct FitOptions {
     /// Also prune by occupancy: drop primitives while the voxel IoU of the union
     /// against {TSDF ≤ 0} falls by at most this (`None` = off; MP has no prune).
     pub prune_iou_tolerance: Option<f64>,
+    /// Then prune by evidence: drop primitives while the union's distance
+    /// misfit to the TSDF rises by at most this share of it (`None` = off;
+    /// MP has no prune). The residual distance of [`FitOptions::distance`].
+    pub prune_evidence: Option<f64>,
     /// Canonicalize duals (ε2 ≤ 1 where that lowers the residual) and axis order (a ≥ b,
     /// smallest rotation among the symmetric poses).
     pub canonicalize: bool,
@@ -191,6 +196,7 @@ impl FitOptions {
         mask_range: 0.5,
         prune_unique_volume: 0.0,
         prune_iou_tolerance: None,
+        prune_evidence: None,
         canonicalize: false,
     };
 
@@ -205,11 +211,16 @@ impl FitOptions {
         // recovers the hard single-shape case MP's σ² ≈ 1 splits in two.
         sigma2_init: Sigma2Init::Truncation(1.0),
         polish_iterations: 20,
-        // 2 % (DESIGN's first guess) kept a poor fit beside a good one of the
-        // same part (each ~5 % unique) on 1 of 9 random shapes; 10 % fixes it
-        // and leaves the chair and box ∪ sphere unchanged.
-        prune_unique_volume: 0.1,
-        prune_iou_tolerance: Some(0.002),
+        // Pruning by evidence alone (the union's TSDF misfit may not rise):
+        // on the 13 DESIGN §8 meshes it gave a lower or equal CD-L2 than
+        // unique volume < 10 % followed by the occupancy-IoU budget of 0.002
+        // on all 13 and a higher IoU on 12 (table_medium CD-L2 0.829 →
+        // 0.052, Duck 0.162 → 0.057), with 0–2.2× the primitives. The
+        // unique-volume rule (alone or before the evidence) removes real
+        // parts covered mostly by their neighbours (spot 0.023 → 0.056).
+        prune_unique_volume: 0.0,
+        prune_iou_tolerance: None,
+        prune_evidence: Some(0.0),
         canonicalize: true,
         init: Init::Moments,
         warm_growth: true,
@@ -242,6 +253,11 @@ impl FitOptions {
     /// Sets [`FitOptions::prune_iou_tolerance`].
     pub const fn with_prune_iou_tolerance(mut self, tolerance: Option<f64>) -> Self {
         self.prune_iou_tolerance = tolerance;
+        self
+    }
+    /// Sets [`FitOptions::prune_evidence`].
+    pub const fn with_prune_evidence(mut self, tolerance: Option<f64>) -> Self {
+        self.prune_evidence = tolerance;
         self
     }
     /// Sets [`FitOptions::canonicalize`].
@@ -305,6 +321,33 @@ impl FitOptions {
         self
     }
 
+    /// Sets one field by its name (as in [`FitOptions::metadata`], without
+    /// `fit.`) from text: JSON (`5`, `0.01`, `null`, `true`,
+    /// `{"truncation": 1.0}`), or a bare word for a string value (`taubin`).
+    /// Then checks every value ([`FitOptions::validate`]).
+    ///
+    /// Errors: [`ErrorKind::Parameter`](crate::ErrorKind::Parameter) for an
+    /// unknown name, a value of the wrong type or one out of range.
+    pub fn with_setting(self, name: &str, value: &str) -> Result<Self> {
+        let mut map = match serde_json::to_value(self) {
+            Ok(serde_json::Value::Object(map)) => map,
+            _ => return Err(Error::internal("fit settings do not serialize to an object")),
+        };
+        if name == "mode" || !map.contains_key(name) {
+            let known: Vec<&str> = map.keys().map(String::as_str).filter(|k| *k != "mode").collect();
+            return Err(Error::parameter(
+                "setting",
+                format!("unknown fit setting `{name}` (known: {})", known.join(", ")),
+            ));
+        }
+        let parsed = serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+        map.insert(name.to_string(), parsed);
+        let out: FitOptions = serde_json::from_value(serde_json::Value::Object(map))
+            .map_err(|e| Error::parameter("setting", format!("`{name}={value}`: {e}")))?;
+        out.validate()?;
+        Ok(out)
+    }
+
     /// Checks every value: finite, in range.
     pub fn validate(&self) -> Result<()> {
         let pos = |name: &'static str, v: f64| {
@@ -362,6 +405,14 @@ impl FitOptions {
         }
         if let Some(t) = self.prune_iou_tolerance {
             unit("prune_iou_tolerance", t, false)?;
+        }
+        if let Some(t) = self.prune_evidence {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(Error::parameter(
+                    "prune_evidence",
+                    format!("{t} must be ≥ 0 and finite"),
+                ));
+            }
         }
         if let Sigma2Init::Truncation(f) = self.sigma2_init {
             pos("sigma2_init", f)?;

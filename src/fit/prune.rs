@@ -7,10 +7,13 @@
 //!   share of volume that no other remaining primitive covers, while that share
 //!   is below a threshold;
 //! - [`prune_by_occupancy`]: drop primitives while the voxel IoU of the union
-//!   against the grid's interior stays within a tolerance.
+//!   against the grid's interior stays within a tolerance;
+//! - [`prune_by_evidence`] (over [`Signed`]): drop primitives while the
+//!   union's distance misfit to the TSDF does not rise beyond a tolerance.
 
-use super::sq::Sq;
+use super::sq::{Sq, LANES};
 use crate::model::Primitive;
+use crate::sdf::Tsdf;
 use rayon::prelude::*;
 
 /// Lattice points per axis in each primitive's local box.
@@ -308,6 +311,156 @@ pub(crate) fn prune_by_occupancy<S: Solid>(
     removed
 }
 
+/// A posed solid with a signed distance, for [`prune_by_evidence`].
+pub(crate) trait Signed: Sync {
+    /// The world box outside which the distance is at least `margin`.
+    fn dilated_box(&self, margin: f64) -> ([f64; 3], [f64; 3]);
+    /// The signed distances (negative inside) at world points, into `out`
+    /// (as long as `points`).
+    fn distances(&self, points: &[[f64; 3]], out: &mut [f64]);
+}
+
+/// A fitted superquadric under the fit's residual distance: radial, or
+/// first-order with `taubin` (the same values as the LM's residuals).
+pub(crate) struct SqDistance {
+    pub sq: Sq,
+    pub taubin: bool,
+}
+
+impl Signed for SqDistance {
+    fn dilated_box(&self, margin: f64) -> ([f64; 3], [f64; 3]) {
+        let (r, t, s) = (self.sq.r, self.sq.t, self.sq.size);
+        // The radial surface point lies in the local box, so beyond the box
+        // dilated by `margin` the distance is at least `margin`.
+        let ext = [0, 1, 2].map(|j| (0..3).map(|i| r[j][i].abs() * s[i]).sum::<f64>() + margin);
+        ([0, 1, 2].map(|j| t[j] - ext[j]), [0, 1, 2].map(|j| t[j] + ext[j]))
+    }
+    fn distances(&self, points: &[[f64; 3]], out: &mut [f64]) {
+        for (p, o) in points.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let mut d = [0.0; LANES];
+            self.sq.distance_block(p, self.taubin, &mut d);
+            o.copy_from_slice(&d[..p.len()]);
+        }
+    }
+}
+
+/// Evidence pruning: repeatedly drops the primitive whose removal lowers the
+/// union's misfit to the TSDF the most, while some removal does not raise it
+/// by more than `tolerance` (a share of the misfit before pruning, a total
+/// budget); at least one primitive stays. Returns the removed indices in
+/// removal order (none for more than 65 535 primitives, the index width of
+/// the voxel lists).
+///
+/// How: the misfit is Σ (clip(d∪(x), ±τ) − TSDF(x))² over the grid voxels
+/// with d∪ = min over the primitives of their signed distance ([`Signed`]:
+/// the fit's residual distance, or the matching's) and τ the truncation. Each primitive
+/// lists the voxels of its box dilated by τ where its distance is below τ;
+/// elsewhere it reads +τ and cannot change the union. Voxels where no
+/// primitive is within τ add the same to every candidate's misfit and are
+/// left out.
+///
+/// Why: the unique-volume rule asks how much of a primitive no other covers,
+/// which cannot tell a real small part from a cap that sticks out of the
+/// surface (a rectangular dome imported with two flat domes on its poles, 5 to
+/// 10 % of them their own, and a quarter of them outside the true shape). A
+/// voxel occupancy rule removes parts thinner than a voxel (no grid point
+/// falls inside the plane's wings); the distance misfit does not, because
+/// the TSDF near a thin part is small whether or not a sample lies inside it.
+pub(crate) fn prune_by_evidence<S: Signed>(items: &[S], grid: &Tsdf, tolerance: f64) -> Vec<usize> {
+    let k = items.len();
+    if k < 2 || k > u16::MAX as usize {
+        return Vec::new();
+    }
+    let trunc = grid.truncation();
+    // (voxel, primitive, clipped distance) for every distance below τ.
+    let mut entries: Vec<(usize, u16, f32)> = (0..k)
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let s = &items[i];
+            let (lo, hi) = s.dilated_box(trunc);
+            let [bx, by, bz] = grid.index_box(lo, hi);
+            let mut out = Vec::new();
+            let (mut points, mut index, mut d) = (Vec::new(), Vec::new(), Vec::new());
+            for ix in bx.0..=bx.1 {
+                for iy in by.0..=by.1 {
+                    // One row at a time, so a solid can evaluate it as a block.
+                    points.clear();
+                    index.clear();
+                    for iz in bz.0..=bz.1 {
+                        if grid.get(ix, iy, iz).is_finite() {
+                            points.push(grid.point(ix, iy, iz));
+                            index.push(grid.index(ix, iy, iz));
+                        }
+                    }
+                    d.resize(points.len(), 0.0);
+                    s.distances(&points, &mut d);
+                    for (&v, &d) in index.iter().zip(&d) {
+                        if d < trunc {
+                            out.push((v, i as u16, d.max(-trunc) as f32));
+                        }
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    entries.sort_unstable_by_key(|e| (e.0, e.1));
+    // Group boundaries: one group per voxel.
+    let mut starts = vec![0usize];
+    for j in 1..entries.len() {
+        if entries[j].0 != entries[j - 1].0 {
+            starts.push(j);
+        }
+    }
+    starts.push(entries.len());
+    let values = grid.values();
+    let misfit = |d: f64, s: f64| (d - s) * (d - s);
+    let mut alive = vec![true; k];
+    let mut removed = Vec::new();
+    let mut budget = None;
+    while alive.iter().filter(|a| **a).count() > 1 {
+        // Per voxel: the union's distance, its owner and the runner-up
+        // (the union's distance once the owner goes).
+        let mut delta = vec![0.0f64; k];
+        let mut total = 0.0;
+        for w in starts.windows(2) {
+            let group = &entries[w[0]..w[1]];
+            let s = (values[group[0].0] as f64).clamp(-trunc, trunc);
+            let (mut best, mut owner, mut second) = (trunc, usize::MAX, trunc);
+            for &(_, i, d) in group {
+                let (i, d) = (i as usize, d as f64);
+                if !alive[i] {
+                    continue;
+                }
+                if d < best {
+                    second = best;
+                    best = d;
+                    owner = i;
+                } else if d < second {
+                    second = d;
+                }
+            }
+            total += misfit(best, s);
+            if owner != usize::MAX {
+                delta[owner] += misfit(second, s) - misfit(best, s);
+            }
+        }
+        let allowed = *budget.get_or_insert(tolerance * total);
+        let pick = (0..k)
+            .filter(|&i| alive[i])
+            .min_by(|&a, &b| delta[a].total_cmp(&delta[b]).then(b.cmp(&a)));
+        match pick {
+            Some(i) if delta[i] <= allowed => {
+                alive[i] = false;
+                removed.push(i);
+                budget = Some(allowed - delta[i].max(0.0));
+            }
+            _ => break,
+        }
+    }
+    removed
+}
+
 /// Removes the entries at `removed` (indices into `items`) in place, keeping order.
 pub(crate) fn remove_indices<T>(items: &mut Vec<T>, removed: &[usize]) {
     let mut idx = 0;
@@ -316,4 +469,65 @@ pub(crate) fn remove_indices<T>(items: &mut Vec<T>, removed: &[usize]) {
         idx += 1;
         keep
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const I: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+    /// The TSDF of a union of spheres (centre, radius) on a 41³ grid over
+    /// [−1, 1]³, truncated at two voxels.
+    fn spheres(balls: &[([f64; 3], f64)]) -> Tsdf {
+        crate::testing::grid_from(41, 2.0, |p| {
+            balls
+                .iter()
+                .map(|(c, r)| ((0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>()).sqrt() - r)
+                .fold(f64::INFINITY, f64::min)
+        })
+    }
+
+    fn ball(t: [f64; 3], r: f64, taubin: bool) -> SqDistance {
+        SqDistance {
+            sq: Sq {
+                eps: [1.0, 1.0],
+                size: [r; 3],
+                r: I,
+                t,
+            },
+            taubin,
+        }
+    }
+
+    /// The fit's evidence prune (the code the importer's matched primitives
+    /// also go through) drops a primitive the TSDF says is empty space and a
+    /// duplicate, and keeps a small real part, under both residual distances.
+    #[test]
+    fn evidence_prune_over_fitted_superquadrics() {
+        for taubin in [false, true] {
+            let grid = spheres(&[([0.0; 3], 0.5)]);
+            // A ball beside the sphere, where the TSDF reads empty space.
+            let stray = ball([0.6, 0.0, 0.0], 0.2, taubin);
+            let body = ball([0.0; 3], 0.5, taubin);
+            assert_eq!(
+                prune_by_evidence(&[ball([0.0; 3], 0.5, taubin), stray], &grid, 0.0),
+                vec![1]
+            );
+            // An exact duplicate changes nothing: the later copy goes.
+            assert_eq!(
+                prune_by_evidence(&[body, ball([0.0; 3], 0.5, taubin)], &grid, 0.0),
+                vec![1]
+            );
+            // A real second part stays, however small.
+            let grid = spheres(&[([0.0; 3], 0.5), ([0.75, 0.75, 0.0], 0.15)]);
+            let parts = [ball([0.0; 3], 0.5, taubin), ball([0.75, 0.75, 0.0], 0.15, taubin)];
+            assert!(prune_by_evidence(&parts, &grid, 0.0).is_empty());
+            // Beyond the dilated box every distance is at least the margin.
+            let (lo, hi) = parts[1].dilated_box(0.1);
+            let mut d = [0.0; 2];
+            parts[1].distances(&[[lo[0] - 1e-9, 0.75, 0.0], [0.75, hi[1] + 1e-9, 0.0]], &mut d);
+            assert!(d.iter().all(|&d| d >= 0.1 - 1e-9), "{d:?}");
+        }
+    }
 }

@@ -1115,22 +1115,10 @@ mod tests {
         }
     }
 
-    use crate::sdf::Normalization;
-
-    /// A TSDF on linspace(−1, 1, n) from an exact signed distance function.
+    /// A TSDF on linspace(−1, 1, n) from an exact signed distance function,
+    /// truncated at 1.2 voxels.
     fn grid_from(n: usize, sdf: impl Fn([f64; 3]) -> f64) -> Tsdf {
-        let sp = 2.0 / (n - 1) as f64;
-        let trunc = 1.2 * sp;
-        let mut v = Vec::with_capacity(n * n * n);
-        for ix in 0..n {
-            for iy in 0..n {
-                for iz in 0..n {
-                    let p = [-1.0 + ix as f64 * sp, -1.0 + iy as f64 * sp, -1.0 + iz as f64 * sp];
-                    v.push(sdf(p).clamp(-trunc, trunc) as f32);
-                }
-            }
-        }
-        Tsdf::new(n, -1.0, 1.0, trunc, Normalization::IDENTITY, v).unwrap()
+        crate::testing::grid_from(n, 1.2, sdf)
     }
 
     fn box_sdf(p: [f64; 3], h: [f64; 3]) -> f64 {

@@ -72,6 +72,7 @@ impl ImportOptions {
         if !self.raw && !self.prune_in_fit {
             fit.prune_unique_volume = 0.0;
             fit.prune_iou_tolerance = None;
+            fit.prune_evidence = None;
         }
         fit
     }

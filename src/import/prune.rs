@@ -10,10 +10,9 @@
 //! removal does not worsen the union's misfit to the TSDF.
 
 use super::matching::State;
-use crate::fit::prune::prune_unique;
-use crate::model::Primitive;
+use crate::fit::prune::{prune_by_evidence as evidence, prune_unique, Signed};
+use crate::model::{Gauge, Primitive};
 use crate::sdf::Tsdf;
-use rayon::prelude::*;
 
 /// Indices of `prims` to keep (ascending) after pruning every primitive
 /// whose share of its own volume that no other covers falls below
@@ -23,114 +22,42 @@ pub fn prune_redundant(prims: &[Primitive], threshold: f64) -> Vec<usize> {
     (0..prims.len()).filter(|i| !removed.contains(i)).collect()
 }
 
-/// Evidence pruning: repeatedly drops the primitive whose removal lowers the
-/// union's misfit to the TSDF the most, while some removal does not raise it
-/// by more than `tolerance` (a share of the misfit before pruning, a total
-/// budget); at least one primitive stays. Returns the removed indices in
-/// removal order (none for more than 65 535 primitives, the index width of
-/// the voxel lists).
-///
-/// How: the misfit is Σ (clip(d∪(x), ±τ) − TSDF(x))² over the grid voxels
-/// with d∪ = min over the primitives of their signed distance (first-order
-/// or radial, as the matching's refits) and τ the truncation. Each primitive
-/// lists the voxels of its box dilated by τ where its distance is below τ;
-/// elsewhere it reads +τ and cannot change the union. Voxels where no
-/// primitive is within τ add the same to every candidate's misfit and are
-/// left out.
-///
-/// Why: the unique-volume rule asks how much of a primitive no other covers,
-/// which cannot tell a real small part from a cap that sticks out of the
-/// surface (a rectangular dome imported with two flat domes on its poles, 5 to
-/// 10 % of them their own, and a quarter of them outside the true shape). A
-/// voxel occupancy rule removes parts thinner than a voxel (no grid point
-/// falls inside the plane's wings); the distance misfit does not, because
-/// the TSDF near a thin part is small whether or not a sample lies inside it.
+/// [`fit::prune::prune_by_evidence`](crate::fit::prune) over matched
+/// primitives, under the matching's distance (first-order or radial, as its
+/// refits): drops primitives while the union's misfit to the TSDF does not
+/// rise by more than `tolerance` (a share of the misfit before pruning).
+/// Returns the removed indices in removal order.
 pub(crate) fn prune_by_evidence(prims: &[Primitive], grid: &Tsdf, first_order: bool, tolerance: f64) -> Vec<usize> {
-    let k = prims.len();
-    if k < 2 || k > u16::MAX as usize {
-        return Vec::new();
-    }
-    let trunc = grid.truncation();
-    // (voxel, primitive, clipped distance) for every distance below τ.
-    let mut entries: Vec<(usize, u16, f32)> = (0..k)
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let s = State::from_primitive(&prims[i]);
-            let gauge = s.gauge();
-            let (lo, hi) = s.dilated_box(trunc);
-            let [bx, by, bz] = grid.index_box(lo, hi);
-            let mut out = Vec::new();
-            for ix in bx.0..=bx.1 {
-                for iy in by.0..=by.1 {
-                    for iz in bz.0..=bz.1 {
-                        if !grid.get(ix, iy, iz).is_finite() {
-                            continue;
-                        }
-                        let d = s.distance(&gauge, grid.point(ix, iy, iz), first_order);
-                        if d < trunc {
-                            out.push((grid.index(ix, iy, iz), i as u16, d.max(-trunc) as f32));
-                        }
-                    }
-                }
+    let items: Vec<MatchedDistance> = prims
+        .iter()
+        .map(|p| {
+            let state = State::from_primitive(p);
+            MatchedDistance {
+                gauge: state.gauge(),
+                state,
+                first_order,
             }
-            out
         })
         .collect();
-    entries.sort_unstable_by_key(|e| (e.0, e.1));
-    // Group boundaries: one group per voxel.
-    let mut starts = vec![0usize];
-    for j in 1..entries.len() {
-        if entries[j].0 != entries[j - 1].0 {
-            starts.push(j);
+    evidence(&items, grid, tolerance)
+}
+
+/// A matched primitive under the matching's distance.
+struct MatchedDistance {
+    state: State,
+    gauge: Gauge,
+    first_order: bool,
+}
+
+impl Signed for MatchedDistance {
+    fn dilated_box(&self, margin: f64) -> ([f64; 3], [f64; 3]) {
+        self.state.dilated_box(margin)
+    }
+    fn distances(&self, points: &[[f64; 3]], out: &mut [f64]) {
+        for (p, o) in points.iter().zip(out) {
+            *o = self.state.distance(&self.gauge, *p, self.first_order);
         }
     }
-    starts.push(entries.len());
-    let values = grid.values();
-    let misfit = |d: f64, s: f64| (d - s) * (d - s);
-    let mut alive = vec![true; k];
-    let mut removed = Vec::new();
-    let mut budget = None;
-    while alive.iter().filter(|a| **a).count() > 1 {
-        // Per voxel: the union's distance, its owner and the runner-up
-        // (the union's distance once the owner goes).
-        let mut delta = vec![0.0f64; k];
-        let mut total = 0.0;
-        for w in starts.windows(2) {
-            let group = &entries[w[0]..w[1]];
-            let s = (values[group[0].0] as f64).clamp(-trunc, trunc);
-            let (mut best, mut owner, mut second) = (trunc, usize::MAX, trunc);
-            for &(_, i, d) in group {
-                let (i, d) = (i as usize, d as f64);
-                if !alive[i] {
-                    continue;
-                }
-                if d < best {
-                    second = best;
-                    best = d;
-                    owner = i;
-                } else if d < second {
-                    second = d;
-                }
-            }
-            total += misfit(best, s);
-            if owner != usize::MAX {
-                delta[owner] += misfit(second, s) - misfit(best, s);
-            }
-        }
-        let allowed = *budget.get_or_insert(tolerance * total);
-        let pick = (0..k)
-            .filter(|&i| alive[i])
-            .min_by(|&a, &b| delta[a].total_cmp(&delta[b]).then(b.cmp(&a)));
-        match pick {
-            Some(i) if delta[i] <= allowed => {
-                alive[i] = false;
-                removed.push(i);
-                budget = Some(allowed - delta[i].max(0.0));
-            }
-            _ => break,
-        }
-    }
-    removed
 }
 
 #[cfg(test)]
@@ -168,24 +95,14 @@ pub(crate) mod tests {
     /// The exact TSDF of a union of axis-aligned boxes (centre, half sizes)
     /// on an n³ grid over [−1, 1]³, truncated at two voxels.
     pub(crate) fn boxes_tsdf(n: usize, boxes: &[([f64; 3], [f64; 3])]) -> Tsdf {
-        let h = 2.0 / (n - 1) as f64;
-        let trunc = 2.0 * h;
         let sd = |p: [f64; 3], (c, e): ([f64; 3], [f64; 3])| {
             let q = [0, 1, 2].map(|k| (p[k] - c[k]).abs() - e[k]);
             let out = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
             out + q[0].max(q[1]).max(q[2]).min(0.0)
         };
-        let mut values = Vec::with_capacity(n * n * n);
-        for ix in 0..n {
-            for iy in 0..n {
-                for iz in 0..n {
-                    let p = [ix, iy, iz].map(|i| -1.0 + i as f64 * h);
-                    let d = boxes.iter().map(|b| sd(p, *b)).fold(f64::INFINITY, f64::min);
-                    values.push(d.clamp(-trunc, trunc) as f32);
-                }
-            }
-        }
-        Tsdf::new(n, -1.0, 1.0, trunc, crate::sdf::Normalization::IDENTITY, values).unwrap()
+        crate::testing::grid_from(n, 2.0, |p| {
+            boxes.iter().map(|b| sd(p, *b)).fold(f64::INFINITY, f64::min)
+        })
     }
 
     pub(crate) fn cuboid(c: [f32; 3], e: [f32; 3]) -> Primitive {
