@@ -214,8 +214,9 @@ impl FitOptions {
         // Pruning by evidence alone (the union's TSDF misfit may not rise):
         // on the 13 DESIGN §8 meshes it gave a lower or equal CD-L2 than
         // unique volume < 10 % followed by the occupancy-IoU budget of 0.002
-        // on all 13 and a higher IoU on 12 (table_medium CD-L2 0.829 →
-        // 0.052, Duck 0.162 → 0.057), with 0–2.2× the primitives. The
+        // on all 13 and a higher IoU on 10 (equal on 2; lamp 0.810 → 0.803)
+        // (table_medium CD-L2 0.829 → 0.052, Duck 0.162 → 0.057), with 1–2.8×
+        // the primitives (README § Benchmarks, the ablation). The
         // unique-volume rule (alone or before the evidence) removes real
         // parts covered mostly by their neighbours (spot 0.023 → 0.056).
         prune_unique_volume: 0.0,
