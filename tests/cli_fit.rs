@@ -145,3 +145,24 @@ fn set_overrides_fit_settings() {
         assert!(!dir.path().join("bad.prim").exists(), "{bad:?} left an output");
     }
 }
+
+/// `prim import --fit-set` takes the same overrides into the import's fit and
+/// its metadata; a bad one exits 2.
+#[test]
+fn import_fit_set_reaches_the_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("chair.prim");
+    let chair = concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/samples/chair.obj");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["import", chair, "-o", out.to_str().unwrap(), "--resolution", "48"];
+        args.extend_from_slice(extra);
+        prim(&args)
+    };
+    let r = run(&["--fit-set", "lm_iterations=3"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let model = prim::io::read_model(&out).unwrap();
+    assert_eq!(model.get_metadata("fit.lm_iterations"), Some("3"));
+    std::fs::remove_file(&out).unwrap();
+    assert_eq!(run(&["--fit-set", "lm_iterations=0"]).status.code(), Some(2));
+    assert!(!out.exists());
+}

@@ -46,6 +46,20 @@ enum ModeArg {
     Mp,
 }
 
+/// Applies `NAME=VALUE` overrides ([`FitOptions::with_setting`]) in order;
+/// `flag` names the option in errors.
+pub fn apply_settings(mut options: FitOptions, settings: &[String], flag: &str) -> anyhow::Result<FitOptions> {
+    for setting in settings {
+        let Some((name, value)) = setting.split_once('=') else {
+            anyhow::bail!("{flag} expects NAME=VALUE, got `{setting}`");
+        };
+        options = options
+            .with_setting(name.trim(), value.trim())
+            .context(flag.to_string())?;
+    }
+    Ok(options)
+}
+
 /// Runs `prim fit`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
@@ -55,13 +69,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ModeArg::Default => FitMode::Default,
         ModeArg::Mp => FitMode::Mp,
     };
-    let mut options = FitOptions::for_mode(mode);
-    for setting in &args.settings {
-        let Some((name, value)) = setting.split_once('=') else {
-            anyhow::bail!("--set expects NAME=VALUE, got `{setting}`");
-        };
-        options = options.with_setting(name.trim(), value.trim()).context("--set")?;
-    }
+    let options = apply_settings(FitOptions::for_mode(mode), &args.settings, "--set")?;
     let result = fit(&grid, &options).context("fitting")?;
     let mut model = Model::new(result.primitives.clone());
     for (k, v) in options.metadata() {

@@ -28,6 +28,10 @@ pub struct Args {
     /// Fit mode: `default` (measured best) or `mp` (Marching-Primitives as published).
     #[arg(long, value_enum, default_value_t = ModeArg::Default)]
     mode: ModeArg,
+    /// Override one fit setting over the mode's preset, `NAME=VALUE`
+    /// (repeatable; the names and values of `prim fit --set`).
+    #[arg(long = "fit-set", value_name = "NAME=VALUE")]
+    fit_settings: Vec<String>,
     /// Keep the raw superquadrics (type 0) instead of matching the nine types.
     #[arg(long)]
     raw: bool,
@@ -111,6 +115,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ModeArg::Default => FitOptions::DEFAULT,
         ModeArg::Mp => FitOptions::MP,
     };
+    options.fit = super::fit::apply_settings(options.fit, &args.fit_settings, "--fit-set")?;
     options.raw = args.raw;
     options.max_primitives = args.max_primitives;
     if !(args.prune_after_match.is_finite() && (0.0..1.0).contains(&args.prune_after_match)) {
