@@ -16,7 +16,20 @@
 //! The local increment replaces MP's Euler angles inside the solver: it has no
 //! gimbal lock and needs no bounds; Euler angles are recovered only on output.
 
-use crate::model::fastmath::{exp, ln};
+pub(crate) use crate::model::kernel::LANES;
+use crate::model::kernel::{dn_at_zero, se_block, superellipse as se_with, Se, SeBlock};
+
+/// ∂S/∂n at n = 0 in the fit: the limit ([`dn_at_zero`]).
+#[inline(always)]
+fn fit_dn0(e: f64) -> f64 {
+    dn_at_zero(2.0 / e)
+}
+
+/// The kernel's superellipse with the fit's ∂S/∂n at n = 0.
+#[inline(always)]
+fn superellipse<const DERIVS: bool>(p: f64, q: f64, e: f64) -> Se {
+    se_with::<DERIVS>(p, q, e, fit_dn0(e))
+}
 use crate::model::sign;
 
 /// Number of parameters: ε1, ε2, a, b, c, ω (3), t (3).
@@ -33,169 +46,6 @@ pub(crate) struct Sq {
     pub r: [[f64; 3]; 3],
     /// Centre.
     pub t: [f64; 3],
-}
-
-/// One superellipse S(p, q; e) with its partial derivatives.
-#[derive(Debug, Clone, Copy, Default)]
-struct Se {
-    s: f64,
-    dp: f64,
-    dq: f64,
-    de: f64,
-}
-
-/// S(p, q; e) for p, q ≥ 0, evaluated as m·(1 + (n/m)^(2/e))^(e/2) with
-/// m = max, n = min so that small e cannot overflow, with its derivatives
-/// when `DERIVS`.
-///
-/// Every logarithm is derived from ln(n/m) and ρ = (n/m)^(2/e): the weights are
-/// α_m = (m/S)^(2/e) = 1/(1 + ρ) and α_n = ρ/(1 + ρ), ∂S/∂m = α_m·S/m,
-/// ∂S/∂n = α_n·S/n, and ln α_m = −ln(1 + ρ), ln α_n = ln ρ − ln(1 + ρ); so one
-/// evaluation costs two exp and two ln.
-///
-/// Branch-free (every `if` is a select on values already computed) and
-/// built on [`crate::model::fastmath`], so the loops of [`se_block`] vectorize;
-/// the scalar callers use this same function, so a point gives the same bits
-/// alone or in a block.
-#[inline(always)]
-fn superellipse<const DERIVS: bool>(p: f64, q: f64, e: f64) -> Se {
-    let swap = q > p;
-    let m = if swap { q } else { p };
-    let n = if swap { p } else { q };
-    let k = 2.0 / e;
-    // n = 0 gives ln 0 = −∞ and ρ = 0; m = 0 gives NaN here, replaced below.
-    let ln_rho = k * ln(n / m);
-    let rho = exp(ln_rho);
-    // ln(1 + ρ) rather than ln_1p: ρ ≤ 1 and only the absolute error of the
-    // logarithm reaches S (as a factor exp(e/2 · error)).
-    let l1p = ln(1.0 + rho);
-    let s = se_value(m, e, l1p);
-    if !DERIVS {
-        return Se { s, ..Se::default() };
-    }
-    se_derivatives(swap, m, n, ln_rho, rho, l1p, s, dn_at_zero(k))
-}
-
-/// The last exp of [`superellipse`]: S = m·(1 + ρ)^(e/2) from L = ln(1 + ρ),
-/// 0 where m = 0.
-#[inline(always)]
-fn se_value(m: f64, e: f64, l1p: f64) -> f64 {
-    let s = m * exp(0.5 * e * l1p);
-    if m == 0.0 {
-        0.0
-    } else {
-        s
-    }
-}
-
-/// The derivatives of [`superellipse`] from its intermediate values (no
-/// transcendental function; all zero where m = 0). `dn_at_zero` is
-/// [`dn_at_zero`] of k = 2/e, hoisted out of [`se_block`]'s loop.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn se_derivatives(swap: bool, m: f64, n: f64, ln_rho: f64, rho: f64, l1p: f64, s: f64, dn_at_zero: f64) -> Se {
-    let am = 1.0 / (1.0 + rho);
-    let an = rho * am;
-    let dm = am * s / m;
-    let dn = if n > 0.0 { an * s / n } else { dn_at_zero };
-    let ent = -am * l1p + if rho > 0.0 { an * (ln_rho - l1p) } else { 0.0 };
-    let de = -0.5 * s * ent;
-    let dp = if swap { dn } else { dm };
-    let dq = if swap { dm } else { dn };
-    if m == 0.0 {
-        Se::default()
-    } else {
-        Se { s, dp, dq, de }
-    }
-}
-
-/// ∂S/∂n at n = 0 for k = 2/e: the limit of (n/S)^(k−1).
-#[inline(always)]
-fn dn_at_zero(k: f64) -> f64 {
-    if k > 1.0 {
-        0.0
-    } else if k == 1.0 {
-        1.0
-    } else {
-        1e12
-    }
-}
-
-/// Points per block of the batch evaluations.
-pub(crate) const LANES: usize = 32;
-
-/// The superellipse levels of one block, structure of arrays.
-struct SeBlock {
-    s: [f64; LANES],
-    dp: [f64; LANES],
-    dq: [f64; LANES],
-    de: [f64; LANES],
-}
-
-impl SeBlock {
-    fn new() -> SeBlock {
-        SeBlock {
-            s: [0.0; LANES],
-            dp: [0.0; LANES],
-            dq: [0.0; LANES],
-            de: [0.0; LANES],
-        }
-    }
-    #[inline(always)]
-    fn get(&self, i: usize) -> Se {
-        Se {
-            s: self.s[i],
-            dp: self.dp[i],
-            dq: self.dq[i],
-            de: self.de[i],
-        }
-    }
-}
-
-/// [`superellipse`] over a block: the one loop of the fit that runs e^x and
-/// ln x, compiled for AVX2 as well as the baseline and chosen at run time. The
-/// kernel uses no fused multiply-add, so both versions give the same bits.
-///
-/// Why in stages: each of ln → exp → ln → exp depends on the one before, a
-/// chain of some 100 dependent operations per lane. One loop per stage gives
-/// the processor independent lanes to overlap; the fused loop was bound by that
-/// latency (3× slower on the 2-core EPYC the benchmarks run on). The
-/// arithmetic is [`superellipse`]'s, operation for operation, so a lane gives
-/// the same bits as the scalar call (a test checks it).
-#[multiversion::multiversion(targets("x86_64+avx2"))]
-fn se_block(p: &[f64; LANES], q: &[f64; LANES], e: f64, derivs: bool, out: &mut SeBlock) {
-    let k = 2.0 / e;
-    let mut m = [0.0; LANES];
-    let mut n = [0.0; LANES];
-    let mut ln_rho = [0.0; LANES];
-    for i in 0..LANES {
-        let swap = q[i] > p[i];
-        m[i] = if swap { q[i] } else { p[i] };
-        n[i] = if swap { p[i] } else { q[i] };
-        ln_rho[i] = k * ln(n[i] / m[i]);
-    }
-    let mut rho = [0.0; LANES];
-    for i in 0..LANES {
-        rho[i] = exp(ln_rho[i]);
-    }
-    let mut l1p = [0.0; LANES];
-    for i in 0..LANES {
-        l1p[i] = ln(1.0 + rho[i]);
-    }
-    for i in 0..LANES {
-        out.s[i] = se_value(m[i], e, l1p[i]);
-    }
-    if !derivs {
-        return;
-    }
-    let dn_at_zero = dn_at_zero(k);
-    for i in 0..LANES {
-        let swap = q[i] > p[i];
-        let se = se_derivatives(swap, m[i], n[i], ln_rho[i], rho[i], l1p[i], out.s[i], dn_at_zero);
-        out.dp[i] = se.dp;
-        out.dq[i] = se.dq;
-        out.de[i] = se.de;
-    }
 }
 
 /// Sets the shape part of `grad` (ε1, ε2, a, b, c) to `f` times ∂g/∂θ, from
@@ -370,9 +220,9 @@ impl Sq {
             }
         }
         let mut h = SeBlock::new();
-        se_block(&u[0], &u[1], self.eps[1], derivs, &mut h);
+        se_block(&u[0], &u[1], self.eps[1], derivs, fit_dn0(self.eps[1]), &mut h);
         let mut g = SeBlock::new();
-        se_block(&h.s, &u[2], self.eps[0], derivs, &mut g);
+        se_block(&h.s, &u[2], self.eps[0], derivs, fit_dn0(self.eps[0]), &mut g);
         (h, g)
     }
 
@@ -621,7 +471,7 @@ mod tests {
             }
             for derivs in [false, true] {
                 let mut out = SeBlock::new();
-                se_block(&p, &q, e, derivs, &mut out);
+                se_block(&p, &q, e, derivs, fit_dn0(e), &mut out);
                 for i in 0..LANES {
                     let (b, s) = if derivs {
                         (out.get(i), superellipse::<true>(p[i], q[i], e))

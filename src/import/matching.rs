@@ -44,10 +44,12 @@
 
 use crate::error::Result;
 use crate::fit::sq::{matmul, rodrigues};
+use crate::model::kernel::LANES;
 use crate::model::{
     euler_from_matrix, rotation_matrix, sign, Combine, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH,
     CLASS_LOW, EPS_MIN,
 };
+use crate::model::{GaugeLevel, ProfileLevel};
 use crate::sdf::Tsdf;
 use rayon::prelude::*;
 
@@ -245,6 +247,8 @@ impl State {
 
     /// Signed distance at a grid-frame point: radial (spec §5.6), or with
     /// `first_order` (g − 1)/|∇ₓg| (falling back to radial where ∇g vanishes).
+    /// (The one-point reference of [`State::distance_block`], for tests.)
+    #[cfg(test)]
     pub(super) fn distance(&self, gauge: &Gauge, p: [f64; 3], first_order: bool) -> f64 {
         self.distance_at::<false>(gauge, p, first_order).0
     }
@@ -256,7 +260,16 @@ impl State {
     /// (g − 1)·∂(1/|∇ₓg|)/∂θ vanishes on the surface, and the solver accepts
     /// steps on the true cost, so it changes the path, not the minimum (the
     /// fit's first-order residual does the same, `fit::sq`).
+    #[cfg(test)]
     fn distance_at<const GRAD: bool>(&self, gauge: &Gauge, p: [f64; 3], first_order: bool) -> (f64, DGrad) {
+        let (q, u) = self.local(p);
+        let (profile, level) = gauge.levels(u);
+        self.distance_from::<GRAD>(gauge, q, u, profile, level, first_order)
+    }
+
+    /// The local point q = Rᵀ(p − t) and its normalized coordinates u = q/s.
+    #[inline]
+    fn local(&self, p: [f64; 3]) -> ([f64; 3], [f64; 3]) {
         let d = [p[0] - self.t[0], p[1] - self.t[1], p[2] - self.t[2]];
         let r = &self.r;
         let q = [
@@ -265,20 +278,72 @@ impl State {
             r[0][2] * d[0] + r[1][2] * d[1] + r[2][2] * d[2],
         ];
         let s = self.size;
-        let u = [q[0] / s[0], q[1] / s[1], q[2] / s[2]];
+        (q, [q[0] / s[0], q[1] / s[1], q[2] / s[2]])
+    }
+
+    /// [`State::distance_at`] over a block of at most [`LANES`] points, the
+    /// gauge's levels evaluated as one vector block; lane i gives
+    /// `distance_at(points[i])` bit for bit.
+    fn distance_block<const GRAD: bool>(
+        &self,
+        gauge: &Gauge,
+        points: &[[f64; 3]],
+        first_order: bool,
+        out: &mut [(f64, DGrad)],
+    ) {
+        let mut q = [[0.0; 3]; LANES];
+        let mut u = [[0.0; 3]; LANES];
+        for (i, p) in points.iter().enumerate() {
+            (q[i], u[i]) = self.local(*p);
+        }
+        let levels = gauge.levels_block(&u[..points.len()]);
+        for (i, o) in out[..points.len()].iter_mut().enumerate() {
+            *o = self.distance_from::<GRAD>(gauge, q[i], u[i], levels.profile_level(i), levels.level(i), first_order);
+        }
+    }
+
+    /// Calls `f(i, d)` with the distance at every point, in order, evaluated
+    /// block by block ([`State::distance_block`]).
+    fn for_distances(&self, gauge: &Gauge, points: &[[f64; 3]], first_order: bool, mut f: impl FnMut(usize, f64)) {
+        let mut out = [(0.0, DGrad::default()); LANES];
+        for (bi, block) in points.chunks(LANES).enumerate() {
+            self.distance_block::<false>(gauge, block, first_order, &mut out);
+            for (j, (d, _)) in out[..block.len()].iter().enumerate() {
+                f(bi * LANES + j, *d);
+            }
+        }
+    }
+
+    /// The distances at `points` into `out` (as long), block by block.
+    pub(super) fn distances(&self, gauge: &Gauge, points: &[[f64; 3]], first_order: bool, out: &mut [f64]) {
+        self.for_distances(gauge, points, first_order, |i, d| out[i] = d);
+    }
+
+    /// The distance and its derivatives from the local point `q`, its
+    /// normalized `u` and the gauge's two levels there (`profile` =
+    /// (h, ∂h/∂(u, v), ∂h/∂ε2), `level` = [`Gauge::eval_gradient_eps`]).
+    #[inline]
+    fn distance_from<const GRAD: bool>(
+        &self,
+        gauge: &Gauge,
+        q: [f64; 3],
+        u: [f64; 3],
+        profile: ProfileLevel,
+        level: GaugeLevel,
+        first_order: bool,
+    ) -> (f64, DGrad) {
+        let s = self.size;
         let mut grad = DGrad {
             local: q,
             ..DGrad::default()
         };
         if first_order && gauge.meridian == Combine::Max {
-            if let Some(d) = self.extrusion_distance::<GRAD>(gauge.profile, q, &mut grad) {
+            if let Some(d) = self.extrusion_distance::<GRAD>(gauge.profile, q, profile, &mut grad) {
                 return (d, grad);
             }
         }
-        // g, ∂g/∂u and ∂g/∂ε: the first-order distance needs them, and the
-        // radial one too when its derivatives are wanted.
-        let levels = (first_order || GRAD).then(|| gauge.eval_gradient_eps(u));
-        if let (true, Some((g, gu, ge))) = (first_order, levels) {
+        let (g, gu, ge) = level;
+        if first_order {
             let gx = [gu[0] / s[0], gu[1] / s[1], gu[2] / s[2]];
             let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
             if norm.is_finite() && norm > 0.0 && g.is_finite() {
@@ -289,22 +354,16 @@ impl State {
             }
         }
         let norm = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
-        let g = match levels {
-            Some((g, gu, ge)) if GRAD => {
-                if g > 0.0 && norm > 0.0 {
-                    // d = |q|(1 − 1/g): ∂d/∂g = |q|/g², plus the |q| term in q.
-                    grad.set_gauge(norm / (g * g), gu, u, ge, s);
-                    for (gq, qk) in grad.q.iter_mut().zip(q) {
-                        *gq += qk / norm * (1.0 - 1.0 / g);
-                    }
-                }
-                g
-            }
-            _ => gauge.eval(u),
-        };
         if g <= 0.0 || norm == 0.0 {
-            // grad is still all zero here: set_gauge ran only for g > 0, |q| > 0.
+            // grad is still all zero here: set_gauge runs only for g > 0, |q| > 0.
             return (-s[0].min(s[1]).min(s[2]), grad);
+        }
+        if GRAD {
+            // d = |q|(1 − 1/g): ∂d/∂g = |q|/g², plus the |q| term in q.
+            grad.set_gauge(norm / (g * g), gu, u, ge, s);
+            for (gq, qk) in grad.q.iter_mut().zip(q) {
+                *gq += qk / norm * (1.0 - 1.0 / g);
+            }
         }
         (norm * (1.0 - 1.0 / g), grad)
     }
@@ -322,7 +381,13 @@ impl State {
     /// face but is the max-norm distance beyond an edge, shorter than the true
     /// one; around a leg one or two voxels thick most of the band lies beyond
     /// an edge, and the refit shrinks the leg to make up for it.
-    fn extrusion_distance<const GRAD: bool>(&self, profile: Combine, q: [f64; 3], grad: &mut DGrad) -> Option<f64> {
+    fn extrusion_distance<const GRAD: bool>(
+        &self,
+        profile: Combine,
+        q: [f64; 3],
+        level: ProfileLevel,
+        grad: &mut DGrad,
+    ) -> Option<f64> {
         let [a, b, c] = self.size;
         let dz = q[2].abs() - c;
         // ∂d₂ as (∂/∂q₀, ∂/∂q₁, ∂/∂ln a, ∂/∂ln b, ∂/∂ε2).
@@ -356,7 +421,7 @@ impl State {
             }
             Combine::Super(_) => {
                 let (u, v) = (q[0] / a, q[1] / b);
-                let (h, [hu, hv], he) = profile.eval_gradient_eps(u, v);
+                let (h, [hu, hv], he) = level;
                 let norm = (hu / a).hypot(hv / b);
                 if !(norm.is_finite() && norm > 0.0 && h.is_finite()) {
                     return None;
@@ -414,53 +479,43 @@ impl State {
     }
 
     fn cost(&self, data: &Data) -> f64 {
-        let gauge = self.gauge();
-        (0..data.points.len())
-            .map(|i| {
-                let r = self.residual(&gauge, data, i);
-                r * r
-            })
-            .sum()
+        let mut sum = 0.0;
+        self.for_residuals(data, |_, r| sum += r * r);
+        sum
     }
 
     fn residuals(&self, data: &Data, out: &mut [f64]) {
-        let gauge = self.gauge();
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = self.residual(&gauge, data, i);
-        }
+        self.for_residuals(data, |i, r| out[i] = r);
     }
 
     /// The IoU of the inside of the union (the data's other primitives and
     /// this one) with the TSDF's inside {TSDF < 0}, counted on the samples.
     fn sample_iou(&self, data: &Data) -> f64 {
-        let gauge = self.gauge();
         let (mut inter, mut union) = (0usize, 0usize);
-        for i in 0..data.points.len() {
-            let (a, b) = (self.union_distance(&gauge, data, i) < 0.0, data.sdf[i] < 0.0);
+        self.for_union_distances(data, |i, d| {
+            let (a, b) = (d < 0.0, data.sdf[i] < 0.0);
             inter += (a && b) as usize;
             union += (a || b) as usize;
-        }
+        });
         inter as f64 / union.max(1) as f64
     }
 
-    /// The distance at sample `i`: this primitive's, or with the other
-    /// primitives' in the data the union's, min(d, other).
-    #[inline]
-    fn union_distance(&self, gauge: &Gauge, data: &Data, i: usize) -> f64 {
-        let d = self.distance(gauge, data.points[i], data.first_order);
-        match &data.others {
-            Some(o) => d.min(o[i]),
-            None => d,
-        }
+    /// Calls `f(i, d)` with the distance at every sample: this primitive's,
+    /// or with the other primitives' in the data the union's, min(d, other).
+    fn for_union_distances(&self, data: &Data, mut f: impl FnMut(usize, f64)) {
+        let gauge = self.gauge();
+        self.for_distances(&gauge, &data.points, data.first_order, |i, d| match &data.others {
+            Some(o) => f(i, d.min(o[i])),
+            None => f(i, d),
+        });
     }
 
-    /// √w·(clip(d, ±τ) − TSDF) at sample `i`, d from [`State::union_distance`]
-    /// (the others' distances are clipped already, so clipping after the
-    /// min is the same as before it).
-    #[inline]
-    fn residual(&self, gauge: &Gauge, data: &Data, i: usize) -> f64 {
+    /// Calls `f(i, r)` with √w·(clip(d, ±τ) − TSDF) at every sample, d from
+    /// [`State::for_union_distances`] (the others' distances are clipped
+    /// already, so clipping after the min is the same as before it).
+    fn for_residuals(&self, data: &Data, mut f: impl FnMut(usize, f64)) {
         let t = data.truncation;
-        data.sqrt_w[i] * (self.union_distance(gauge, data, i).clamp(-t, t) - data.sdf[i])
+        self.for_union_distances(data, |i, d| f(i, data.sqrt_w[i] * (d.clamp(-t, t) - data.sdf[i])));
     }
 }
 
@@ -688,18 +743,24 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
         // Analytic rows, in parallel over fixed chunks (each row is independent).
         const ROWS: usize = 256;
         jac.par_chunks_mut(n * ROWS).enumerate().for_each(|(ci, rows)| {
-            for (j, row) in rows.chunks_mut(n).enumerate() {
-                let i = ci * ROWS + j;
-                let (d, g) = st.distance_at::<true>(&gauge, data.points[i], data.first_order);
-                // The clip and the union's min pass no derivative where they bind.
-                let other = data.others.as_ref().map_or(f64::INFINITY, |o| o[i]);
-                let w = data.sqrt_w[i];
-                if w == 0.0 || d > other || d.abs() >= t {
-                    row.fill(0.0);
-                } else {
-                    param.row(&st, &g, row);
-                    for v in row.iter_mut() {
-                        *v *= w;
+            let mut evals = [(0.0, DGrad::default()); LANES];
+            for (bi, block) in rows.chunks_mut(n * LANES).enumerate() {
+                let first = ci * ROWS + bi * LANES;
+                let count = block.len() / n;
+                st.distance_block::<true>(&gauge, &data.points[first..first + count], data.first_order, &mut evals);
+                for (j, row) in block.chunks_mut(n).enumerate() {
+                    let i = first + j;
+                    let (d, g) = &evals[j];
+                    // The clip and the union's min pass no derivative where they bind.
+                    let other = data.others.as_ref().map_or(f64::INFINITY, |o| o[i]);
+                    let w = data.sqrt_w[i];
+                    if w == 0.0 || *d > other || d.abs() >= t {
+                        row.fill(0.0);
+                    } else {
+                        param.row(&st, g, row);
+                        for v in row.iter_mut() {
+                            *v *= w;
+                        }
                     }
                 }
             }
@@ -751,71 +812,89 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
     (param.state(&x), cost)
 }
 
+/// The samples of [`shell`]: positions, TSDF values, `src`'s distances there
+/// and the world box they were drawn from.
+struct Shell {
+    points: Vec<[f64; 3]>,
+    sdf: Vec<f64>,
+    distance: Vec<f64>,
+    region: WorldBox,
+}
+
 /// Grid voxels within the band of `src`'s surface, evenly thinned to at
-/// most `max_samples` in index order: positions, TSDF values and the world
-/// box they were drawn from.
-fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> (Vec<[f64; 3]>, Vec<f64>, WorldBox) {
+/// most `max_samples` in index order.
+fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
     let band = opts.band * grid.truncation();
     let gauge = src.gauge();
     // World AABB of the source's oriented box, dilated by the band.
     let (lo, hi) = src.dilated_box(band);
     let [bx, by, bz] = grid.index_box(lo, hi);
     // Slabs in parallel, concatenated in index order.
-    let slabs: Vec<Vec<([f64; 3], f64)>> = (bx.0..=bx.1)
+    let slabs: Vec<Vec<([f64; 3], f64, f64)>> = (bx.0..=bx.1)
         .into_par_iter()
         .map(|ix| {
             let mut out = Vec::new();
+            let (mut row, mut values) = (Vec::new(), Vec::new());
             for iy in by.0..=by.1 {
+                // One row at a time, its distances as vector blocks.
+                row.clear();
+                values.clear();
                 for iz in bz.0..=bz.1 {
-                    let p = grid.point(ix, iy, iz);
                     let v = grid.get(ix, iy, iz) as f64;
-                    if v.is_finite() && src.distance(&gauge, p, opts.first_order).abs() <= band {
-                        out.push((p, v));
+                    if v.is_finite() {
+                        row.push(grid.point(ix, iy, iz));
+                        values.push(v);
                     }
                 }
+                src.for_distances(&gauge, &row, opts.first_order, |i, d| {
+                    if d.abs() <= band {
+                        out.push((row[i], values[i], d));
+                    }
+                });
             }
             out
         })
         .collect();
-    let (mut points, mut sdf): (Vec<[f64; 3]>, Vec<f64>) = slabs.into_iter().flatten().unzip();
-    if points.len() > opts.max_samples {
+    let mut all: Vec<([f64; 3], f64, f64)> = slabs.concat();
+    if all.len() > opts.max_samples {
         // Deterministic even thinning in index order.
-        let m = points.len();
-        let keep: Vec<usize> = (0..opts.max_samples).map(|i| i * m / opts.max_samples).collect();
-        points = keep.iter().map(|&i| points[i]).collect();
-        sdf = keep.iter().map(|&i| sdf[i]).collect();
+        let m = all.len();
+        all = (0..opts.max_samples).map(|i| all[i * m / opts.max_samples]).collect();
     }
-    (points, sdf, (lo, hi))
+    Shell {
+        points: all.iter().map(|v| v.0).collect(),
+        sdf: all.iter().map(|v| v.1).collect(),
+        distance: all.iter().map(|v| v.2).collect(),
+        region: (lo, hi),
+    }
 }
 
 /// Gathers the residual voxels around a source superquadric (grid frame).
 fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Data {
     let trunc = grid.truncation();
-    let gauge = src.gauge();
-    let (points, sdf, (lo, hi)) = shell(src, grid, opts);
+    let shell = shell(src, grid, opts);
     let sigma = 0.5 * trunc;
-    let sqrt_w = points
-        .iter()
-        .zip(&sdf)
-        .map(|(p, s)| {
-            if *s >= 0.0 {
+    let sqrt_w = (0..shell.points.len())
+        .map(|i| {
+            let (p, s) = (shell.points[i], shell.sdf[i]);
+            if s >= 0.0 {
                 1.0
-            } else if larger.iter().any(|o| o.contains(*p)) {
+            } else if larger.iter().any(|o| o.contains(p)) {
                 0.0
             } else {
-                let r = src.distance(&gauge, *p, opts.first_order).clamp(-trunc, trunc) - s;
+                let r = shell.distance[i].clamp(-trunc, trunc) - s;
                 (-(r * r) / (4.0 * sigma * sigma)).exp()
             }
         })
         .collect();
     Data {
-        points,
-        sdf,
+        points: shell.points,
+        sdf: shell.sdf,
         sqrt_w,
         truncation: trunc,
         first_order: opts.first_order,
         others: None,
-        region: (lo, hi),
+        region: shell.region,
     }
 }
 
@@ -850,20 +929,40 @@ pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Re
     order.sort_by(|&a, &b| volumes[b].total_cmp(&volumes[a]).then(a.cmp(&b)));
     for i in order {
         let src = states[i];
-        let (points, sdf, region) = shell(&src, grid, opts);
+        let Shell {
+            points, sdf, region, ..
+        } = shell(&src, grid, opts);
         if points.is_empty() {
             continue;
         }
-        let others = points
-            .par_iter()
-            .map(|p| {
-                (0..states.len())
-                    .filter(|&j| j != i && (0..3).all(|k| p[k] >= boxes[j].0[k] && p[k] <= boxes[j].1[k]))
-                    .map(|j| states[j].distance(&gauges[j], *p, opts.first_order))
-                    .fold(trunc, f64::min)
-                    .max(-trunc)
-            })
-            .collect();
+        // The others' union distance, clipped to ±τ: per chunk of samples,
+        // each other primitive evaluates the samples inside its box as blocks.
+        let mut others = vec![0.0; points.len()];
+        points
+            .par_chunks(LANES * 8)
+            .zip(others.par_chunks_mut(LANES * 8))
+            .for_each(|(pts, out)| {
+                out.fill(trunc);
+                let mut idx = Vec::with_capacity(pts.len());
+                let mut sel = Vec::with_capacity(pts.len());
+                for j in (0..states.len()).filter(|&j| j != i) {
+                    idx.clear();
+                    sel.clear();
+                    for (k, p) in pts.iter().enumerate() {
+                        if (0..3).all(|a| p[a] >= boxes[j].0[a] && p[a] <= boxes[j].1[a]) {
+                            idx.push(k);
+                            sel.push(*p);
+                        }
+                    }
+                    states[j].for_distances(&gauges[j], &sel, opts.first_order, |m, d| {
+                        let o = &mut out[idx[m]];
+                        *o = o.min(d);
+                    });
+                }
+                for o in out.iter_mut() {
+                    *o = o.max(-trunc);
+                }
+            });
         let data = Data {
             sqrt_w: vec![1.0; points.len()],
             points,
@@ -952,6 +1051,71 @@ mod tests {
     use super::*;
     use crate::import::prune::tests::{boxes_tsdf, cuboid};
 
+    /// A random state of `kind` with exponents inside its classes.
+    fn random_state(kind: PrimType, next: &mut impl FnMut() -> f64) -> State {
+        let (c1, c2) = kind.classes().unwrap_or((ExponentClass::Mid, ExponentClass::Mid));
+        let pick = |c: ExponentClass, x: f64| match c {
+            ExponentClass::Low => 0.3,
+            ExponentClass::Mid => 0.6 + 1.2 * x,
+            ExponentClass::High => 2.3 + 1.5 * x,
+        };
+        State {
+            kind,
+            size: [0.2 + 0.3 * next(), 0.2 + 0.3 * next(), 0.2 + 0.3 * next()],
+            eps: [pick(c1, next()), pick(c2, next())],
+            r: rotation_matrix([3.0 * next() as f32, next() as f32 - 0.5, 2.0 * next() as f32]),
+            t: [next() - 0.5, next() - 0.5, next() - 0.5],
+        }
+    }
+
+    /// A lane of [`State::distance_block`] gives the one-point
+    /// [`State::distance_at`]'s bits, value and derivatives, for every type,
+    /// both distances, points inside, outside, on the axes and at the centre,
+    /// and a partial block.
+    #[test]
+    fn blocks_give_the_one_point_bits() {
+        let mut seed = 5u64;
+        let mut next = || crate::testing::lcg(&mut seed);
+        for kind in PrimType::ALL {
+            for _ in 0..6 {
+                let st = random_state(kind, &mut next);
+                let gauge = st.gauge();
+                let mut points: Vec<[f64; 3]> = (0..LANES + 7)
+                    .map(|_| [next() * 1.4 - 0.7, next() * 1.4 - 0.7, next() * 1.4 - 0.7])
+                    .collect();
+                // The centre and points on the local axes (n = 0 in a level).
+                points[0] = st.t;
+                for (k, p) in points[1..4].iter_mut().enumerate() {
+                    *p = [0, 1, 2].map(|i| st.t[i] + st.r[i][k] * 0.1);
+                }
+                for first_order in [false, true] {
+                    for block in points.chunks(LANES) {
+                        let mut out = [(0.0, DGrad::default()); LANES];
+                        st.distance_block::<true>(&gauge, block, first_order, &mut out);
+                        for (p, (d, g)) in block.iter().zip(&out) {
+                            let (d1, g1) = st.distance_at::<true>(&gauge, *p, first_order);
+                            assert_eq!(d.to_bits(), d1.to_bits(), "{kind:?} {p:?}");
+                            let bits = |g: &DGrad| {
+                                [g.local, g.q, g.log_size]
+                                    .concat()
+                                    .iter()
+                                    .chain(&g.eps)
+                                    .map(|v| v.to_bits())
+                                    .collect::<Vec<_>>()
+                            };
+                            assert_eq!(bits(g), bits(&g1), "{kind:?} {p:?}");
+                        }
+                        let mut d = vec![0.0; block.len()];
+                        st.distances(&gauge, block, first_order, &mut d);
+                        for (p, d) in block.iter().zip(&d) {
+                            assert_eq!(d.to_bits(), st.distance(&gauge, *p, first_order).to_bits());
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// The analytic Jacobian rows of the refit agree with central differences
     /// of the distance through [`Param::state`]: everywhere for the radial
     /// distance (its derivatives are exact), and on the surface for the
@@ -962,20 +1126,8 @@ mod tests {
         let mut seed = 17u64;
         let mut next = || crate::testing::lcg(&mut seed);
         for kind in PrimType::ALL {
-            let (c1, c2) = kind.classes().unwrap_or((ExponentClass::Mid, ExponentClass::Mid));
-            let pick = |c: ExponentClass, x: f64| match c {
-                ExponentClass::Low => 0.3,
-                ExponentClass::Mid => 0.6 + 1.2 * x,
-                ExponentClass::High => 2.3 + 1.5 * x,
-            };
             for case in 0..40 {
-                let base = State {
-                    kind,
-                    size: [0.2 + 0.3 * next(), 0.2 + 0.3 * next(), 0.2 + 0.3 * next()],
-                    eps: [pick(c1, next()), pick(c2, next())],
-                    r: rotation_matrix([3.0 * next() as f32, next() as f32 - 0.5, 2.0 * next() as f32]),
-                    t: [next() - 0.5, next() - 0.5, next() - 0.5],
-                };
+                let base = random_state(kind, &mut next);
                 let gauge = base.gauge();
                 let param = Param {
                     base,

@@ -54,9 +54,7 @@ impl Signed for MatchedDistance {
         self.state.dilated_box(margin)
     }
     fn distances(&self, points: &[[f64; 3]], out: &mut [f64]) {
-        for (p, o) in points.iter().zip(out) {
-            *o = self.state.distance(&self.gauge, *p, self.first_order);
-        }
+        self.state.distances(&self.gauge, points, self.first_order, out);
     }
 }
 

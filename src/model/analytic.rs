@@ -5,6 +5,7 @@
 //! Everything here is f64 and exact up to rounding, so tests can compare a
 //! tessellation or a Monte Carlo estimate against it.
 
+use super::kernel::{se_block, superellipse, SeBlock, LANES};
 use super::primitive::Primitive;
 use super::shape::{Combine, Gauge};
 
@@ -94,40 +95,85 @@ impl Combine {
 
     /// [`Combine::eval_gradient`] with ∂f/∂ε as well (0 for the exact max).
     ///
-    /// How: with m = max, n = min of |x|, |y|, r = n/m, ρ = r^(2/ε) and
-    /// L = ln(1 + ρ): f = m·e^(εL/2), ∂f/∂m = (m/f)^(2/ε−1) = e^((ε/2−1)L),
-    /// ∂f/∂n = ∂f/∂m · ρ/r, and ∂f/∂ε = (f/2)·(L − β ln ρ) with
-    /// β = ρ/(1 + ρ) (the entropy form, finite as ρ → 0); two logarithms and
-    /// three exponentials where the separate calls take eight powers.
+    /// How: the superellipse kernel (`model::kernel`, branch-free ln and exp
+    /// of our own): with m = max, n = min of |x|, |y|, ρ = (n/m)^(2/ε) and
+    /// L = ln(1 + ρ): f = m·e^(εL/2), ∂f/∂m = f/(m(1 + ρ)), ∂f/∂n = ρf/(n(1 + ρ))
+    /// and ∂f/∂ε from the entropy form, finite as ρ → 0; two logarithms and two
+    /// exponentials where the separate calls take eight powers. On an axis
+    /// (n = 0) ∂f/∂n is 0, the symmetric subgradient where ε ≥ 2 makes a
+    /// corner or a cusp. The crate's block form (`Gauge::levels_block`) gives
+    /// the same bits for a block of points.
     #[inline]
     pub fn eval_gradient_eps(self, x: f64, y: f64) -> (f64, [f64; 2], f64) {
-        let Combine::Super(eps) = self else {
-            return (self.eval(x, y), self.gradient(x, y), 0.0);
-        };
-        let (ax, ay) = (x.abs(), y.abs());
-        let swap = ay > ax;
-        let (m, n) = if swap { (ay, ax) } else { (ax, ay) };
-        if m == 0.0 {
-            return (0.0, [0.0, 0.0], 0.0);
+        match self {
+            Combine::Max => {
+                let (f, [dx, dy]) = max_level(x.abs(), y.abs());
+                (f, [sign(x) * dx, sign(y) * dy], 0.0)
+            }
+            Combine::Super(eps) => {
+                let se = superellipse::<true>(x.abs(), y.abs(), eps, 0.0);
+                (se.s, [sign(x) * se.dp, sign(y) * se.dq], se.de)
+            }
         }
-        let (f, dm, dn, de) = if n == 0.0 {
-            (m, 1.0, 0.0, 0.0)
-        } else {
-            let r = n / m;
-            let ln_rho = 2.0 / eps * r.ln();
-            let rho = ln_rho.exp();
-            let l = (1.0 + rho).ln();
-            let dm = ((0.5 * eps - 1.0) * l).exp();
-            let f = m * (0.5 * eps * l).exp();
-            let beta = rho / (1.0 + rho);
-            (f, dm, dm * rho / r, 0.5 * f * (l - beta * ln_rho))
-        };
-        let (gx, gy) = if swap { (dn, dm) } else { (dm, dn) };
-        (f, [sign(x) * gx, sign(y) * gy], de)
     }
     /// ρ(ω) = 1 / combine(cos ω, sin ω): the polar radius of the unit curve.
     pub fn polar_radius(self, omega: f64) -> f64 {
         1.0 / self.eval(omega.cos(), omega.sin())
+    }
+}
+
+/// max(p, q) for p, q ≥ 0 and its gradient: the unit vector of the larger
+/// (ties pick p, a subgradient).
+#[inline(always)]
+fn max_level(p: f64, q: f64) -> (f64, [f64; 2]) {
+    if p >= q {
+        (p, [1.0, 0.0])
+    } else {
+        (q, [0.0, 1.0])
+    }
+}
+
+/// One combination over a block of non-negative arguments.
+fn combine_block(c: Combine, p: &[f64; LANES], q: &[f64; LANES], out: &mut SeBlock) {
+    match c {
+        Combine::Max => {
+            for i in 0..LANES {
+                let (f, [dp, dq]) = max_level(p[i], q[i]);
+                (out.s[i], out.dp[i], out.dq[i], out.de[i]) = (f, dp, dq, 0.0);
+            }
+        }
+        Combine::Super(e) => se_block(p, q, e, true, 0.0, out),
+    }
+}
+
+/// The profile's level at a point: (h, [∂h/∂u, ∂h/∂v], ∂h/∂ε2).
+pub(crate) type ProfileLevel = (f64, [f64; 2], f64);
+/// The gauge's level at a point: (g, ∇ᵤg, [∂g/∂ε1, ∂g/∂ε2]).
+pub(crate) type GaugeLevel = (f64, [f64; 3], [f64; 2]);
+
+/// The two gauge levels over a block ([`Gauge::levels_block`]).
+pub(crate) struct LevelsBlock {
+    h: SeBlock,
+    g: SeBlock,
+    /// sign(u), sign(v), sign(w) per lane.
+    signs: [[f64; LANES]; 3],
+}
+
+impl LevelsBlock {
+    /// (h, [∂h/∂u, ∂h/∂v], ∂h/∂ε2) of lane `i`, as
+    /// [`Combine::eval_gradient_eps`] of the profile.
+    #[inline]
+    pub fn profile_level(&self, i: usize) -> ProfileLevel {
+        let h = self.h.get(i);
+        (h.s, [self.signs[0][i] * h.dp, self.signs[1][i] * h.dq], h.de)
+    }
+    /// [`Gauge::eval_gradient_eps`] of lane `i`.
+    #[inline]
+    pub fn level(&self, i: usize) -> GaugeLevel {
+        let (h, [hu, hv], he) = self.profile_level(i);
+        let g = self.g.get(i);
+        let (gh, gw) = (sign(h) * g.dp, self.signs[2][i] * g.dq);
+        (g.s, [gh * hu, gh * hv, gw], [g.de, gh * he])
     }
 }
 
@@ -163,9 +209,37 @@ impl Gauge {
     /// ([`Combine::eval_gradient_eps`] for both levels; 0 for an exact max).
     #[inline]
     pub fn eval_gradient_eps(&self, u: [f64; 3]) -> (f64, [f64; 3], [f64; 2]) {
-        let (h, [hu, hv], he) = self.profile.eval_gradient_eps(u[0], u[1]);
+        self.levels(u).1
+    }
+    /// The profile's level (h, [∂h/∂u, ∂h/∂v], ∂h/∂ε2) and
+    /// [`Gauge::eval_gradient_eps`] at once.
+    #[inline]
+    pub(crate) fn levels(&self, u: [f64; 3]) -> (ProfileLevel, GaugeLevel) {
+        let profile = self.profile.eval_gradient_eps(u[0], u[1]);
+        let (h, [hu, hv], he) = profile;
         let (g, [gh, gw], ge) = self.meridian.eval_gradient_eps(h, u[2]);
-        (g, [gh * hu, gh * hv, gw], [ge, gh * he])
+        (profile, (g, [gh * hu, gh * hv, gw], [ge, gh * he]))
+    }
+    /// Both levels of the gauge with their derivatives over a block of at
+    /// most [`LANES`] normalized points `u`: lane i holds, with signs,
+    /// `profile_level(i)` = (h, [∂h/∂u, ∂h/∂v], ∂h/∂ε2) and `level(i)` =
+    /// [`Gauge::eval_gradient_eps`] at `u[i]`, bit for bit.
+    pub(crate) fn levels_block(&self, u: &[[f64; 3]]) -> LevelsBlock {
+        debug_assert!(u.len() <= LANES);
+        // Unused lanes hold the unit point; they are never read.
+        let mut abs = [[1.0; LANES]; 3];
+        let mut signs = [[0.0; LANES]; 3];
+        for (i, p) in u.iter().enumerate() {
+            for k in 0..3 {
+                abs[k][i] = p[k].abs();
+                signs[k][i] = sign(p[k]);
+            }
+        }
+        let mut h = SeBlock::new();
+        combine_block(self.profile, &abs[0], &abs[1], &mut h);
+        let mut g = SeBlock::new();
+        combine_block(self.meridian, &h.s, &abs[2], &mut g);
+        LevelsBlock { h, g, signs }
     }
     /// ρ(ω) = 1 / h(cos ω, sin ω), the polar radius of the x-y profile (spec §5.5).
     pub fn profile_radius(&self, omega: f64) -> f64 {

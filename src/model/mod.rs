@@ -6,13 +6,14 @@
 mod analytic;
 mod document;
 pub(crate) mod fastmath;
+pub(crate) mod kernel;
 mod mesh;
 mod pose;
 mod primitive;
 mod shape;
 
-pub(crate) use analytic::sign;
 pub use analytic::{beta, meridian_integral, superellipse_area};
+pub(crate) use analytic::{sign, GaugeLevel, ProfileLevel};
 pub use document::*;
 pub use mesh::TriMesh;
 pub use pose::{euler_from_matrix, rotation_matrix, Pose};
