@@ -26,8 +26,11 @@ pub struct ImportOptions {
     pub max_primitives: Option<usize>,
     /// After matching, drop primitives of which less than this share of
     /// their own volume is covered by no other ([`prune_redundant`]); 0 turns
-    /// it off. Default: 0.05 (at 0.08 spot lost a real part, CD-L2 0.060 →
-    /// 0.129 ×10⁻³; duplicates and edge slivers are below 0.05). Two
+    /// it off. Default: 0.02. On the 13 DESIGN §8 meshes 0.05 dropped real
+    /// parts once the evidence prune follows (mean matched CD-L2 0.045 against
+    /// 0.039 at 0.02, IoU 0.942 against 0.950; spot 0.038 against 0.022), and 0
+    /// kept copies that the evidence prune does not remove (median `.prim`
+    /// 1118 bytes against 946; openscad_example001 176 primitives against 116). Two
     /// superquadrics of one part, or a box and the slivers the marching loop
     /// fitted along its edges, become one cuboid covering all of them once
     /// refitted: the copies go. (A rule on the voxel IoU of the union, as the
@@ -84,7 +87,7 @@ impl ImportOptions {
         matching: MatchOptions::DEFAULT,
         raw: false,
         max_primitives: None,
-        prune_after_match: 0.05,
+        prune_after_match: 0.02,
         prune_by_evidence: Some(0.0),
         refine_union: true,
         prune_in_fit: false,

@@ -1,5 +1,6 @@
-//! Branch-free `ln` and `exp` for f64, for the fit's and the matching's inner
-//! loops, where libm's calls took about 60 % of an import.
+//! Branch-free `ln`, `exp` and `atan2` for f64, for the fit's and the
+//! matching's inner loops, where libm's calls took about 60 % of an import,
+//! and the TSDF's solid angles.
 //!
 //! How: both are written with plain IEEE additions, multiplications, one
 //! division (ln) and bit moves, and with selects instead of branches, so that
@@ -17,7 +18,14 @@
 //!   error < 3·10⁻¹⁷ relative) in fdlibm's arrangement around f = m − 1;
 //!   subnormal x is scaled by 2⁵⁴ first.
 //!
-//! Both are within 2 ulp of the correctly rounded value over their whole
+//! - `atan2`: t = min(|x|, |y|)/max(|x|, |y|) ∈ [0, 1]; above tan(π/12),
+//!   atan t = π/6 + atan((√3·t − 1)/(t + √3)), which brings the argument into
+//!   [0, tan(π/12)]; there the odd Taylor series to t²⁹ (truncation error
+//!   < 10⁻¹⁸); then the octant and the quadrant by reflections. Absolute
+//!   error below 10⁻¹⁵ (tested): for summing solid angles, not for ulp-exact
+//!   angles.
+//!
+//! `ln` and `exp` are within 2 ulp of the correctly rounded value over their whole
 //! domain (tests below compare with the standard library's over 10⁶
 //! arguments), and handle ±0, ±∞ and NaN as the standard library does, except
 //! that `exp` flushes results below 2⁻¹⁰⁷⁴ to zero.
@@ -149,6 +157,57 @@ pub(crate) fn ln(x: f64) -> f64 {
     }
 }
 
+/// (−1)^k/(2k + 1), k = 0…14: the series of atan(t)/t in t².
+const ATAN: [f64; 15] = [
+    1.0,
+    -1.0 / 3.0,
+    1.0 / 5.0,
+    -1.0 / 7.0,
+    1.0 / 9.0,
+    -1.0 / 11.0,
+    1.0 / 13.0,
+    -1.0 / 15.0,
+    1.0 / 17.0,
+    -1.0 / 19.0,
+    1.0 / 21.0,
+    -1.0 / 23.0,
+    1.0 / 25.0,
+    -1.0 / 27.0,
+    1.0 / 29.0,
+];
+
+/// The angle of (x, y) in (−π, π], as `f64::atan2` (signed zeros and
+/// infinities included), to within 10⁻¹⁵ absolute.
+#[inline(always)]
+pub(crate) fn atan2(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_6, PI};
+    const SQRT3: f64 = 1.732_050_807_568_877_2;
+    const TAN_PI_12: f64 = 0.267_949_192_431_122_7;
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay > ax;
+    let (n, m) = if swap { (ax, ay) } else { (ay, ax) };
+    let t = n / m;
+    // 0/0 (both zero) reads 0; ∞/∞ reads 1 (the diagonal).
+    let t = if m == 0.0 {
+        0.0
+    } else if n.is_infinite() {
+        1.0
+    } else {
+        t
+    };
+    let reduce = t > TAN_PI_12;
+    let r = if reduce { (t * SQRT3 - 1.0) / (t + SQRT3) } else { t };
+    let a = r * estrin(&ATAN, r * r) + if reduce { FRAC_PI_6 } else { 0.0 };
+    let a = if swap { FRAC_PI_2 - a } else { a };
+    let a = if x.is_sign_negative() { PI - a } else { a };
+    let a = if y.is_sign_negative() { -a } else { a };
+    if x.is_nan() || y.is_nan() {
+        f64::NAN
+    } else {
+        a
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -201,6 +260,54 @@ mod tests {
         }
         println!("worst {worst} ulp");
         assert!(worst <= 2, "worst {worst} ulp");
+    }
+
+    #[test]
+    fn atan2_is_within_1e_15_of_std() {
+        let mut state = 3;
+        let mut worst = 0.0f64;
+        for i in 0..1_000_000 {
+            let mut v = || match i % 3 {
+                0 => 2.0 * lcg(&mut state) - 1.0,
+                1 => (lcg(&mut state) - 0.5) * 1e-6,
+                _ => (lcg(&mut state) - 0.5) * 2f64.powi((200.0 * lcg(&mut state)) as i32 - 100),
+            };
+            let (y, x) = (v(), v());
+            worst = worst.max((atan2(y, x) - y.atan2(x)).abs());
+            // Small angles stay accurate relative to their size.
+            let (y, x) = (1e-9 * y, x.abs() + 1.0);
+            assert!(
+                (atan2(y, x) - y.atan2(x)).abs() <= 4.0 * f64::EPSILON * y.atan2(x).abs(),
+                "{y} {x}"
+            );
+        }
+        println!("worst {worst:e}");
+        assert!(worst < 1e-15, "worst {worst:e}");
+        let inf = f64::INFINITY;
+        for (y, x) in [
+            (0.0, 0.0),
+            (0.0, -0.0),
+            (-0.0, 0.0),
+            (-0.0, -0.0),
+            (1.0, 0.0),
+            (-1.0, -0.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (inf, 1.0),
+            (1.0, -inf),
+            (inf, inf),
+            (-inf, -inf),
+            (1.0, 1.0),
+            (-1.0, 1.0),
+        ] {
+            assert!((atan2(y, x) - y.atan2(x)).abs() < 1e-15, "atan2({y}, {x})");
+            assert_eq!(
+                atan2(y, x).is_sign_negative(),
+                y.atan2(x).is_sign_negative(),
+                "atan2({y}, {x})"
+            );
+        }
+        assert!(atan2(f64::NAN, 1.0).is_nan() && atan2(1.0, f64::NAN).is_nan());
     }
 
     #[test]

@@ -23,6 +23,8 @@ use rayon::prelude::*;
 
 use super::bvh::{cross, dot, sub, Bvh};
 use crate::error::{Error, Result};
+use crate::model::fastmath::atan2;
+use crate::model::kernel::LANES;
 use crate::model::TriMesh;
 
 const INV_4PI: f64 = 1.0 / (4.0 * std::f64::consts::PI);
@@ -102,13 +104,21 @@ impl WindingNumber {
     }
 
     /// The winding number at `p` (same units as the mesh).
+    ///
+    /// The far-field terms are summed during the descent; the triangles of
+    /// the nodes summed exactly are listed and their solid angles evaluated
+    /// afterwards in blocks of 32, vectorized: on a
+    /// low-poly mesh, whose large triangles are near most voxels, those are
+    /// nearly all of the work.
     pub fn winding(&self, p: [f64; 3]) -> f64 {
         if self.bvh.nodes.is_empty() {
             return 0.0;
         }
-        let mut sum = 0.0;
+        let mut far = 0.0;
         let mut stack: [u32; 128] = [0; 128];
         let mut top = 1usize;
+        let mut block = TriBlock::new(p);
+        let mut exact = 0.0;
         while top > 0 {
             top -= 1;
             let i = stack[top] as usize;
@@ -116,35 +126,27 @@ impl WindingNumber {
             let r = sub(m.centre, p);
             let d2 = dot(r, r);
             if d2 > m.accept2 {
-                sum += far_field(m, r, d2);
+                far += far_field(m, r, d2);
                 continue;
             }
             let node = &self.bvh.nodes[i];
             if node.is_leaf() || top + 2 > stack.len() {
                 // The stack bound is never reached by a median-split tree
                 // (depth ≈ log2 n); if it were, exact summation stays correct.
-                sum += self.exact_range(i, p);
+                let (s, e) = node_range(&self.bvh, i);
+                for t in &self.bvh.tris[s..e] {
+                    if block.push(t) {
+                        exact += block.flush();
+                    }
+                }
             } else {
                 stack[top] = node.a;
                 stack[top + 1] = node.b;
                 top += 2;
             }
         }
-        sum * INV_4PI
-    }
-
-    /// Exact sum over every triangle below node `i`.
-    fn exact_range(&self, i: usize, p: [f64; 3]) -> f64 {
-        let node = &self.bvh.nodes[i];
-        if node.is_leaf() {
-            let s = node.a as usize;
-            self.bvh.tris[s..s + node.count as usize]
-                .iter()
-                .map(|t| solid_angle(t, p))
-                .sum()
-        } else {
-            self.exact_range(node.a as usize, p) + self.exact_range(node.b as usize, p)
-        }
+        exact += block.flush();
+        (far + exact) * INV_4PI
     }
 
     /// Winding numbers of many points, in parallel (rayon); the result is the
@@ -166,6 +168,67 @@ pub fn winding_exact(mesh: &TriMesh, p: [f64; 3]) -> f64 {
         .map(|i| solid_angle(&mesh.corners(i), p))
         .sum::<f64>()
         * INV_4PI
+}
+
+/// Triangles waiting for their solid angles at one point, structure of
+/// arrays (the corners relative to the point).
+struct TriBlock {
+    p: [f64; 3],
+    len: usize,
+    c: [[[f64; LANES]; 3]; 3],
+}
+
+impl TriBlock {
+    fn new(p: [f64; 3]) -> TriBlock {
+        TriBlock {
+            p,
+            len: 0,
+            c: [[[0.0; LANES]; 3]; 3],
+        }
+    }
+    /// Adds a triangle; true when the block is full.
+    #[inline]
+    fn push(&mut self, t: &[[f64; 3]; 3]) -> bool {
+        for (v, corner) in t.iter().enumerate() {
+            for (k, x) in corner.iter().enumerate() {
+                self.c[v][k][self.len] = x - self.p[k];
+            }
+        }
+        self.len += 1;
+        self.len == LANES
+    }
+    /// The sum of the waiting triangles' solid angles, in order; empties the block.
+    fn flush(&mut self) -> f64 {
+        let mut angles = [0.0; LANES];
+        solid_angle_block(&self.c, &mut angles);
+        let sum = angles[..self.len].iter().sum();
+        self.len = 0;
+        sum
+    }
+}
+
+/// [`solid_angle`] over a block of triangles given by their corners relative
+/// to the query point (unused lanes are computed and ignored), with the
+/// branch-free `atan2` of `model::fastmath` so the loop vectorizes; compiled
+/// for AVX2 as well as the baseline, without fused multiply-add, so both give
+/// the same bits.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn solid_angle_block(c: &[[[f64; LANES]; 3]; 3], out: &mut [f64; LANES]) {
+    let mut num = [0.0; LANES];
+    let mut den = [0.0; LANES];
+    for i in 0..LANES {
+        let a = [c[0][0][i], c[0][1][i], c[0][2][i]];
+        let b = [c[1][0][i], c[1][1][i], c[1][2][i]];
+        let cc = [c[2][0][i], c[2][1][i], c[2][2][i]];
+        let la = dot(a, a).sqrt();
+        let lb = dot(b, b).sqrt();
+        let lc = dot(cc, cc).sqrt();
+        num[i] = dot(a, cross(b, cc));
+        den[i] = la * lb * lc + dot(a, b) * lc + dot(b, cc) * la + dot(cc, a) * lb;
+    }
+    for i in 0..LANES {
+        out[i] = 2.0 * atan2(num[i], den[i]);
+    }
 }
 
 /// Signed solid angle of triangle `t` seen from `p` (Van Oosterom &
