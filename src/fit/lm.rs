@@ -218,10 +218,16 @@ pub(crate) fn solve(start: &Sq, data: &Data, bounds: &Bounds, settings: LmSettin
     }
     let mut lambda = 1e-3;
     let mut current: Option<f64> = None;
-    for _ in 0..settings.iterations {
-        let ne = normal_equations(&sq, data);
+    // The normal equations at `sq`. An accepted trial's are the next
+    // iteration's: a trial is evaluated with its derivatives (the kernel's
+    // transcendental functions are shared by the value and the derivatives),
+    // which saves one pass over the data per accepted step; the last
+    // iteration's trials need only their cost.
+    let mut ne = normal_equations(&sq, data);
+    for iteration in 0..settings.iterations {
         let c0 = ne.cost;
         current = Some(c0);
+        let last = iteration + 1 == settings.iterations;
         // Active set: frozen where a bound is hit and the descent direction
         // (−Jᵀr) points out of the box.
         let mut free = [true; NPARAM];
@@ -250,12 +256,22 @@ pub(crate) fn solve(start: &Sq, data: &Data, bounds: &Bounds, settings: LmSettin
             };
             let mut cand = sq.step(&delta);
             bounds.project(&mut cand);
-            let c1 = cost(&cand, data);
+            let trial = if last {
+                None
+            } else {
+                Some(normal_equations(&cand, data))
+            };
+            // The same bits either way: the cost pass and the normal
+            // equations sum the same residuals in the same order.
+            let c1 = trial.as_ref().map_or_else(|| cost(&cand, data), |t| t.cost);
             if c1.is_finite() && c1 < c0 {
                 sq = cand;
                 current = Some(c1);
                 lambda = (lambda / 3.0).max(1e-9);
                 improved = true;
+                if let Some(t) = trial {
+                    ne = t;
+                }
                 break;
             }
             lambda *= 4.0;
@@ -266,4 +282,45 @@ pub(crate) fn solve(start: &Sq, data: &Data, bounds: &Bounds, settings: LmSettin
     }
     let cost = current.unwrap_or_else(|| cost(&sq, data));
     LmResult { sq, cost }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The solver reuses an accepted trial's normal equations as the next
+    /// iteration's and takes its cost from them: that is the same solve only
+    /// if the normal equations' cost is [`cost`] bit for bit, for both
+    /// residual distances and with the clip binding on some points.
+    #[test]
+    fn normal_equations_cost_is_the_cost_pass() {
+        let mut state = 9u64;
+        let mut next = || crate::testing::lcg(&mut state);
+        for round in 0..20 {
+            let sq = Sq {
+                eps: [0.2 + 1.7 * next(), 0.2 + 1.7 * next()],
+                size: [0.2 + 0.3 * next(), 0.2 + 0.3 * next(), 0.2 + 0.3 * next()],
+                r: super::super::sq::rodrigues([next() - 0.5, next() - 0.5, next() - 0.5]),
+                t: [0.1 * next(), 0.1 * next(), 0.1 * next()],
+            };
+            // More points than one chunk, so the chunk sums are exercised too.
+            let m = CHUNK + 37 * round;
+            let points: Vec<[f64; 3]> = (0..m)
+                .map(|_| [next() - 0.5, next() - 0.5, next() - 0.5].map(|v| 1.4 * v))
+                .collect();
+            let sdf: Vec<f64> = (0..m).map(|_| 0.1 * (next() - 0.5)).collect();
+            let sqrt_w: Vec<f64> = (0..m).map(|i| if i % 11 == 0 { 0.0 } else { next() }).collect();
+            for taubin in [false, true] {
+                let data = Data {
+                    points: &points,
+                    sdf: &sdf,
+                    sqrt_w: &sqrt_w,
+                    truncation: 0.05,
+                    taubin,
+                };
+                let (a, b) = (normal_equations(&sq, &data).cost, cost(&sq, &data));
+                assert_eq!(a.to_bits(), b.to_bits(), "round {round} taubin {taubin}: {a} vs {b}");
+            }
+        }
+    }
 }
