@@ -727,44 +727,21 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
     let m = data.points.len();
     let mut x = param.initial();
     param.project(&mut x);
-    let mut cost = param.state(&x).cost(data);
+    // Residuals and Jacobian rows come from one pass at a state, and an
+    // accepted trial's are the next iteration's: the trial is evaluated
+    // with its derivatives (the gauge's block computes them anyway), which
+    // saves the residual and row passes of every accepted step.
+    let (mut r0, mut jac) = (vec![0.0; m], vec![0.0; m * n]);
+    let (mut r1, mut jac1) = (vec![0.0; m], vec![0.0; m * n]);
+    let mut st = param.state(&x);
+    let mut cost = residuals_and_rows(&st, &param, data, &mut r0, Some(&mut jac));
     let mut lambda = 1e-3;
-    let mut r0 = vec![0.0; m];
-    let mut jac = vec![0.0; m * n];
-    let t = data.truncation;
-    for _ in 0..iterations {
+    for iteration in 0..iterations {
         // Re-base on the current state, so the rotation increment is 0 where
-        // the Jacobian is taken and ∂d/∂ω = ∇_q d × q holds exactly.
-        param.base = param.state(&x);
+        // the Jacobian is taken and ∂d/∂ω = ∇_q d × q holds exactly (the
+        // rows at `st` were taken so).
+        param.base = st;
         x = param.initial();
-        let st = param.base;
-        st.residuals(data, &mut r0);
-        let gauge = st.gauge();
-        // Analytic rows, in parallel over fixed chunks (each row is independent).
-        const ROWS: usize = 256;
-        jac.par_chunks_mut(n * ROWS).enumerate().for_each(|(ci, rows)| {
-            let mut evals = [(0.0, DGrad::default()); LANES];
-            for (bi, block) in rows.chunks_mut(n * LANES).enumerate() {
-                let first = ci * ROWS + bi * LANES;
-                let count = block.len() / n;
-                st.distance_block::<true>(&gauge, &data.points[first..first + count], data.first_order, &mut evals);
-                for (j, row) in block.chunks_mut(n).enumerate() {
-                    let i = first + j;
-                    let (d, g) = &evals[j];
-                    // The clip and the union's min pass no derivative where they bind.
-                    let other = data.others.as_ref().map_or(f64::INFINITY, |o| o[i]);
-                    let w = data.sqrt_w[i];
-                    if w == 0.0 || *d > other || d.abs() >= t {
-                        row.fill(0.0);
-                    } else {
-                        param.row(&st, g, row);
-                        for v in row.iter_mut() {
-                            *v *= w;
-                        }
-                    }
-                }
-            }
-        });
         let mut jtj = vec![0.0; n * n];
         let mut jtr = vec![0.0; n];
         for i in 0..m {
@@ -781,6 +758,7 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
                 jtj[b * n + a] = jtj[a * n + b];
             }
         }
+        let last = iteration + 1 == iterations;
         let mut improved = false;
         for _ in 0..6 {
             let mut damped = jtj.clone();
@@ -794,11 +772,16 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
             };
             let mut trial: Vec<f64> = x.iter().zip(&step).map(|(a, b)| a + b).collect();
             param.project(&mut trial);
-            let c = param.state(&trial).cost(data);
+            let trial_state = param.state(&trial);
+            let rows = (!last).then_some(&mut jac1[..]);
+            let c = residuals_and_rows(&trial_state, &param, data, &mut r1, rows);
             if c.is_finite() && c < cost {
                 let rel = (cost - c) / cost.max(1e-300);
                 x = trial;
                 cost = c;
+                st = trial_state;
+                std::mem::swap(&mut r0, &mut r1);
+                std::mem::swap(&mut jac, &mut jac1);
                 lambda = (lambda / 3.0).max(1e-9);
                 improved = rel > 1e-6;
                 break;
@@ -810,6 +793,52 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
         }
     }
     (param.state(&x), cost)
+}
+
+/// The residuals at `st` into `r` and, with `jac`, the weighted Jacobian rows
+/// for `param`'s free parameters, re-based at `st` (the rotation increment 0
+/// there); returns the cost Σ r², summed in index order as [`State::cost`]
+/// does, so it has the same bits.
+fn residuals_and_rows(st: &State, param: &Param, data: &Data, r: &mut [f64], jac: Option<&mut [f64]>) -> f64 {
+    let Some(jac) = jac else {
+        st.residuals(data, r);
+        return r.iter().map(|v| v * v).fold(0.0, |a, b| a + b);
+    };
+    let n = param.dim();
+    let t = data.truncation;
+    let gauge = st.gauge();
+    // Analytic rows, in parallel over fixed chunks (each row is independent).
+    const ROWS: usize = 256;
+    jac.par_chunks_mut(n * ROWS)
+        .zip(r.par_chunks_mut(ROWS))
+        .enumerate()
+        .for_each(|(ci, (rows, res))| {
+            let mut evals = [(0.0, DGrad::default()); LANES];
+            for (bi, (block, rb)) in rows.chunks_mut(n * LANES).zip(res.chunks_mut(LANES)).enumerate() {
+                let first = ci * ROWS + bi * LANES;
+                let count = block.len() / n;
+                st.distance_block::<true>(&gauge, &data.points[first..first + count], data.first_order, &mut evals);
+                for (j, (row, rj)) in block.chunks_mut(n).zip(rb.iter_mut()).enumerate() {
+                    let i = first + j;
+                    let (d, g) = &evals[j];
+                    let other = data.others.as_ref().map_or(f64::INFINITY, |o| o[i]);
+                    // As State::for_union_distances: the union's min only with others.
+                    let du = if data.others.is_some() { d.min(other) } else { *d };
+                    *rj = data.sqrt_w[i] * (du.clamp(-t, t) - data.sdf[i]);
+                    // The clip and the union's min pass no derivative where they bind.
+                    let w = data.sqrt_w[i];
+                    if w == 0.0 || *d > other || d.abs() >= t {
+                        row.fill(0.0);
+                    } else {
+                        param.row(st, g, row);
+                        for v in row.iter_mut() {
+                            *v *= w;
+                        }
+                    }
+                }
+            }
+        });
+    r.iter().map(|v| v * v).fold(0.0, |a, b| a + b)
 }
 
 /// The samples of [`shell`]: positions, TSDF values, `src`'s distances there
@@ -1065,6 +1094,50 @@ mod tests {
             eps: [pick(c1, next()), pick(c2, next())],
             r: rotation_matrix([3.0 * next() as f32, next() as f32 - 0.5, 2.0 * next() as f32]),
             t: [next() - 0.5, next() - 0.5, next() - 0.5],
+        }
+    }
+
+    /// The refit takes its cost from the pass that also gives the Jacobian
+    /// rows, and reuses an accepted trial's rows: the same refit only if that
+    /// pass's residuals and cost are [`State::residuals`] and
+    /// [`State::cost`] bit for bit, with and without the others' union.
+    #[test]
+    fn the_rows_pass_gives_the_cost_bits() {
+        let mut seed = 21u64;
+        let mut next = || crate::testing::lcg(&mut seed);
+        for kind in PrimType::ALL {
+            let st = random_state(kind, &mut next);
+            let m = 700;
+            let points: Vec<[f64; 3]> = (0..m).map(|_| [0, 1, 2].map(|_| 1.4 * next() - 0.7)).collect();
+            let sdf: Vec<f64> = (0..m).map(|_| 0.1 * next() - 0.05).collect();
+            let sqrt_w: Vec<f64> = (0..m).map(|i| if i % 9 == 0 { 0.0 } else { next() }).collect();
+            let others: Vec<f64> = (0..m).map(|_| 0.1 * next() - 0.05).collect();
+            for (first_order, others) in [(true, None), (false, None), (true, Some(others))] {
+                let data = Data {
+                    points: points.clone(),
+                    sdf: sdf.clone(),
+                    sqrt_w: sqrt_w.clone(),
+                    truncation: 0.04,
+                    first_order,
+                    others,
+                    region: ([-1.0; 3], [1.0; 3]),
+                };
+                let param = Param {
+                    base: st,
+                    free: free_exponents(kind, 4.0),
+                    min_log_size: -20.0,
+                };
+                let (mut r, mut jac) = (vec![0.0; m], vec![0.0; m * param.dim()]);
+                let c = residuals_and_rows(&st, &param, &data, &mut r, Some(&mut jac));
+                assert_eq!(c.to_bits(), st.cost(&data).to_bits(), "{kind:?}");
+                let mut r1 = vec![0.0; m];
+                st.residuals(&data, &mut r1);
+                assert!(r.iter().zip(&r1).all(|(a, b)| a.to_bits() == b.to_bits()), "{kind:?}");
+                assert_eq!(
+                    residuals_and_rows(&st, &param, &data, &mut r1, None).to_bits(),
+                    c.to_bits()
+                );
+            }
         }
     }
 
