@@ -62,10 +62,10 @@ impl GridView<'_> {
     ) -> Vec<Voxel> {
         let mut lo = [0usize; 3];
         let mut hi = [0usize; 3];
+        let (wlo, whi) = sq.dilated_box(margin);
         for j in 0..3 {
-            let ext: f64 = (0..3).map(|i| sq.r[j][i].abs() * sq.size[i]).sum::<f64>() + margin;
-            let a = ((sq.t[j] - ext - self.lo) / self.spacing).floor();
-            let b = ((sq.t[j] + ext - self.lo) / self.spacing).ceil();
+            let a = ((wlo[j] - self.lo) / self.spacing).floor();
+            let b = ((whi[j] - self.lo) / self.spacing).ceil();
             let a = if a.is_finite() { a.max(0.0) as usize } else { 0 };
             let b = if b.is_finite() { b.max(0.0) as usize } else { usize::MAX };
             lo[j] = a.max(roi.lo[j]);

@@ -329,11 +329,9 @@ pub(crate) struct SqDistance {
 
 impl Signed for SqDistance {
     fn dilated_box(&self, margin: f64) -> ([f64; 3], [f64; 3]) {
-        let (r, t, s) = (self.sq.r, self.sq.t, self.sq.size);
         // The radial surface point lies in the local box, so beyond the box
         // dilated by `margin` the distance is at least `margin`.
-        let ext = [0, 1, 2].map(|j| (0..3).map(|i| r[j][i].abs() * s[i]).sum::<f64>() + margin);
-        ([0, 1, 2].map(|j| t[j] - ext[j]), [0, 1, 2].map(|j| t[j] + ext[j]))
+        self.sq.dilated_box(margin)
     }
     fn distances(&self, points: &[[f64; 3]], out: &mut [f64]) {
         for (p, o) in points.chunks(LANES).zip(out.chunks_mut(LANES)) {

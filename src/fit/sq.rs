@@ -69,6 +69,16 @@ pub(crate) struct Eval {
 }
 
 impl Sq {
+    /// The world AABB of the oriented box (semi-axes `size`) dilated by
+    /// `margin`: (lower, upper corner).
+    pub fn dilated_box(&self, margin: f64) -> ([f64; 3], [f64; 3]) {
+        let ext = [0, 1, 2].map(|j| (0..3).map(|i| self.r[j][i].abs() * self.size[i]).sum::<f64>() + margin);
+        (
+            [0, 1, 2].map(|j| self.t[j] - ext[j]),
+            [0, 1, 2].map(|j| self.t[j] + ext[j]),
+        )
+    }
+
     /// Local coordinates Rᵀ(p − t).
     #[inline]
     pub fn to_local(self, p: [f64; 3]) -> [f64; 3] {
