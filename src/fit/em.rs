@@ -40,7 +40,7 @@ impl GridView<'_> {
     /// d ≥ distance to the box ≥ margin, because the radial surface point lies in
     /// the box). Slabs run in parallel and are concatenated in order.
     pub fn gather(&self, roi: &Roi, sq: &Sq, margin: f64, keep: impl Fn(f64) -> bool + Sync) -> Vec<Voxel> {
-        self.gather_with(roi, sq, margin, None, keep)
+        self.gather_with(roi, sq, margin, None, u64::MAX, keep)
     }
 
     /// The unmasked ROI voxels with |d| < `band` (the E-step's active set).
@@ -48,8 +48,10 @@ impl GridView<'_> {
     /// voxels before any distance and, for ε ≤ 2, every voxel whose cheap
     /// gauge bounds ([`Sq::gauge_bounds`]) already put d outside the band:
     /// most of a large primitive's inside and its bounding box's corners.
-    pub fn gather_shell(&self, roi: &Roi, sq: &Sq, band: f64) -> Vec<Voxel> {
-        self.gather_with(roi, sq, band, Some(band), |d| d < band && d > -band)
+    /// Only voxels whose [`voxel_hash`] is below `sample` are visited
+    /// (`u64::MAX`: all).
+    pub fn gather_shell(&self, roi: &Roi, sq: &Sq, band: f64, sample: u64) -> Vec<Voxel> {
+        self.gather_with(roi, sq, band, Some(band), sample, |d| d < band && d > -band)
     }
 
     fn gather_with(
@@ -58,6 +60,7 @@ impl GridView<'_> {
         sq: &Sq,
         margin: f64,
         shell: Option<f64>,
+        sample: u64,
         keep: impl Fn(f64) -> bool + Sync,
     ) -> Vec<Voxel> {
         let mut lo = [0usize; 3];
@@ -96,39 +99,46 @@ impl GridView<'_> {
                 let x = self.coord(ix);
                 for iy in lo[1]..=hi[1] {
                     let y = self.coord(iy);
-                    for iz in lo[2]..=hi[2] {
-                        let index = (ix * n + iy) * n + iz;
-                        let sdf = self.values[index];
-                        if shell.is_some() && sdf.is_nan() {
-                            continue;
-                        }
-                        let p = [x, y, self.coord(iz)];
-                        let l = sq.to_local(p);
-                        if let Some(band) = shell {
-                            if let Some(k) = &factors {
-                                // d = r(1 − 1/g) grows with g at fixed r.
-                                let r = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
-                                let (glo, ghi) = sq.gauge_bounds(l, k);
-                                // A margin over rounding, so a skip never changes the set.
-                                let (glo, ghi) = (glo * (1.0 - 1e-9), ghi * (1.0 + 1e-9));
-                                if r > 0.0
-                                    && glo > 0.0
-                                    && (r * (1.0 - 1.0 / glo) >= band || r * (1.0 - 1.0 / ghi) <= -band)
-                                {
-                                    continue;
-                                }
+                    let Some((z0, z1)) = row_span(sq, [x, y], self, margin, lo[2], hi[2]) else {
+                        continue;
+                    };
+                    // Rᵀ(p − t) by rows: the (x, y) part once per row, added
+                    // to the z part in to_local's order, so each voxel gets
+                    // to_local's bits.
+                    let c = [0, 1, 2].map(|k| sq.r[0][k] * (x - sq.t[0]) + sq.r[1][k] * (y - sq.t[1]));
+                    let mut iz0 = z0;
+                    while iz0 <= z1 {
+                        let m = (z1 + 1 - iz0).min(LANES);
+                        let mut l = [[0.0; LANES]; 3];
+                        for k in 0..3 {
+                            for (i, lk) in l[k][..m].iter_mut().enumerate() {
+                                *lk = c[k] + sq.r[2][k] * (self.coord(iz0 + i) - sq.t[2]);
                             }
                         }
-                        local[block.len()] = l;
-                        block.push(Voxel {
-                            index,
-                            point: p,
-                            sdf,
-                            d: 0.0,
-                        });
-                        if block.len() == LANES {
-                            flush(&mut block, &local, &mut out);
+                        let mut skip = [false; LANES];
+                        if let (Some(band), Some(k)) = (shell, &factors) {
+                            shell_skip(sq, k, band, &l, &mut skip);
                         }
+                        for i in 0..m {
+                            let iz = iz0 + i;
+                            let index = (ix * n + iy) * n + iz;
+                            let sdf = self.values[index];
+                            if skip[i] || (shell.is_some() && sdf.is_nan()) || voxel_hash(index) >= sample {
+                                continue;
+                            }
+                            let p = [x, y, self.coord(iz)];
+                            local[block.len()] = [l[0][i], l[1][i], l[2][i]];
+                            block.push(Voxel {
+                                index,
+                                point: p,
+                                sdf,
+                                d: 0.0,
+                            });
+                            if block.len() == LANES {
+                                flush(&mut block, &local, &mut out);
+                            }
+                        }
+                        iz0 += m;
                     }
                 }
                 flush(&mut block, &local, &mut out);
@@ -137,6 +147,69 @@ impl GridView<'_> {
             .collect();
         slabs.concat()
     }
+}
+
+/// Marks the lanes of local points `l` whose cheap gauge bounds
+/// ([`Sq::gauge_bounds`], factors `k`) put the radial distance outside
+/// (−`band`, `band`): d = r(1 − 1/g) grows with g at fixed r. Compiled for AVX2
+/// as well and chosen at run time.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn shell_skip(sq: &Sq, k: &[f64; 4], band: f64, l: &[[f64; LANES]; 3], skip: &mut [bool; LANES]) {
+    for i in 0..LANES {
+        let x = [l[0][i], l[1][i], l[2][i]];
+        let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        let (glo, ghi) = sq.gauge_bounds(x, k);
+        // A margin over rounding (the gauge is single precision), so a skip
+        // never changes the set.
+        let (glo, ghi) = (glo * (1.0 - 1e-5), ghi * (1.0 + 1e-5));
+        skip[i] = r > 0.0 && glo > 0.0 && (r * (1.0 - 1.0 / glo) >= band || r * (1.0 - 1.0 / ghi) <= -band);
+    }
+}
+
+/// The voxels `iz` of the grid row at (x, y) that lie in the primitive's
+/// oriented box dilated by `margin` (|Xₖ| ≤ sizeₖ + margin in its frame),
+/// within [`lo`, `hi`], widened by a voxel on each side; `None` when there
+/// are none. Outside that box the Euclidean distance to the primitive, and so
+/// the radial distance, exceeds `margin`, so no gather keeps such a voxel:
+/// the span only saves visits. An axis-aligned box gives the whole row.
+fn row_span(sq: &Sq, xy: [f64; 2], view: &GridView, margin: f64, lo: usize, hi: usize) -> Option<(usize, usize)> {
+    let d = [xy[0] - sq.t[0], xy[1] - sq.t[1]];
+    // X_k(z) = c_k + r[2][k]·(z − t_z), z = view.lo + iz·spacing.
+    let (mut a, mut b) = (f64::NEG_INFINITY, f64::INFINITY);
+    for k in 0..3 {
+        let c = sq.r[0][k] * d[0] + sq.r[1][k] * d[1];
+        let e = sq.r[2][k];
+        // 10⁻⁵ more than the margin covers the rounding of the single-precision
+        // distance (about 10⁻⁷ of |X|).
+        let half = sq.size[k] + margin + 1e-5;
+        if e.abs() < 1e-12 {
+            if c.abs() > half {
+                return None;
+            }
+            continue;
+        }
+        let (z_lo, z_hi) = ((-half - c) / e, (half - c) / e);
+        let (z_lo, z_hi) = if e > 0.0 { (z_lo, z_hi) } else { (z_hi, z_lo) };
+        a = a.max(z_lo + sq.t[2]);
+        b = b.min(z_hi + sq.t[2]);
+    }
+    // Also `None` when a bound is NaN.
+    if a.partial_cmp(&b).is_none_or(|o| o == std::cmp::Ordering::Greater) {
+        return None;
+    }
+    let first = ((a - view.lo) / view.spacing).floor() - 1.0;
+    let last = ((b - view.lo) / view.spacing).ceil() + 1.0;
+    let first = if first.is_finite() {
+        first.max(lo as f64) as usize
+    } else {
+        lo
+    };
+    let last = if last.is_finite() {
+        last.min(hi as f64).max(0.0) as usize
+    } else {
+        hi
+    };
+    (first <= last).then_some((first.max(lo), last.min(hi)))
 }
 
 /// The result of fitting one region.
@@ -289,11 +362,70 @@ impl Active {
     }
 }
 
+/// A voxel's place in the thinning's fixed random order: splitmix64 of its
+/// grid index.
+#[inline]
+pub(crate) fn voxel_hash(index: usize) -> u64 {
+    let mut z = (index as u64).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The active-set thinning of one EM run ([`FitOptions::max_active`]): the
+/// voxels whose [`voxel_hash`] is below `threshold`.
+///
+/// Why a fixed subsample: an even stride over each E-step's band picks other
+/// voxels whenever the band's size changes, so the fit kept moving by a
+/// tenth of a voxel per round and its cost never settled; with the same
+/// voxels from one round to the next, EM converges and stops, and the gather
+/// skips the unsampled voxels before computing their distances.
+struct Thinning {
+    cap: Option<usize>,
+    threshold: u64,
+}
+
+impl Thinning {
+    fn new(cap: Option<usize>) -> Thinning {
+        Thinning {
+            cap,
+            threshold: u64::MAX,
+        }
+    }
+
+    /// Lowers the threshold, and drops the voxels above it, when the band
+    /// holds more than the cap (at the first E-step) or 1.5× the cap (once
+    /// thinned, as the primitive grows). Returns `false` when a thinned band
+    /// fell below half the cap (the primitive shrank): the threshold is then
+    /// raised and the band must be gathered again.
+    fn thin(&mut self, vox: &mut Vec<Voxel>) -> bool {
+        let Some(cap) = self.cap else { return true };
+        let thinned = self.threshold != u64::MAX;
+        if thinned && 2 * vox.len() < cap {
+            let raise = cap as f64 / vox.len().max(1) as f64;
+            self.threshold = (self.threshold as f64 * raise).min(u64::MAX as f64) as u64;
+            return false;
+        }
+        let limit = if thinned { cap + cap / 2 } else { cap };
+        if vox.len() > limit {
+            let share = cap as f64 / vox.len() as f64;
+            self.threshold = (self.threshold as f64 * share) as u64;
+            let t = self.threshold;
+            vox.retain(|v| voxel_hash(v.index) < t);
+        }
+        true
+    }
+}
+
 /// E-step: active voxels and inlier weights (MP `inlierWeight`).
-fn e_step(view: &GridView, roi: &Roi, sq: &Sq, sigma2: f64, opts: &FitOptions) -> Active {
+fn e_step(view: &GridView, roi: &Roi, sq: &Sq, sigma2: f64, opts: &FitOptions, thinning: &mut Thinning) -> Active {
     let t = view.trunc;
     let m = opts.active_multiplier * t;
-    let vox = view.gather_shell(roi, sq, m);
+    let mut vox = view.gather_shell(roi, sq, m, thinning.threshold);
+    if !thinning.thin(&mut vox) {
+        vox = view.gather_shell(roi, sq, m, thinning.threshold);
+        thinning.thin(&mut vox);
+    }
     let w = opts.outlier_prior;
     let konst = w / ((1.0 - w) * (2.0 * std::f64::consts::PI * sigma2).powf(-0.5) * t);
     let mut a = Active {
@@ -302,12 +434,7 @@ fn e_step(view: &GridView, roi: &Roi, sq: &Sq, sigma2: f64, opts: &FitOptions) -
         sqrt_w: Vec::new(),
         weight_sum: 0.0,
     };
-    // The thinning keeps voxel i·m/cap for i < cap: even in grid order, and
-    // the same whatever the thread count (the gather is ordered).
-    let m = vox.len();
-    let cap = opts.max_active.unwrap_or(usize::MAX).min(m);
-    let picked = (0..cap).map(|i| if cap == m { i } else { i * m / cap });
-    for v in picked.map(|i| &vox[i]).filter(|v| !v.sdf.is_nan()) {
+    for v in vox.iter().filter(|v| !v.sdf.is_nan()) {
         let s = v.sdf as f64;
         let weight = if s < 0.0 {
             let r = v.d.clamp(-t, t) - s;
@@ -348,6 +475,15 @@ fn bounds_for(sq: &Sq, lo: [f64; 3], hi: [f64; 3], trunc: f64, opts: &FitOptions
     b
 }
 
+/// The solver's settings for `iterations` outer iterations.
+fn lm_settings(opts: &FitOptions, iterations: usize) -> LmSettings {
+    LmSettings {
+        iterations,
+        max_retries: 8,
+        gain_tolerance: opts.lm_gain_tolerance,
+    }
+}
+
 /// Outcome of one EM run on a fixed ROI.
 struct EmRun {
     sq: Sq,
@@ -365,10 +501,7 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
     let trunc = view.trunc;
     let (lo, hi) = roi_corners(view, roi);
     let margin = opts.validity_margin * trunc;
-    let settings = LmSettings {
-        iterations: opts.lm_iterations as usize,
-        max_retries: 8,
-    };
+    let settings = lm_settings(opts, opts.lm_iterations as usize);
     let mut x = start;
     let mut cost = 0.0;
     let mut switched = 0u32;
@@ -381,13 +514,14 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
     let mut iterations = 0;
     let mut n_active = 0;
     let mut last = None;
+    let mut thinning = Thinning::new(opts.max_active);
     for iter in 1..=opts.max_em_iterations {
         valid = validity(&x, lo, hi, margin);
         if !valid.iter().all(|v| *v) {
             break;
         }
         iterations = iter;
-        let active = e_step(view, roi, &x, sigma2, opts);
+        let active = e_step(view, roi, &x, sigma2, opts, &mut thinning);
         n_active = active.points.len();
         if n_active == 0 {
             break;
@@ -414,10 +548,7 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
                 .collect();
             cands.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut success = false;
-            let switch_settings = LmSettings {
-                iterations: opts.switch_lm_iterations as usize,
-                max_retries: 8,
-            };
+            let switch_settings = lm_settings(opts, opts.switch_lm_iterations as usize);
             for (_, cand) in &cands {
                 let b = bounds_for(cand, lo, hi, trunc, opts);
                 let r = lm::solve(cand, &data, &b, switch_settings);
@@ -446,14 +577,11 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
     if valid.iter().all(|v| *v) && opts.polish_iterations > 0 {
         // Polish: MP's stops (average cost < 1e-6, diluted by the many clipped
         // zero residuals of the active band) can end a fit far from converged.
-        let active = e_step(view, roi, &x, sigma2, opts);
+        let active = e_step(view, roi, &x, sigma2, opts, &mut thinning);
         if !active.points.is_empty() {
             let data = active.data(trunc, opts.distance == Distance::Taubin);
             let bounds = bounds_for(&x, lo, hi, trunc, opts);
-            let polish = LmSettings {
-                iterations: opts.polish_iterations as usize,
-                max_retries: 8,
-            };
+            let polish = lm_settings(opts, opts.polish_iterations as usize);
             let res = lm::solve(&x, &data, &bounds, polish);
             x = res.sq;
             n_active = active.points.len();
@@ -604,10 +732,7 @@ fn canonical_dual(view: &GridView, roi: &Roi, sq: &Sq, active: &Active, opts: &F
     let base = lm::cost(sq, &data);
     let cand = profile_dual(sq);
     let b = bounds_for(&cand, lo, hi, view.trunc, opts);
-    let settings = LmSettings {
-        iterations: 2 * opts.lm_iterations as usize,
-        max_retries: 8,
-    };
+    let settings = lm_settings(opts, 2 * opts.lm_iterations as usize);
     let r = lm::solve(&cand, &data, &b, settings);
     (r.cost <= base && r.sq.eps[1] <= 1.0).then_some(r.sq)
 }

@@ -98,7 +98,7 @@ fn normal_equations(sq: &Sq, data: &Data) -> Normal {
                 grad: [0.0; NPARAM],
             }; LANES];
             for (bi, block) in pts.chunks(LANES).enumerate() {
-                sq.eval_block(block, data.taubin, &mut evals);
+                sq.eval_block(block, data.taubin, t, &mut evals);
                 for (j, e) in evals[..block.len()].iter().enumerate() {
                     let i = base + bi * LANES + j;
                     let sw = data.sqrt_w[i];
@@ -191,6 +191,20 @@ fn solve_spd(a: &[[f64; NPARAM]; NPARAM], b: &[f64; NPARAM], free: &[bool; NPARA
     Some(out)
 }
 
+/// The Gauss–Newton model's decrease of Σ r² for the step `delta`:
+/// −2δᵀJᵀr − δᵀJᵀJδ.
+fn predicted_decrease(ne: &Normal, delta: &[f64; NPARAM]) -> f64 {
+    let mut quad = 0.0;
+    let mut lin = 0.0;
+    for a in 0..NPARAM {
+        lin += delta[a] * ne.jtr[a];
+        for b in 0..NPARAM {
+            quad += delta[a] * ne.jtj[a][b] * delta[b];
+        }
+    }
+    -2.0 * lin - quad
+}
+
 /// Solver settings.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct LmSettings {
@@ -198,6 +212,9 @@ pub(crate) struct LmSettings {
     pub iterations: usize,
     /// Damping retries per iteration before giving up.
     pub max_retries: usize,
+    /// Stop when a step's predicted decrease of the cost (the Gauss–Newton
+    /// model's −2δᵀJᵀr − δᵀJᵀJδ) is at most this share of the cost (0: never).
+    pub gain_tolerance: f64,
 }
 
 /// The result of a solve.
@@ -254,6 +271,13 @@ pub(crate) fn solve(start: &Sq, data: &Data, bounds: &Bounds, settings: LmSettin
                 lambda *= 10.0;
                 continue;
             };
+            // (A NaN prediction stops too.)
+            let promised = predicted_decrease(&ne, &delta) > settings.gain_tolerance * c0;
+            if settings.gain_tolerance > 0.0 && !promised {
+                // Converged: no trial can gain what the model does not
+                // promise, and at a minimum every retry would be rejected.
+                break;
+            }
             let mut cand = sq.step(&delta);
             bounds.project(&mut cand);
             let trial = if last {

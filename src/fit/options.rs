@@ -104,11 +104,13 @@ pub struct FitOptions {
     /// At most this many ROI growths per region (`None` = until the fit stays
     /// inside or meets the grid border, as MP).
     pub max_roi_growths: Option<u32>,
-    /// Fit each M-step on at most this many active voxels, an even
-    /// deterministic thinning in grid order (`None` = all, as MP). Eleven
-    /// parameters need far fewer residuals than a large part's tens of
-    /// thousands of band voxels; the E-step, σ², acceptance and masks still
-    /// see every voxel.
+    /// Fit each M-step on about this many active voxels (`None` = all, as
+    /// MP): a fixed random subsample of the band, the voxels whose hash of
+    /// the grid index lies below a threshold set at the run's first E-step
+    /// and lowered only when the band outgrows 1.5× the cap, so one run sees
+    /// the same voxels from round to round. Eleven parameters need far fewer
+    /// residuals than a large part's tens of thousands of band voxels; the
+    /// acceptance and the masks still see every voxel.
     pub max_active: Option<usize>,
     /// Lower bound on ε1, ε2. MP uses 0, which overflows 2/ε; default 0.01.
     pub eps_min: f64,
@@ -122,6 +124,10 @@ pub struct FitOptions {
     pub switch_lm_iterations: u32,
     /// LM iterations of a final polish after the EM loop, on fresh weights (0 = off, as MP).
     pub polish_iterations: u32,
+    /// The solver stops when a step's predicted decrease of the cost is at
+    /// most this share of the cost (0: only after its iterations or 8
+    /// rejected retries, as MP's fixed 2 iterations).
+    pub lm_gain_tolerance: f64,
     /// Active set: voxels with |d| < multiplier·truncation (MP `activeMultiplier`). Default 3.
     pub active_multiplier: f64,
     /// Outlier prior of the inlier/outlier mixture (MP `w`). Default 0.99.
@@ -182,6 +188,7 @@ impl FitOptions {
         lm_iterations: 2,
         switch_lm_iterations: 2,
         polish_iterations: 0,
+        lm_gain_tolerance: 0.0,
         active_multiplier: 3.0,
         outlier_prior: 0.99,
         sigma2_init: Sigma2Init::Mp,
@@ -211,6 +218,11 @@ impl FitOptions {
         // recovers the hard single-shape case MP's σ² ≈ 1 splits in two.
         sigma2_init: Sigma2Init::Truncation(1.0),
         polish_iterations: 20,
+        // At a minimum every retry is rejected: 8 passes over the data for
+        // nothing, a third of all trials before this stop. 10⁻⁶ is MATLAB
+        // lsqnonlin's default function tolerance, and about the noise of a
+        // cost summed from the single-precision kernel.
+        lm_gain_tolerance: 1e-6,
         // Pruning by evidence alone (the union's TSDF misfit may not rise):
         // on the 13 DESIGN §8 meshes it gave a lower or equal CD-L2 than
         // unique volume < 10 % followed by the occupancy-IoU budget of 0.002
@@ -380,6 +392,9 @@ impl FitOptions {
         unit("outlier_prior", self.outlier_prior, false)?;
         unit("max_outside_ratio", self.max_outside_ratio, true)?;
         unit("prune_unique_volume", self.prune_unique_volume, false)?;
+        if !(self.lm_gain_tolerance.is_finite() && (0.0..1.0).contains(&self.lm_gain_tolerance)) {
+            return Err(Error::parameter("lm_gain_tolerance", "must lie in [0, 1)"));
+        }
         if !(self.validity_margin.is_finite() && self.validity_margin >= 0.0) {
             return Err(Error::parameter("validity_margin", "must be ≥ 0 and finite"));
         }

@@ -25,10 +25,11 @@ fn fit_dn0(e: f64) -> f64 {
     dn_at_zero(2.0 / e)
 }
 
-/// The kernel's superellipse with the fit's ∂S/∂n at n = 0.
+/// The kernel's superellipse with the fit's ∂S/∂n at n = 0, in single
+/// precision (see [`Sq::levels_block`]) and widened.
 #[inline(always)]
 fn superellipse<const DERIVS: bool>(p: f64, q: f64, e: f64) -> Se {
-    se_with::<DERIVS>(p, q, e, fit_dn0(e))
+    se_with::<f32, DERIVS>(p as f32, q as f32, e as f32, fit_dn0(e) as f32).wide()
 }
 use crate::model::sign;
 
@@ -173,7 +174,7 @@ impl Sq {
     pub fn distance_local_block(&self, local: &[[f64; 3]], out: &mut [f64]) {
         let (_, g) = self.levels_block(local, false);
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-            *o = self.radial_from_gauge(*x, g.s[i]);
+            *o = self.radial_from_gauge(*x, g.s[i] as f64);
         }
     }
 
@@ -185,25 +186,27 @@ impl Sq {
         if taubin {
             let (h, g) = self.levels_block(local, true);
             for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-                *o = self.taubin_from_levels(*x, &h.get(i), &g.get(i), false).d;
+                *o = self.taubin_from_levels(*x, &h.get(i).wide(), &g.get(i).wide(), 0.0).d;
             }
         } else {
             self.distance_local_block(local, out);
         }
     }
 
-    /// [`Sq::eval`] or [`Sq::eval_taubin`] (with gradient) at every world point
-    /// of `points` (at most [`LANES`]).
-    pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, out: &mut [Eval]) {
+    /// [`Sq::eval`] or [`Sq::eval_taubin`] at every world point of `points`
+    /// (at most [`LANES`]), with the gradient only where |d| < `clip` (zero
+    /// elsewhere): the solver clips residuals at the truncation, and most of
+    /// the active band lies beyond it, where the Jacobian row is zero anyway.
+    pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, clip: f64, out: &mut [Eval]) {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
         let (h, g) = self.levels_block(local, true);
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-            let (h, g) = (h.get(i), g.get(i));
+            let (h, g) = (h.get(i).wide(), g.get(i).wide());
             *o = if taubin {
-                self.taubin_from_levels(*x, &h, &g, true)
+                self.taubin_from_levels(*x, &h, &g, clip)
             } else {
-                self.radial_from_levels(*x, &h, &g)
+                self.radial_from_levels(*x, &h, &g, clip)
             };
         }
     }
@@ -220,19 +223,25 @@ impl Sq {
     /// Both superellipse levels h = S(u, v; ε2), g = S(h, w; ε1) over a block
     /// of local points; lanes past `local.len()` hold the unit point's values
     /// and are never read.
-    fn levels_block(&self, local: &[[f64; 3]], derivs: bool) -> (SeBlock, SeBlock) {
+    ///
+    /// In single precision: eight lanes to a vector instead of four, and
+    /// shorter polynomials. The data it meets are f32 (the TSDF), and the
+    /// gauge's relative error of about 10⁻⁷ moves a distance by well under a
+    /// thousandth of the truncation; the sums over the residuals stay f64.
+    fn levels_block(&self, local: &[[f64; 3]], derivs: bool) -> (SeBlock<f32>, SeBlock<f32>) {
         debug_assert!(local.len() <= LANES);
-        let mut u = [[1.0; LANES]; 3];
+        let mut u = [[1.0f32; LANES]; 3];
         for (i, x) in local.iter().enumerate() {
             let n = self.normalized(*x);
             for k in 0..3 {
-                u[k][i] = n[k];
+                u[k][i] = n[k] as f32;
             }
         }
+        let [e1, e2] = self.eps;
         let mut h = SeBlock::new();
-        se_block(&u[0], &u[1], self.eps[1], derivs, fit_dn0(self.eps[1]), &mut h);
+        se_block(&u[0], &u[1], e2 as f32, derivs, fit_dn0(e2) as f32, &mut h);
         let mut g = SeBlock::new();
-        se_block(&h.s, &u[2], self.eps[0], derivs, fit_dn0(self.eps[0]), &mut g);
+        se_block(&h.s, &u[2], e1 as f32, derivs, fit_dn0(e1) as f32, &mut g);
         (h, g)
     }
 
@@ -243,14 +252,14 @@ impl Sq {
         let u = self.normalized(x);
         let h = superellipse::<true>(u[0], u[1], self.eps[1]);
         let g = superellipse::<true>(h.s, u[2], self.eps[0]);
-        self.radial_from_levels(x, &h, &g)
+        self.radial_from_levels(x, &h, &g, f64::INFINITY)
     }
 
-    /// The radial distance and its gradient at local `x` from its two levels.
+    /// The radial distance at local `x` from its two levels, and its gradient
+    /// where |d| < `clip` (zero elsewhere).
     #[inline]
-    fn radial_from_levels(&self, x: [f64; 3], h: &Se, g: &Se) -> Eval {
+    fn radial_from_levels(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64) -> Eval {
         let s = self.size;
-        let u = self.normalized(x);
         let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
         let mut grad = [0.0; NPARAM];
         if r == 0.0 || g.s <= 0.0 {
@@ -261,6 +270,11 @@ impl Sq {
         }
         let gs = g.s;
         let d = r * (1.0 - 1.0 / gs);
+        // (NaN distances get no gradient either.)
+        if d.is_nan() || d.abs() >= clip {
+            return Eval { d, grad };
+        }
+        let u = self.normalized(x);
         let dd_dg = r / (gs * gs);
         // ∂g/∂u_i
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
@@ -296,15 +310,14 @@ impl Sq {
         let u = self.normalized(x);
         let h = superellipse::<true>(u[0], u[1], self.eps[1]);
         let g = superellipse::<true>(h.s, u[2], self.eps[0]);
-        self.taubin_from_levels(x, &h, &g, want_grad)
+        self.taubin_from_levels(x, &h, &g, if want_grad { f64::INFINITY } else { 0.0 })
     }
 
-    /// The first-order distance (and its Jacobian row) at local `x` from its
-    /// two levels.
+    /// The first-order distance at local `x` from its two levels, and its
+    /// Jacobian row where |d| < `clip` (zero elsewhere).
     #[inline]
-    fn taubin_from_levels(&self, x: [f64; 3], h: &Se, g: &Se, want_grad: bool) -> Eval {
+    fn taubin_from_levels(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64) -> Eval {
         let s = self.size;
-        let u = self.normalized(x);
         let mut grad = [0.0; NPARAM];
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
         let gx: [f64; 3] = std::array::from_fn(|i| dg_du[i] * sign(x[i]) / s[i]);
@@ -316,9 +329,11 @@ impl Sq {
             };
         }
         let d = (g.s - 1.0) / norm;
-        if !want_grad {
+        // (NaN distances get no gradient either.)
+        if d.is_nan() || d.abs() >= clip {
             return Eval { d, grad };
         }
+        let u = self.normalized(x);
         let k = 1.0 / norm;
         shape_gradient(&mut grad, k, g, h, dg_du, u, s);
         self.pose_gradient(&mut grad, [k * gx[0], k * gx[1], k * gx[2]], x);
@@ -444,13 +459,16 @@ mod tests {
             let e = sq.eval(p);
             assert!((e.d - sq.distance(p)).abs() < 1e-12);
             for k in 0..NPARAM {
-                let h = 1e-6;
+                // The gauge is single precision (relative error ~10⁻⁷), so
+                // the step is large enough for that noise to stay below 2·10⁻⁴;
+                // a wrong factor or sign in the chain rule is off by O(1).
+                let h = 1e-3;
                 let mut dp = [0.0; NPARAM];
                 dp[k] = h;
                 let mut dm = [0.0; NPARAM];
                 dm[k] = -h;
                 let fd = (sq.step(&dp).distance(p) - sq.step(&dm).distance(p)) / (2.0 * h);
-                let tol = 1e-5 * (1.0 + fd.abs());
+                let tol = 1e-3 * (1.0 + fd.abs());
                 assert!(
                     (fd - e.grad[k]).abs() < tol,
                     "case {case} param {k}: analytic {} vs fd {fd}",
@@ -460,11 +478,37 @@ mod tests {
         }
     }
 
-    /// A lane of [`se_block`] gives the scalar [`superellipse`]'s bits, for
-    /// values and derivatives, zeros and ties included; and so do the block
-    /// evaluations of [`Sq`] against the one-point calls.
+    /// A lane of [`se_block`] gives the scalar kernel's bits, in both
+    /// precisions, for values and derivatives, zeros and ties included; so do
+    /// the block evaluations of [`Sq`] against the one-point calls; and a
+    /// clipped block gives the same distances, with the gradient only inside
+    /// the clip.
     #[test]
     fn blocks_give_the_scalar_bits() {
+        fn lanes_agree<R: crate::model::fastmath::Real + std::fmt::Debug>(
+            p: &[R; LANES],
+            q: &[R; LANES],
+            e: R,
+            dn0: R,
+            bits: impl Fn(R) -> u64,
+            round: usize,
+        ) {
+            for derivs in [false, true] {
+                let mut out = SeBlock::<R>::new();
+                se_block(p, q, e, derivs, dn0, &mut out);
+                for i in 0..LANES {
+                    let b = out.get(i);
+                    let s = if derivs {
+                        se_with::<R, true>(p[i], q[i], e, dn0)
+                    } else {
+                        se_with::<R, false>(p[i], q[i], e, dn0)
+                    };
+                    let n = if derivs { 4 } else { 1 };
+                    let v = |x: Se<R>| [x.s, x.dp, x.dq, x.de].map(&bits)[..n].to_vec();
+                    assert_eq!(v(b), v(s), "round {round} lane {i}: {b:?} vs {s:?}");
+                }
+            }
+        }
         let mut state = 3u64;
         let mut next = || crate::testing::lcg(&mut state);
         for round in 0..200 {
@@ -479,25 +523,15 @@ mod tests {
                     _ => 3.0 * next(),
                 };
             }
-            for derivs in [false, true] {
-                let mut out = SeBlock::new();
-                se_block(&p, &q, e, derivs, fit_dn0(e), &mut out);
-                for i in 0..LANES {
-                    let (b, s) = if derivs {
-                        (out.get(i), superellipse::<true>(p[i], q[i], e))
-                    } else {
-                        (
-                            Se {
-                                s: out.s[i],
-                                ..Se::default()
-                            },
-                            superellipse::<false>(p[i], q[i], e),
-                        )
-                    };
-                    let bits = |x: Se| [x.s, x.dp, x.dq, x.de].map(f64::to_bits);
-                    assert_eq!(bits(b), bits(s), "round {round} lane {i}: {b:?} vs {s:?}");
-                }
-            }
+            lanes_agree(&p, &q, e, fit_dn0(e), f64::to_bits, round);
+            lanes_agree(
+                &p.map(|v| v as f32),
+                &q.map(|v| v as f32),
+                e as f32,
+                fit_dn0(e) as f32,
+                |v| f32::to_bits(v) as u64,
+                round,
+            );
             let mut sq = sample_sq();
             sq.eps = [0.1 + 1.9 * next(), 0.1 + 1.9 * next()];
             let pts: Vec<[f64; 3]> = (0..LANES - round % 3)
@@ -510,7 +544,7 @@ mod tests {
                     d: 0.0,
                     grad: [0.0; NPARAM],
                 }; LANES];
-                sq.eval_block(&pts, taubin, &mut ev);
+                sq.eval_block(&pts, taubin, f64::INFINITY, &mut ev);
                 for (i, p) in pts.iter().enumerate() {
                     let one = if taubin { sq.eval_taubin(*p, true) } else { sq.eval(*p) };
                     let d1 = if taubin {
@@ -522,6 +556,20 @@ mod tests {
                     assert_eq!(ev[i].d.to_bits(), one.d.to_bits());
                     assert_eq!(ev[i].grad.map(f64::to_bits), one.grad.map(f64::to_bits));
                 }
+                let clip = 0.1;
+                let mut clipped = ev;
+                sq.eval_block(&pts, taubin, clip, &mut clipped);
+                let mut inside = 0;
+                for i in 0..pts.len() {
+                    assert_eq!(clipped[i].d.to_bits(), ev[i].d.to_bits());
+                    if ev[i].d.abs() < clip {
+                        inside += 1;
+                        assert_eq!(clipped[i].grad.map(f64::to_bits), ev[i].grad.map(f64::to_bits));
+                    } else {
+                        assert!(clipped[i].grad.iter().all(|&g| g == 0.0));
+                    }
+                }
+                assert!(round > 2 || inside > 0, "no lane inside the clip");
             }
         }
     }
@@ -541,8 +589,9 @@ mod tests {
             let x = [4.0 * next() - 2.0, 4.0 * next() - 2.0, 4.0 * next() - 2.0];
             let g = sq.gauge_local(x);
             let (lo, hi) = sq.gauge_bounds(x, &k);
+            // The gauge is single precision; the gather's skip allows 10⁻⁵.
             assert!(
-                lo <= g * (1.0 + 1e-12) && g <= hi * (1.0 + 1e-12),
+                lo <= g * (1.0 + 1e-6) && g <= hi * (1.0 + 1e-6),
                 "{lo} {g} {hi} {sq:?} {x:?}"
             );
         }

@@ -111,7 +111,7 @@ impl Combine {
                 (f, [sign(x) * dx, sign(y) * dy], 0.0)
             }
             Combine::Super(eps) => {
-                let se = superellipse::<true>(x.abs(), y.abs(), eps, 0.0);
+                let se = superellipse::<f64, true>(x.abs(), y.abs(), eps, 0.0);
                 (se.s, [sign(x) * se.dp, sign(y) * se.dq], se.de)
             }
         }

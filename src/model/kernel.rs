@@ -4,15 +4,28 @@
 //! ([`Combine`](super::Combine)), written once so both levels of every gauge
 //! give the same bits alone or in a block.
 
-use super::fastmath::{exp, ln};
+use super::fastmath::Real;
 
 /// One superellipse S(p, q; e) with its partial derivatives.
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct Se {
-    pub s: f64,
-    pub dp: f64,
-    pub dq: f64,
-    pub de: f64,
+pub(crate) struct Se<R = f64> {
+    pub s: R,
+    pub dp: R,
+    pub dq: R,
+    pub de: R,
+}
+
+impl Se<f32> {
+    /// The values widened to f64.
+    #[inline(always)]
+    pub fn wide(self) -> Se {
+        Se {
+            s: self.s as f64,
+            dp: self.dp as f64,
+            dq: self.dq as f64,
+            de: self.de as f64,
+        }
+    }
 }
 
 /// S(p, q; e) for p, q ≥ 0, evaluated as m·(1 + (n/m)^(2/e))^(e/2) with
@@ -31,17 +44,17 @@ pub(crate) struct Se {
 /// the limit is 1 or infinite: the fit takes [`dn_at_zero`], the nine types'
 /// gauges the symmetric subgradient 0).
 #[inline(always)]
-pub(crate) fn superellipse<const DERIVS: bool>(p: f64, q: f64, e: f64, dn0: f64) -> Se {
+pub(crate) fn superellipse<R: Real, const DERIVS: bool>(p: R, q: R, e: R, dn0: R) -> Se<R> {
     let swap = q > p;
     let m = if swap { q } else { p };
     let n = if swap { p } else { q };
-    let k = 2.0 / e;
+    let k = R::TWO / e;
     // n = 0 gives ln 0 = −∞ and ρ = 0; m = 0 gives NaN here, replaced below.
-    let ln_rho = k * ln(n / m);
-    let rho = exp(ln_rho);
+    let ln_rho = k * (n / m).ln();
+    let rho = ln_rho.exp();
     // ln(1 + ρ) rather than ln_1p: ρ ≤ 1 and only the absolute error of the
     // logarithm reaches S (as a factor exp(e/2 · error)).
-    let l1p = ln(1.0 + rho);
+    let l1p = (R::ONE + rho).ln();
     let s = se_value(m, e, l1p);
     if !DERIVS {
         return Se { s, ..Se::default() };
@@ -52,10 +65,10 @@ pub(crate) fn superellipse<const DERIVS: bool>(p: f64, q: f64, e: f64, dn0: f64)
 /// The last exp of [`superellipse`]: S = m·(1 + ρ)^(e/2) from L = ln(1 + ρ),
 /// 0 where m = 0.
 #[inline(always)]
-fn se_value(m: f64, e: f64, l1p: f64) -> f64 {
-    let s = m * exp(0.5 * e * l1p);
-    if m == 0.0 {
-        0.0
+fn se_value<R: Real>(m: R, e: R, l1p: R) -> R {
+    let s = m * (R::HALF * e * l1p).exp();
+    if m == R::ZERO {
+        R::ZERO
     } else {
         s
     }
@@ -66,16 +79,16 @@ fn se_value(m: f64, e: f64, l1p: f64) -> f64 {
 /// where n = 0.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn se_derivatives(swap: bool, m: f64, n: f64, ln_rho: f64, rho: f64, l1p: f64, s: f64, dn_at_zero: f64) -> Se {
-    let am = 1.0 / (1.0 + rho);
+fn se_derivatives<R: Real>(swap: bool, m: R, n: R, ln_rho: R, rho: R, l1p: R, s: R, dn_at_zero: R) -> Se<R> {
+    let am = R::ONE / (R::ONE + rho);
     let an = rho * am;
     let dm = am * s / m;
-    let dn = if n > 0.0 { an * s / n } else { dn_at_zero };
-    let ent = -am * l1p + if rho > 0.0 { an * (ln_rho - l1p) } else { 0.0 };
-    let de = -0.5 * s * ent;
+    let dn = if n > R::ZERO { an * s / n } else { dn_at_zero };
+    let ent = -am * l1p + if rho > R::ZERO { an * (ln_rho - l1p) } else { R::ZERO };
+    let de = -R::HALF * s * ent;
     let dp = if swap { dn } else { dm };
     let dq = if swap { dm } else { dn };
-    if m == 0.0 {
+    if m == R::ZERO {
         Se::default()
     } else {
         Se { s, dp, dq, de }
@@ -98,24 +111,24 @@ pub(crate) fn dn_at_zero(k: f64) -> f64 {
 pub const LANES: usize = 32;
 
 /// The superellipse levels of one block, structure of arrays.
-pub(crate) struct SeBlock {
-    pub s: [f64; LANES],
-    pub dp: [f64; LANES],
-    pub dq: [f64; LANES],
-    pub de: [f64; LANES],
+pub(crate) struct SeBlock<R = f64> {
+    pub s: [R; LANES],
+    pub dp: [R; LANES],
+    pub dq: [R; LANES],
+    pub de: [R; LANES],
 }
 
-impl SeBlock {
-    pub fn new() -> SeBlock {
+impl<R: Real> SeBlock<R> {
+    pub fn new() -> SeBlock<R> {
         SeBlock {
-            s: [0.0; LANES],
-            dp: [0.0; LANES],
-            dq: [0.0; LANES],
-            de: [0.0; LANES],
+            s: [R::ZERO; LANES],
+            dp: [R::ZERO; LANES],
+            dq: [R::ZERO; LANES],
+            de: [R::ZERO; LANES],
         }
     }
     #[inline(always)]
-    pub fn get(&self, i: usize) -> Se {
+    pub fn get(&self, i: usize) -> Se<R> {
         Se {
             s: self.s[i],
             dp: self.dp[i],
@@ -136,24 +149,24 @@ impl SeBlock {
 /// arithmetic is [`superellipse`]'s, operation for operation, so a lane gives
 /// the same bits as the scalar call (a test checks it).
 #[multiversion::multiversion(targets("x86_64+avx2"))]
-pub(crate) fn se_block(p: &[f64; LANES], q: &[f64; LANES], e: f64, derivs: bool, dn0: f64, out: &mut SeBlock) {
-    let k = 2.0 / e;
-    let mut m = [0.0; LANES];
-    let mut n = [0.0; LANES];
-    let mut ln_rho = [0.0; LANES];
+pub(crate) fn se_block<R: Real>(p: &[R; LANES], q: &[R; LANES], e: R, derivs: bool, dn0: R, out: &mut SeBlock<R>) {
+    let k = R::TWO / e;
+    let mut m = [R::ZERO; LANES];
+    let mut n = [R::ZERO; LANES];
+    let mut ln_rho = [R::ZERO; LANES];
     for i in 0..LANES {
         let swap = q[i] > p[i];
         m[i] = if swap { q[i] } else { p[i] };
         n[i] = if swap { p[i] } else { q[i] };
-        ln_rho[i] = k * ln(n[i] / m[i]);
+        ln_rho[i] = k * (n[i] / m[i]).ln();
     }
-    let mut rho = [0.0; LANES];
+    let mut rho = [R::ZERO; LANES];
     for i in 0..LANES {
-        rho[i] = exp(ln_rho[i]);
+        rho[i] = ln_rho[i].exp();
     }
-    let mut l1p = [0.0; LANES];
+    let mut l1p = [R::ZERO; LANES];
     for i in 0..LANES {
-        l1p[i] = ln(1.0 + rho[i]);
+        l1p[i] = (R::ONE + rho[i]).ln();
     }
     for i in 0..LANES {
         out.s[i] = se_value(m[i], e, l1p[i]);
