@@ -32,18 +32,42 @@ pub(crate) trait Solid: Sync {
     /// Closed-form volume, or `None` to measure it on the lattice.
     fn exact_volume(&self) -> Option<f64>;
 
+    /// The solid with its pose evaluated once, for many inside tests.
+    fn placed(&self) -> Placed<'_, Self>
+    where
+        Self: Sized,
+    {
+        Placed {
+            solid: self,
+            r: self.rot(),
+            t: self.centre(),
+            h: self.half_size(),
+        }
+    }
+}
+
+/// A [`Solid`] with its rotation, centre and semi-axes taken once: a
+/// primitive's rotation matrix comes from its Euler angles (three sin_cos), and
+/// the coverage tests ask every solid about thousands of points.
+pub(crate) struct Placed<'a, S> {
+    solid: &'a S,
+    r: [[f64; 3]; 3],
+    t: [f64; 3],
+    h: [f64; 3],
+}
+
+impl<S: Solid> Placed<'_, S> {
     /// Whether a world point is inside.
     fn inside(&self, p: [f64; 3]) -> bool {
-        let (r, t) = (self.rot(), self.centre());
+        let (r, t) = (&self.r, self.t);
         let d = [p[0] - t[0], p[1] - t[1], p[2] - t[2]];
         let local = [0, 1, 2].map(|j| r[0][j] * d[0] + r[1][j] * d[1] + r[2][j] * d[2]);
         // Every gauge is at least the max-norm of (x/a, y/b, z/c), so nothing
         // outside the local box is inside: most of the coverage tests stop here.
-        let h = self.half_size();
-        if (0..3).any(|k| local[k].abs() >= h[k]) {
+        if (0..3).any(|k| local[k].abs() >= self.h[k]) {
             return false;
         }
-        self.gauge_at(local) < 1.0
+        self.solid.gauge_at(local) < 1.0
     }
 }
 
@@ -87,6 +111,7 @@ impl Solid for Primitive {
 /// solids covering it.
 fn coverage<S: Solid>(items: &[S]) -> Vec<Vec<Vec<u32>>> {
     let k = items.len();
+    let placed: Vec<Placed<'_, S>> = items.iter().map(|s| s.placed()).collect();
     (0..k)
         .into_par_iter()
         .map(|i| {
@@ -107,7 +132,7 @@ fn coverage<S: Solid>(items: &[S]) -> Vec<Vec<Vec<u32>>> {
                         }
                         out.push(
                             (0..k)
-                                .filter(|&j| j != i && items[j].inside(p))
+                                .filter(|&j| j != i && placed[j].inside(p))
                                 .map(|j| j as u32)
                                 .collect(),
                         );
@@ -238,6 +263,7 @@ pub(crate) fn prune_by_occupancy<S: Solid>(
                 blo[j] = (a as usize).min(n - 1);
                 bhi[j] = (b as usize).min(n - 1);
             }
+            let placed = s.placed();
             for ix in blo[0]..=bhi[0] {
                 for iy in blo[1]..=bhi[1] {
                     for iz in blo[2]..=bhi[2] {
@@ -246,7 +272,7 @@ pub(crate) fn prune_by_occupancy<S: Solid>(
                             lo + iy as f64 * spacing,
                             lo + iz as f64 * spacing,
                         ];
-                        if s.inside(p) {
+                        if placed.inside(p) {
                             out.push((ix * n + iy) * n + iz);
                         }
                     }

@@ -26,6 +26,7 @@
 //! not depend on the thread count.
 
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::bvh::Bvh;
 use super::grid::{Normalization, Tsdf};
@@ -33,6 +34,9 @@ use super::winding::WindingNumber;
 use crate::error::{Error, Position, Result};
 use crate::limits::Limits;
 use crate::model::TriMesh;
+
+/// The memo's mark of a winding number not computed yet (a NaN no query returns).
+const NOT_YET: u64 = 0x7ff8_dead_beef_0001;
 
 /// Edge of the blocks whose sign is decided from their corners (voxels).
 pub const SIGN_BLOCK: usize = 8;
@@ -125,9 +129,10 @@ impl TsdfOptions {
         }
         let voxels = (n as u64).saturating_pow(3);
         Limits::check(Position::default(), "SDF voxels", voxels, self.limits.max_sdf_voxels)?;
-        // values (f32) + band mask + inside flags + per-block signs (with the
-        // blocks' shared faces): about 8 bytes a voxel at the peak.
-        self.limits.check_alloc(Position::default(), "SDF bytes", voxels, 8)?;
+        // values (f32) + band mask + inside flags + the shared winding memo
+        // (f64) + per-block signs and prefix sums: about 16 bytes a voxel at
+        // the peak.
+        self.limits.check_alloc(Position::default(), "SDF bytes", voxels, 16)?;
         let k = self.truncation_voxels;
         if !(k.is_finite() && k > 0.0) {
             return Err(Error::parameter(
@@ -330,14 +335,18 @@ fn sign_field(wn: &WindingNumber, band: &[bool], n: usize, coord: &(dyn Fn(usize
     let blocks: Vec<[usize; 3]> = (0..nb * nb * nb)
         .map(|i| [i / (nb * nb), (i / nb) % nb, i % nb])
         .collect();
+    // Winding numbers computed so far, shared by all blocks (f64 bits, NaN:
+    // not yet): neighbouring blocks share a face, and near the surface nearly
+    // every voxel of a face is evaluated. Two threads may compute the same
+    // voxel at once; both store the same bits, so the result stays the same.
+    let memo: Vec<AtomicU64> = (0..n * n * n).map(|_| AtomicU64::new(NOT_YET)).collect();
     let solved: Vec<Block> = blocks
         .par_iter()
         .map(|b| {
             let lo = b.map(|k| k * SIGN_BLOCK);
             let hi = lo.map(|k| (k + SIGN_BLOCK).min(n - 1));
-            // Keep only the signs: the memo and prefix sums are ~13 bytes a voxel.
-            let mut b = Block::solve(wn, band, n, coord, lo, hi);
-            b.memo = Vec::new();
+            // Keep only the signs: the prefix sums are 4 bytes a voxel.
+            let mut b = Block::solve(wn, band, &memo, n, coord, lo, hi);
             b.band_sum = Vec::new();
             b
         })
@@ -367,8 +376,8 @@ struct Block {
     hi: [usize; 3],
     /// Side lengths + 1 (the block includes both ends).
     dim: [usize; 3],
-    /// Winding numbers computed so far (NaN: not yet).
-    memo: Vec<f64>,
+    /// The grid's N.
+    n: usize,
     /// 0 unknown, 1 inside, 2 outside.
     sign: Vec<u8>,
     /// Prefix sums of band flags over the block, (dim + 1)³.
@@ -379,6 +388,7 @@ impl Block {
     fn solve(
         wn: &WindingNumber,
         band: &[bool],
+        memo: &[AtomicU64],
         n: usize,
         coord: &(dyn Fn(usize) -> f64 + Sync),
         lo: [usize; 3],
@@ -406,11 +416,11 @@ impl Block {
             lo,
             hi,
             dim,
-            memo: vec![f64::NAN; cells],
+            n,
             sign: vec![0; cells],
             band_sum,
         };
-        blk.recurse(wn, coord, [0; 3], [dim[0] - 1, dim[1] - 1, dim[2] - 1]);
+        blk.recurse(wn, memo, coord, [0; 3], [dim[0] - 1, dim[1] - 1, dim[2] - 1]);
         blk
     }
 
@@ -422,13 +432,22 @@ impl Block {
         self.sign[self.local([0, 1, 2].map(|k| g[k] - self.lo[k]))] == 1
     }
 
-    fn winding(&mut self, wn: &WindingNumber, coord: &(dyn Fn(usize) -> f64 + Sync), p: [usize; 3]) -> f64 {
-        let i = self.local(p);
-        if self.memo[i].is_nan() {
-            let g = [0, 1, 2].map(|k| coord(self.lo[k] + p[k]));
-            self.memo[i] = wn.winding(g);
+    fn winding(
+        &self,
+        wn: &WindingNumber,
+        memo: &[AtomicU64],
+        coord: &(dyn Fn(usize) -> f64 + Sync),
+        p: [usize; 3],
+    ) -> f64 {
+        let g = [0, 1, 2].map(|k| self.lo[k] + p[k]);
+        let slot = &memo[(g[0] * self.n + g[1]) * self.n + g[2]];
+        let known = slot.load(Ordering::Relaxed);
+        if known != NOT_YET {
+            return f64::from_bits(known);
         }
-        self.memo[i]
+        let w = wn.winding(g.map(coord));
+        slot.store(w.to_bits(), Ordering::Relaxed);
+        w
     }
 
     /// Number of band voxels in the inclusive local box [a, b].
@@ -445,12 +464,22 @@ impl Block {
         v as u32
     }
 
-    fn recurse(&mut self, wn: &WindingNumber, coord: &(dyn Fn(usize) -> f64 + Sync), a: [usize; 3], b: [usize; 3]) {
+    fn recurse(
+        &mut self,
+        wn: &WindingNumber,
+        memo: &[AtomicU64],
+        coord: &(dyn Fn(usize) -> f64 + Sync),
+        a: [usize; 3],
+        b: [usize; 3],
+    ) {
         let mut all_in = true;
         let mut all_out = true;
-        for k in 0..8 {
+        // In a box of at most 2 voxels per axis the corners are all its voxels.
+        let mut corner_in = [false; 8];
+        for (k, inside) in corner_in.iter_mut().enumerate() {
             let p = [0, 1, 2].map(|d| if (k >> d) & 1 == 1 { b[d] } else { a[d] });
-            let w = self.winding(wn, coord, p);
+            let w = self.winding(wn, memo, coord, p);
+            *inside = w >= 0.5;
             all_in &= w >= 0.5 + SIGN_MARGIN;
             all_out &= w < 0.5 - SIGN_MARGIN;
         }
@@ -461,7 +490,8 @@ impl Block {
                     for z in a[2]..=b[2] {
                         let i = self.local([x, y, z]);
                         // A box of at most 2 per axis has only corners: exact values.
-                        let inside = if small { self.memo[i] >= 0.5 } else { all_in };
+                        let corner = (x != a[0]) as usize | ((y != a[1]) as usize) << 1 | ((z != a[2]) as usize) << 2;
+                        let inside = if small { corner_in[corner] } else { all_in };
                         self.sign[i] = if inside { 1 } else { 2 };
                     }
                 }
@@ -489,7 +519,7 @@ impl Block {
                 }
             }
             if !skip {
-                self.recurse(wn, coord, sa, sb);
+                self.recurse(wn, memo, coord, sa, sb);
             }
         }
     }
