@@ -501,6 +501,14 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
     let trunc = view.trunc;
     let (lo, hi) = roi_corners(view, roi);
     let margin = opts.validity_margin * trunc;
+    let at_border: [bool; 6] = std::array::from_fn(|i| {
+        if i < 3 {
+            roi.lo[i] == 0
+        } else {
+            roi.hi[i - 3] == view.n - 1
+        }
+    });
+    let escaped = |v: &[bool; 6]| (0..6).any(|i| !(v[i] || (opts.fit_past_border && at_border[i])));
     let settings = lm_settings(opts, opts.lm_iterations as usize);
     let mut x = start;
     let mut cost = 0.0;
@@ -517,7 +525,13 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
     let mut thinning = Thinning::new(opts.max_active);
     for iter in 1..=opts.max_em_iterations {
         valid = validity(&x, lo, hi, margin);
-        if !valid.iter().all(|v| *v) {
+        // Checked after each M-step, not on the start: a warm start after an
+        // ROI growth may still overhang the grown ROI, and stopping there left
+        // it unrefitted in the larger ROI (kenney_bench at 100³: such a
+        // primitive was accepted with a fifth of its inside outside the shape).
+        // The check is there to grow the ROI; a side at the grid's border
+        // cannot grow, so with `fit_past_border` it does not stop the fit.
+        if iter > 1 && escaped(&valid) {
             break;
         }
         iterations = iter;
@@ -574,7 +588,7 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
         }
         last = Some(active);
     }
-    if valid.iter().all(|v| *v) && opts.polish_iterations > 0 {
+    if !escaped(&valid) && opts.polish_iterations > 0 {
         // Polish: MP's stops (average cost < 1e-6, diluted by the many clipped
         // zero residuals of the active band) can end a fit far from converged.
         let active = e_step(view, roi, &x, sigma2, opts, &mut thinning);
@@ -589,7 +603,7 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
             last = Some(active);
         }
     }
-    if valid.iter().all(|v| *v) {
+    if !escaped(&valid) {
         valid = validity(&x, lo, hi, margin);
     }
     EmRun {

@@ -101,6 +101,10 @@ pub struct FitOptions {
     /// After an ROI growth, continue from the primitive that left the old ROI
     /// instead of refitting from the start (MP refits from scratch).
     pub warm_growth: bool,
+    /// Keep fitting when the primitive leaves its ROI only on sides where the
+    /// ROI already meets the grid's border (MP stops the EM there, although
+    /// such a side cannot grow).
+    pub fit_past_border: bool,
     /// At most this many ROI growths per region (`None` = until the fit stays
     /// inside or meets the grid border, as MP).
     pub max_roi_growths: Option<u32>,
@@ -180,6 +184,7 @@ impl FitOptions {
         scale_init_ratio: 0.1,
         init: Init::Mp,
         warm_growth: false,
+        fit_past_border: false,
         max_roi_growths: None,
         max_active: None,
         eps_min: 0.01,
@@ -237,6 +242,7 @@ impl FitOptions {
         canonicalize: true,
         init: Init::Moments,
         warm_growth: true,
+        fit_past_border: true,
         // Leftover regions of a few voxels grew 3–5 times over explained
         // voxels and were then rejected; two growths keep every part on the
         // 13 DESIGN §8 meshes (plane CD-L2 0.210 → 0.096 ×10⁻³, ketchup 3.9 → 1.1 s).
