@@ -16,6 +16,8 @@ pub(crate) struct GridView<'a> {
     pub trunc: f64,
     /// TSDF values with explained voxels set to NaN.
     pub values: &'a [f32],
+    /// Distances with the superquadric's levels in f32 ([`FitOptions::single_precision`]).
+    pub single: bool,
 }
 
 /// One voxel of a gather.
@@ -89,7 +91,7 @@ impl GridView<'_> {
                 let mut local = [[0.0; 3]; LANES];
                 let mut dist = [0.0; LANES];
                 let mut flush = |block: &mut Vec<Voxel>, local: &[[f64; 3]; LANES], out: &mut Vec<Voxel>| {
-                    sq.distance_local_block(&local[..block.len()], &mut dist);
+                    sq.distance_local_block(&local[..block.len()], self.single, &mut dist);
                     for (v, &d) in block.drain(..).zip(dist.iter()) {
                         if keep(d) {
                             out.push(Voxel { d, ..v });
@@ -351,13 +353,14 @@ struct Active {
 }
 
 impl Active {
-    fn data(&self, trunc: f64, taubin: bool) -> Data<'_> {
+    fn data(&self, trunc: f64, taubin: bool, single: bool) -> Data<'_> {
         Data {
             points: &self.points,
             sdf: &self.sdf,
             sqrt_w: &self.sqrt_w,
             truncation: trunc,
             taubin,
+            single,
         }
     }
 }
@@ -540,7 +543,7 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
         if n_active == 0 {
             break;
         }
-        let data = active.data(trunc, opts.distance == Distance::Taubin);
+        let data = active.data(trunc, opts.distance == Distance::Taubin, opts.single_precision);
         let bounds = bounds_for(&x, lo, hi, trunc, opts);
         let res = lm::solve(&x, &data, &bounds, settings);
         let (x_n, cost_sum) = (res.sq, res.cost);
@@ -593,7 +596,7 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
         // zero residuals of the active band) can end a fit far from converged.
         let active = e_step(view, roi, &x, sigma2, opts, &mut thinning);
         if !active.points.is_empty() {
-            let data = active.data(trunc, opts.distance == Distance::Taubin);
+            let data = active.data(trunc, opts.distance == Distance::Taubin, opts.single_precision);
             let bounds = bounds_for(&x, lo, hi, trunc, opts);
             let polish = lm_settings(opts, opts.polish_iterations as usize);
             let res = lm::solve(&x, &data, &bounds, polish);
@@ -742,7 +745,7 @@ fn canonical_dual(view: &GridView, roi: &Roi, sq: &Sq, active: &Active, opts: &F
         return None;
     }
     let (lo, hi) = roi_corners(view, roi);
-    let data = active.data(view.trunc, opts.distance == Distance::Taubin);
+    let data = active.data(view.trunc, opts.distance == Distance::Taubin, opts.single_precision);
     let base = lm::cost(sq, &data);
     let cand = profile_dual(sq);
     let b = bounds_for(&cand, lo, hi, view.trunc, opts);

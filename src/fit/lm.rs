@@ -29,6 +29,8 @@ pub(crate) struct Data<'a> {
     pub truncation: f64,
     /// Residual distance: radial (MP) or first-order (Taubin).
     pub taubin: bool,
+    /// The superquadric's levels in f32 ([`super::FitOptions::single_precision`]).
+    pub single: bool,
 }
 
 /// Box bounds on the bounded slots of [`Sq::bounded`], indexed by parameter slot.
@@ -60,7 +62,7 @@ pub(crate) fn cost(sq: &Sq, data: &Data) -> f64 {
             let mut acc = 0.0;
             let mut d = [0.0; LANES];
             for (bi, block) in pts.chunks(LANES).enumerate() {
-                sq.distance_block(block, data.taubin, &mut d);
+                sq.distance_block(block, data.taubin, data.single, &mut d);
                 for (j, d) in d[..block.len()].iter().enumerate() {
                     let i = base + bi * LANES + j;
                     let r = data.sqrt_w[i] * (d.clamp(-t, t) - data.sdf[i]);
@@ -98,7 +100,7 @@ fn normal_equations(sq: &Sq, data: &Data) -> Normal {
                 grad: [0.0; NPARAM],
             }; LANES];
             for (bi, block) in pts.chunks(LANES).enumerate() {
-                sq.eval_block(block, data.taubin, t, &mut evals);
+                sq.eval_block(block, data.taubin, t, data.single, &mut evals);
                 for (j, e) in evals[..block.len()].iter().enumerate() {
                     let i = base + bi * LANES + j;
                     let sw = data.sqrt_w[i];
@@ -334,16 +336,21 @@ mod tests {
                 .collect();
             let sdf: Vec<f64> = (0..m).map(|_| 0.1 * (next() - 0.5)).collect();
             let sqrt_w: Vec<f64> = (0..m).map(|i| if i % 11 == 0 { 0.0 } else { next() }).collect();
-            for taubin in [false, true] {
+            for (taubin, single) in [(false, false), (true, false), (false, true), (true, true)] {
                 let data = Data {
                     points: &points,
                     sdf: &sdf,
                     sqrt_w: &sqrt_w,
                     truncation: 0.05,
                     taubin,
+                    single,
                 };
                 let (a, b) = (normal_equations(&sq, &data).cost, cost(&sq, &data));
-                assert_eq!(a.to_bits(), b.to_bits(), "round {round} taubin {taubin}: {a} vs {b}");
+                assert_eq!(
+                    a.to_bits(),
+                    b.to_bits(),
+                    "round {round} taubin {taubin} single {single}: {a} vs {b}"
+                );
             }
         }
     }

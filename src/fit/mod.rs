@@ -130,6 +130,7 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
             spacing,
             trunc,
             values: &values,
+            single: opts.single_precision,
         };
         let fits: Vec<em::RegionFit> = regions
             .par_iter()
@@ -181,7 +182,8 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
     }
     if let Some(tol) = opts.prune_evidence {
         let taubin = opts.distance == Distance::Taubin;
-        let items: Vec<prune::SqDistance> = sqs.iter().map(|&sq| prune::SqDistance { sq, taubin }).collect();
+        let single = opts.single_precision;
+        let items: Vec<prune::SqDistance> = sqs.iter().map(|&sq| prune::SqDistance { sq, taubin, single }).collect();
         let removed = prune::prune_by_evidence(&items, grid, tol);
         pruned.extend(removed.iter().map(|&i| order[i]));
         prune::remove_indices(&mut sqs, &removed);

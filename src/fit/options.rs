@@ -101,6 +101,10 @@ pub struct FitOptions {
     /// After an ROI growth, continue from the primitive that left the old ROI
     /// instead of refitting from the start (MP refits from scratch).
     pub warm_growth: bool,
+    /// Evaluate the superquadric's two superellipse levels in f32 in the
+    /// solver and the gathers (f64 as MP: MATLAB computes in double). Twice
+    /// the vector lanes; the TSDF itself is f32.
+    pub single_precision: bool,
     /// Keep fitting when the primitive leaves its ROI only on sides where the
     /// ROI already meets the grid's border (MP stops the EM there, although
     /// such a side cannot grow).
@@ -185,6 +189,7 @@ impl FitOptions {
         init: Init::Mp,
         warm_growth: false,
         fit_past_border: false,
+        single_precision: false,
         max_roi_growths: None,
         max_active: None,
         eps_min: 0.01,
@@ -243,6 +248,7 @@ impl FitOptions {
         init: Init::Moments,
         warm_growth: true,
         fit_past_border: true,
+        single_precision: true,
         // Leftover regions of a few voxels grew 3–5 times over explained
         // voxels and were then rejected; two growths keep every part on the
         // 13 DESIGN §8 meshes (plane CD-L2 0.210 → 0.096 ×10⁻³, ketchup 3.9 → 1.1 s).

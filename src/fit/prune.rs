@@ -351,6 +351,8 @@ pub(crate) trait Signed: Sync {
 pub(crate) struct SqDistance {
     pub sq: Sq,
     pub taubin: bool,
+    /// The levels in f32 ([`super::FitOptions::single_precision`]).
+    pub single: bool,
 }
 
 impl Signed for SqDistance {
@@ -362,7 +364,7 @@ impl Signed for SqDistance {
     fn distances(&self, points: &[[f64; 3]], out: &mut [f64]) {
         for (p, o) in points.chunks(LANES).zip(out.chunks_mut(LANES)) {
             let mut d = [0.0; LANES];
-            self.sq.distance_block(p, self.taubin, &mut d);
+            self.sq.distance_block(p, self.taubin, self.single, &mut d);
             o.copy_from_slice(&d[..p.len()]);
         }
     }
@@ -521,6 +523,7 @@ mod tests {
                 t,
             },
             taubin,
+            single: false,
         }
     }
 

@@ -16,6 +16,7 @@
 //! The local increment replaces MP's Euler angles inside the solver: it has no
 //! gimbal lock and needs no bounds; Euler angles are recovered only on output.
 
+use crate::model::fastmath::Real;
 pub(crate) use crate::model::kernel::LANES;
 use crate::model::kernel::{dn_at_zero, se_block, superellipse as se_with, Se, SeBlock};
 
@@ -25,11 +26,11 @@ fn fit_dn0(e: f64) -> f64 {
     dn_at_zero(2.0 / e)
 }
 
-/// The kernel's superellipse with the fit's ∂S/∂n at n = 0, in single
-/// precision (see [`Sq::levels_block`]) and widened.
+/// The kernel's superellipse with the fit's ∂S/∂n at n = 0 (double
+/// precision: the one-point forms).
 #[inline(always)]
 fn superellipse<const DERIVS: bool>(p: f64, q: f64, e: f64) -> Se {
-    se_with::<f32, DERIVS>(p as f32, q as f32, e as f32, fit_dn0(e) as f32).wide()
+    se_with::<f64, DERIVS>(p, q, e, fit_dn0(e))
 }
 use crate::model::sign;
 
@@ -171,25 +172,25 @@ impl Sq {
 
     /// [`Sq::distance_local`] at every point of `local` (at most [`LANES`]),
     /// with the two superellipse levels evaluated as one vector block each.
-    pub fn distance_local_block(&self, local: &[[f64; 3]], out: &mut [f64]) {
-        let (_, g) = self.levels_block(local, false);
+    pub fn distance_local_block(&self, local: &[[f64; 3]], single: bool, out: &mut [f64]) {
+        let (_, g) = self.levels_block(local, false, single);
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-            *o = self.radial_from_gauge(*x, g.s[i] as f64);
+            *o = self.radial_from_gauge(*x, g.s[i]);
         }
     }
 
     /// The distance (radial, or first-order when `taubin`) at every world point
     /// of `points` (at most [`LANES`]); the same values as the one-point calls.
-    pub fn distance_block(&self, points: &[[f64; 3]], taubin: bool, out: &mut [f64]) {
+    pub fn distance_block(&self, points: &[[f64; 3]], taubin: bool, single: bool, out: &mut [f64]) {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
         if taubin {
-            let (h, g) = self.levels_block(local, true);
+            let (h, g) = self.levels_block(local, true, single);
             for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-                *o = self.taubin_from_levels(*x, &h.get(i).wide(), &g.get(i).wide(), 0.0).d;
+                *o = self.taubin_from_levels(*x, &h.get(i), &g.get(i), 0.0).d;
             }
         } else {
-            self.distance_local_block(local, out);
+            self.distance_local_block(local, single, out);
         }
     }
 
@@ -197,12 +198,12 @@ impl Sq {
     /// (at most [`LANES`]), with the gradient only where |d| < `clip` (zero
     /// elsewhere): the solver clips residuals at the truncation, and most of
     /// the active band lies beyond it, where the Jacobian row is zero anyway.
-    pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, clip: f64, out: &mut [Eval]) {
+    pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, clip: f64, single: bool, out: &mut [Eval]) {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
-        let (h, g) = self.levels_block(local, true);
+        let (h, g) = self.levels_block(local, true, single);
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-            let (h, g) = (h.get(i).wide(), g.get(i).wide());
+            let (h, g) = (h.get(i), g.get(i));
             *o = if taubin {
                 self.taubin_from_levels(*x, &h, &g, clip)
             } else {
@@ -224,24 +225,42 @@ impl Sq {
     /// of local points; lanes past `local.len()` hold the unit point's values
     /// and are never read.
     ///
-    /// In single precision: eight lanes to a vector instead of four, and
-    /// shorter polynomials. The data it meets are f32 (the TSDF), and the
-    /// gauge's relative error of about 10⁻⁷ moves a distance by well under a
-    /// thousandth of the truncation; the sums over the residuals stay f64.
-    fn levels_block(&self, local: &[[f64; 3]], derivs: bool) -> (SeBlock<f32>, SeBlock<f32>) {
+    /// With `single` ([`FitOptions::single_precision`](super::FitOptions)) the
+    /// levels are taken in f32 and widened: eight lanes to an AVX2 vector
+    /// instead of four, and shorter polynomials. The data they meet are f32
+    /// (the TSDF), and the gauge's relative error of about 10⁻⁷ moves a
+    /// distance by well under a thousandth of the truncation; the sums over
+    /// the residuals stay f64.
+    fn levels_block(&self, local: &[[f64; 3]], derivs: bool, single: bool) -> (SeBlock, SeBlock) {
+        if single {
+            let (h, g) = self.levels_in::<f32>(local, derivs, |v| v as f32);
+            (h.wide(), g.wide())
+        } else {
+            self.levels_in::<f64>(local, derivs, |v| v)
+        }
+    }
+
+    /// [`Sq::levels_block`] in precision `R` (`narrow` rounds an f64 to it).
+    #[inline(always)]
+    fn levels_in<R: Real>(
+        &self,
+        local: &[[f64; 3]],
+        derivs: bool,
+        narrow: impl Fn(f64) -> R,
+    ) -> (SeBlock<R>, SeBlock<R>) {
         debug_assert!(local.len() <= LANES);
-        let mut u = [[1.0f32; LANES]; 3];
+        let mut u = [[R::ONE; LANES]; 3];
         for (i, x) in local.iter().enumerate() {
             let n = self.normalized(*x);
             for k in 0..3 {
-                u[k][i] = n[k] as f32;
+                u[k][i] = narrow(n[k]);
             }
         }
         let [e1, e2] = self.eps;
         let mut h = SeBlock::new();
-        se_block(&u[0], &u[1], e2 as f32, derivs, fit_dn0(e2) as f32, &mut h);
+        se_block(&u[0], &u[1], narrow(e2), derivs, narrow(fit_dn0(e2)), &mut h);
         let mut g = SeBlock::new();
-        se_block(&h.s, &u[2], e1 as f32, derivs, fit_dn0(e1) as f32, &mut g);
+        se_block(&h.s, &u[2], narrow(e1), derivs, narrow(fit_dn0(e1)), &mut g);
         (h, g)
     }
 
@@ -459,16 +478,13 @@ mod tests {
             let e = sq.eval(p);
             assert!((e.d - sq.distance(p)).abs() < 1e-12);
             for k in 0..NPARAM {
-                // The gauge is single precision (relative error ~10⁻⁷), so
-                // the step is large enough for that noise to stay below 2·10⁻⁴;
-                // a wrong factor or sign in the chain rule is off by O(1).
-                let h = 1e-3;
+                let h = 1e-6;
                 let mut dp = [0.0; NPARAM];
                 dp[k] = h;
                 let mut dm = [0.0; NPARAM];
                 dm[k] = -h;
                 let fd = (sq.step(&dp).distance(p) - sq.step(&dm).distance(p)) / (2.0 * h);
-                let tol = 1e-3 * (1.0 + fd.abs());
+                let tol = 1e-5 * (1.0 + fd.abs());
                 assert!(
                     (fd - e.grad[k]).abs() < tol,
                     "case {case} param {k}: analytic {} vs fd {fd}",
@@ -539,12 +555,18 @@ mod tests {
                 .collect();
             for taubin in [false, true] {
                 let mut d = [0.0; LANES];
-                sq.distance_block(&pts, taubin, &mut d);
+                sq.distance_block(&pts, taubin, false, &mut d);
                 let mut ev = [Eval {
                     d: 0.0,
                     grad: [0.0; NPARAM],
                 }; LANES];
-                sq.eval_block(&pts, taubin, f64::INFINITY, &mut ev);
+                sq.eval_block(&pts, taubin, f64::INFINITY, false, &mut ev);
+                // The single-precision levels: the same formulas, within f32's
+                // rounding of the double-precision values.
+                let mut d32 = [0.0; LANES];
+                sq.distance_block(&pts, taubin, true, &mut d32);
+                let mut ev32 = ev;
+                sq.eval_block(&pts, taubin, f64::INFINITY, true, &mut ev32);
                 for (i, p) in pts.iter().enumerate() {
                     let one = if taubin { sq.eval_taubin(*p, true) } else { sq.eval(*p) };
                     let d1 = if taubin {
@@ -555,10 +577,20 @@ mod tests {
                     assert_eq!(d[i].to_bits(), d1.to_bits());
                     assert_eq!(ev[i].d.to_bits(), one.d.to_bits());
                     assert_eq!(ev[i].grad.map(f64::to_bits), one.grad.map(f64::to_bits));
+                    let near = |a: f64, b: f64| (a - b).abs() <= 1e-5 * (1.0 + b.abs());
+                    assert!(near(d32[i], d[i]) && near(ev32[i].d, d[i]), "{} vs {}", d32[i], d[i]);
+                    for k in 0..NPARAM {
+                        assert!(
+                            near(ev32[i].grad[k], ev[i].grad[k]),
+                            "param {k}: {} vs {}",
+                            ev32[i].grad[k],
+                            ev[i].grad[k]
+                        );
+                    }
                 }
                 let clip = 0.1;
                 let mut clipped = ev;
-                sq.eval_block(&pts, taubin, clip, &mut clipped);
+                sq.eval_block(&pts, taubin, clip, false, &mut clipped);
                 let mut inside = 0;
                 for i in 0..pts.len() {
                     assert_eq!(clipped[i].d.to_bits(), ev[i].d.to_bits());
@@ -589,9 +621,9 @@ mod tests {
             let x = [4.0 * next() - 2.0, 4.0 * next() - 2.0, 4.0 * next() - 2.0];
             let g = sq.gauge_local(x);
             let (lo, hi) = sq.gauge_bounds(x, &k);
-            // The gauge is single precision; the gather's skip allows 10⁻⁵.
+            // The gather's skip allows 10⁻⁵ (for the single-precision levels).
             assert!(
-                lo <= g * (1.0 + 1e-6) && g <= hi * (1.0 + 1e-6),
+                lo <= g * (1.0 + 1e-12) && g <= hi * (1.0 + 1e-12),
                 "{lo} {g} {hi} {sq:?} {x:?}"
             );
         }

@@ -15,19 +15,6 @@ pub(crate) struct Se<R = f64> {
     pub de: R,
 }
 
-impl Se<f32> {
-    /// The values widened to f64.
-    #[inline(always)]
-    pub fn wide(self) -> Se {
-        Se {
-            s: self.s as f64,
-            dp: self.dp as f64,
-            dq: self.dq as f64,
-            de: self.de as f64,
-        }
-    }
-}
-
 /// S(p, q; e) for p, q ≥ 0, evaluated as m·(1 + (n/m)^(2/e))^(e/2) with
 /// m = max, n = min so that small e cannot overflow, with its derivatives
 /// when `DERIVS`.
@@ -134,6 +121,19 @@ impl<R: Real> SeBlock<R> {
             dp: self.dp[i],
             dq: self.dq[i],
             de: self.de[i],
+        }
+    }
+}
+
+impl SeBlock<f32> {
+    /// The block widened to f64.
+    pub fn wide(&self) -> SeBlock {
+        let w = |a: &[f32; LANES]| a.map(f64::from);
+        SeBlock {
+            s: w(&self.s),
+            dp: w(&self.dp),
+            dq: w(&self.dq),
+            de: w(&self.de),
         }
     }
 }
