@@ -211,7 +211,9 @@ fn row_span(sq: &Sq, xy: [f64; 2], view: &GridView, margin: f64, lo: usize, hi: 
     } else {
         hi
     };
-    (first <= last).then_some((first.max(lo), last.min(hi)))
+    // Both are within [lo, hi] already (a span past `hi` or before `lo` has
+    // first > last).
+    (first <= last).then_some((first, last))
 }
 
 /// The result of fitting one region.
@@ -504,13 +506,7 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
     let trunc = view.trunc;
     let (lo, hi) = roi_corners(view, roi);
     let margin = opts.validity_margin * trunc;
-    let at_border: [bool; 6] = std::array::from_fn(|i| {
-        if i < 3 {
-            roi.lo[i] == 0
-        } else {
-            roi.hi[i - 3] == view.n - 1
-        }
-    });
+    let at_border = roi.at_border(view.n);
     let escaped = |v: &[bool; 6]| (0..6).any(|i| !(v[i] || (opts.fit_past_border && at_border[i])));
     let settings = lm_settings(opts, opts.lm_iterations as usize);
     let mut x = start;
@@ -697,7 +693,8 @@ fn fit_region_from(view: &GridView, region: &Region, tau: f64, pad: usize, opts:
         if opts.warm_growth {
             warm = Some(run.sq);
         }
-        let at_border = (0..3).any(|k| (!run.valid[k] && roi.lo[k] == 0) || (!run.valid[3 + k] && roi.hi[k] == n - 1));
+        let sides = roi.at_border(n);
+        let at_border = (0..6).any(|i| !run.valid[i] && sides[i]);
         if at_border || opts.max_roi_growths.is_some_and(|m| growths >= m) {
             break run;
         }

@@ -273,12 +273,14 @@ pub(crate) fn solve(start: &Sq, data: &Data, bounds: &Bounds, settings: LmSettin
                 lambda *= 10.0;
                 continue;
             };
-            // (A NaN prediction stops too.)
-            let promised = predicted_decrease(&ne, &delta) > settings.gain_tolerance * c0;
-            if settings.gain_tolerance > 0.0 && !promised {
-                // Converged: no trial can gain what the model does not
-                // promise, and at a minimum every retry would be rejected.
-                break;
+            if settings.gain_tolerance > 0.0 {
+                // (A NaN prediction stops too.)
+                let promised = predicted_decrease(&ne, &delta) > settings.gain_tolerance * c0;
+                if !promised {
+                    // Converged: no trial can gain what the model does not
+                    // promise, and at a minimum every retry would be rejected.
+                    break;
+                }
             }
             let mut cand = sq.step(&delta);
             bounds.project(&mut cand);

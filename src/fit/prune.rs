@@ -554,7 +554,7 @@ mod tests {
             let (lo, hi) = parts[1].dilated_box(0.1);
             let mut d = [0.0; 2];
             parts[1].distances(&[[lo[0] - 1e-9, 0.75, 0.0], [0.75, hi[1] + 1e-9, 0.0]], &mut d);
-            assert!(d.iter().all(|&d| d >= 0.1 - 1e-6), "{d:?}");
+            assert!(d.iter().all(|&d| d >= 0.1 - 1e-9), "{d:?}");
         }
     }
 }

@@ -20,6 +20,20 @@ pub(crate) struct Roi {
     pub hi: [usize; 3],
 }
 
+impl Roi {
+    /// Which of its six sides (−x, −y, −z, +x, +y, +z, the order of the fit's
+    /// validity flags) lie on the border of an N³ grid, where it cannot grow.
+    pub fn at_border(&self, n: usize) -> [bool; 6] {
+        std::array::from_fn(|i| {
+            if i < 3 {
+                self.lo[i] == 0
+            } else {
+                self.hi[i - 3] == n - 1
+            }
+        })
+    }
+}
+
 #[inline]
 pub(crate) fn unflatten(i: usize, n: usize) -> [usize; 3] {
     [i / (n * n), (i / n) % n, i % n]

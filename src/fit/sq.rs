@@ -233,34 +233,29 @@ impl Sq {
     /// the residuals stay f64.
     fn levels_block(&self, local: &[[f64; 3]], derivs: bool, single: bool) -> (SeBlock, SeBlock) {
         if single {
-            let (h, g) = self.levels_in::<f32>(local, derivs, |v| v as f32);
+            let (h, g) = self.levels_in::<f32>(local, derivs);
             (h.wide(), g.wide())
         } else {
-            self.levels_in::<f64>(local, derivs, |v| v)
+            self.levels_in::<f64>(local, derivs)
         }
     }
 
-    /// [`Sq::levels_block`] in precision `R` (`narrow` rounds an f64 to it).
+    /// [`Sq::levels_block`] in precision `R`.
     #[inline(always)]
-    fn levels_in<R: Real>(
-        &self,
-        local: &[[f64; 3]],
-        derivs: bool,
-        narrow: impl Fn(f64) -> R,
-    ) -> (SeBlock<R>, SeBlock<R>) {
+    fn levels_in<R: Real>(&self, local: &[[f64; 3]], derivs: bool) -> (SeBlock<R>, SeBlock<R>) {
         debug_assert!(local.len() <= LANES);
         let mut u = [[R::ONE; LANES]; 3];
         for (i, x) in local.iter().enumerate() {
             let n = self.normalized(*x);
             for k in 0..3 {
-                u[k][i] = narrow(n[k]);
+                u[k][i] = R::from_f64(n[k]);
             }
         }
         let [e1, e2] = self.eps;
         let mut h = SeBlock::new();
-        se_block(&u[0], &u[1], narrow(e2), derivs, narrow(fit_dn0(e2)), &mut h);
+        se_block(&u[0], &u[1], R::from_f64(e2), derivs, R::from_f64(fit_dn0(e2)), &mut h);
         let mut g = SeBlock::new();
-        se_block(&h.s, &u[2], narrow(e1), derivs, narrow(fit_dn0(e1)), &mut g);
+        se_block(&h.s, &u[2], R::from_f64(e1), derivs, R::from_f64(fit_dn0(e1)), &mut g);
         (h, g)
     }
 

@@ -187,6 +187,27 @@ struct Data {
     region: WorldBox,
 }
 
+impl Data {
+    /// The distance that meets sample `i` for a primitive distance `d`: `d`,
+    /// or with the other primitives the union's, min(d, other).
+    #[inline]
+    fn union_distance(&self, i: usize, d: f64) -> f64 {
+        match &self.others {
+            Some(o) => d.min(o[i]),
+            None => d,
+        }
+    }
+
+    /// The residual √w·(clip(d, ±τ) − TSDF) of sample `i` for the union
+    /// distance `d` (the others' distances are clipped already, so clipping
+    /// after the min is the same as before it).
+    #[inline]
+    fn residual(&self, i: usize, d: f64) -> f64 {
+        let t = self.truncation;
+        self.sqrt_w[i] * (d.clamp(-t, t) - self.sdf[i])
+    }
+}
+
 /// A primitive under refit: centre, rotation, sizes, exponents.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct State {
@@ -504,18 +525,15 @@ impl State {
     /// or with the other primitives' in the data the union's, min(d, other).
     fn for_union_distances(&self, data: &Data, mut f: impl FnMut(usize, f64)) {
         let gauge = self.gauge();
-        self.for_distances(&gauge, &data.points, data.first_order, |i, d| match &data.others {
-            Some(o) => f(i, d.min(o[i])),
-            None => f(i, d),
+        self.for_distances(&gauge, &data.points, data.first_order, |i, d| {
+            f(i, data.union_distance(i, d))
         });
     }
 
-    /// Calls `f(i, r)` with √w·(clip(d, ±τ) − TSDF) at every sample, d from
-    /// [`State::for_union_distances`] (the others' distances are clipped
-    /// already, so clipping after the min is the same as before it).
+    /// Calls `f(i, r)` with [`Data::residual`] at every sample, d from
+    /// [`State::for_union_distances`].
     fn for_residuals(&self, data: &Data, mut f: impl FnMut(usize, f64)) {
-        let t = data.truncation;
-        self.for_union_distances(data, |i, d| f(i, data.sqrt_w[i] * (d.clamp(-t, t) - data.sdf[i])));
+        self.for_union_distances(data, |i, d| f(i, data.residual(i, d)));
     }
 }
 
@@ -800,10 +818,16 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
 /// there); returns the cost Σ r², summed in index order as [`State::cost`]
 /// does, so it has the same bits.
 fn residuals_and_rows(st: &State, param: &Param, data: &Data, r: &mut [f64], jac: Option<&mut [f64]>) -> f64 {
-    let Some(jac) = jac else {
-        st.residuals(data, r);
-        return r.iter().map(|v| v * v).fold(0.0, |a, b| a + b);
-    };
+    match jac {
+        Some(jac) => residuals_with_rows(st, param, data, r, jac),
+        None => st.residuals(data, r),
+    }
+    r.iter().map(|v| v * v).fold(0.0, |a, b| a + b)
+}
+
+/// The residuals and rows of [`residuals_and_rows`], in parallel over fixed
+/// chunks (each row is independent).
+fn residuals_with_rows(st: &State, param: &Param, data: &Data, r: &mut [f64], jac: &mut [f64]) {
     let n = param.dim();
     let t = data.truncation;
     let gauge = st.gauge();
@@ -821,10 +845,8 @@ fn residuals_and_rows(st: &State, param: &Param, data: &Data, r: &mut [f64], jac
                 for (j, (row, rj)) in block.chunks_mut(n).zip(rb.iter_mut()).enumerate() {
                     let i = first + j;
                     let (d, g) = &evals[j];
+                    *rj = data.residual(i, data.union_distance(i, *d));
                     let other = data.others.as_ref().map_or(f64::INFINITY, |o| o[i]);
-                    // As State::for_union_distances: the union's min only with others.
-                    let du = if data.others.is_some() { d.min(other) } else { *d };
-                    *rj = data.sqrt_w[i] * (du.clamp(-t, t) - data.sdf[i]);
                     // The clip and the union's min pass no derivative where they bind.
                     let w = data.sqrt_w[i];
                     if w == 0.0 || *d > other || d.abs() >= t {
@@ -838,7 +860,6 @@ fn residuals_and_rows(st: &State, param: &Param, data: &Data, r: &mut [f64], jac
                 }
             }
         });
-    r.iter().map(|v| v * v).fold(0.0, |a, b| a + b)
 }
 
 /// The samples of [`shell`]: positions, TSDF values, `src`'s distances there

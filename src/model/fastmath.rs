@@ -53,6 +53,8 @@ pub(crate) trait Real:
     fn ln(self) -> Self;
     /// This module's exponential in this precision.
     fn exp(self) -> Self;
+    /// An f64 rounded to this precision.
+    fn from_f64(v: f64) -> Self;
 }
 
 impl Real for f64 {
@@ -68,6 +70,10 @@ impl Real for f64 {
     fn exp(self) -> f64 {
         exp(self)
     }
+    #[inline(always)]
+    fn from_f64(v: f64) -> f64 {
+        v
+    }
 }
 
 impl Real for f32 {
@@ -82,6 +88,10 @@ impl Real for f32 {
     #[inline(always)]
     fn exp(self) -> f32 {
         exp32(self)
+    }
+    #[inline(always)]
+    fn from_f64(v: f64) -> f32 {
+        v as f32
     }
 }
 
