@@ -1,23 +1,11 @@
-//! Every file in `../shared/corpus/broken/` gives a clean error that says
+//! Every file in `corpus/meshes/broken/` gives a clean error that says
 //! where, or — for the two control files and the merely odd ones — loads,
 //! with a warning where something was repaired. The rule for each file is
 //! in the table below; the test also checks that no file is left unlisted.
 
-use std::path::PathBuf;
+mod common;
 
 use prim::io::{read_mesh, MeshReadOptions};
-
-fn corpus() -> Option<PathBuf> {
-    let candidates = [
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"),
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/corpus"),
-    ];
-    let found = candidates.iter().map(PathBuf::from).find(|p| p.join("broken").is_dir());
-    if found.is_none() {
-        eprintln!("notice: shared corpus not found at {candidates:?}; broken-file tests skipped");
-    }
-    found
-}
 
 /// What a file must give.
 enum Expect {
@@ -72,7 +60,7 @@ const TABLE: &[(&str, Expect)] = &[
 
 #[test]
 fn broken_files_follow_their_rule() {
-    let Some(root) = corpus() else { return };
+    let root = common::corpus();
     let dir = root.join("broken");
     let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
@@ -123,7 +111,7 @@ fn broken_files_follow_their_rule() {
 /// (an error or a mesh), never a panic.
 #[test]
 fn truncations_of_broken_and_control_files_never_panic() {
-    let Some(root) = corpus() else { return };
+    let root = common::corpus();
     for (name, _) in TABLE {
         let bytes = std::fs::read(root.join("broken").join(name)).unwrap();
         let format = prim::io::FileFormat::from_path(std::path::Path::new(name)).unwrap();

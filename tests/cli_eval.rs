@@ -1,23 +1,11 @@
 //! `prim eval` end to end: files in, figures, gates and exit codes out; and
 //! `tools/eval-folder` on a small folder.
 
-use std::path::{Path, PathBuf};
+mod common;
+use std::path::Path;
 use std::process::{Command, Output};
 
 const PRIM: &str = env!("CARGO_BIN_EXE_prim");
-
-/// The shared corpus (`PRIM_CORPUS` overrides the CI location, for worktrees).
-fn corpus() -> Option<PathBuf> {
-    let p = std::env::var_os("PRIM_CORPUS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus")));
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!("notice: no corpus at {}, test skipped", p.display());
-        None
-    }
-}
 
 /// Writes the box [lo, hi] as an OBJ of 12 outward triangles.
 fn write_box(path: &Path, lo: [f64; 3], hi: [f64; 3]) {
@@ -164,7 +152,7 @@ fn errors_exit_2() {
 
 #[test]
 fn a_corpus_mesh_against_itself() {
-    let Some(corpus) = corpus() else { return };
+    let corpus = common::corpus();
     let torus = corpus.join("obj/torus.obj").display().to_string();
     let out = eval(&["--json", &torus, &torus]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));

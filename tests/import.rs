@@ -1,5 +1,6 @@
 //! End-to-end import tests (issue 6): mesh → TSDF → fit → nine-type match.
 
+mod common;
 use prim::import::{import_mesh, ImportOptions};
 use prim::model::{PrimType, Primitive};
 use prim::tess::{tessellate, TessOptions};
@@ -78,17 +79,7 @@ proptest! {
     }
 }
 
-fn shared_corpus() -> Option<PathBuf> {
-    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"));
-    if p.is_dir() {
-        Some(p.to_path_buf())
-    } else {
-        eprintln!("shared corpus not found at {}: skipped", p.display());
-        None
-    }
-}
-
-/// Every mesh file of the shared corpus (not `broken/`).
+/// Every mesh file of the corpus (`corpus/meshes/`) (not `broken/`).
 fn corpus_meshes(root: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     let mut stack = vec![root.to_path_buf()];
@@ -109,10 +100,10 @@ fn corpus_meshes(root: &Path) -> Vec<PathBuf> {
     out
 }
 
-// Issue 6: every valid mesh in the shared corpus imports without error.
+// Issue 6: every valid mesh in the corpus imports without error.
 #[test]
 fn every_corpus_mesh_imports() {
-    let Some(root) = shared_corpus() else { return };
+    let root = common::corpus();
     let files = corpus_meshes(&root);
     assert!(files.len() >= 25, "only {} corpus meshes found", files.len());
     let total = files.len();
@@ -289,7 +280,7 @@ fn import_prune_flags() {
 #[test]
 fn refits_never_reach_a_zero_semi_axis() {
     use prim::import::matching::{match_primitives, MatchOptions};
-    let Some(root) = shared_corpus() else { return };
+    let root = common::corpus();
     let path = root.join("gltf/polyhaven_painted_wooden_cabinet/painted_wooden_cabinet_1k.gltf");
     let read = prim::io::read_mesh(&path, &prim::io::MeshReadOptions::DEFAULT).unwrap();
     let opts = ImportOptions::DEFAULT;

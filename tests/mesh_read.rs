@@ -1,27 +1,12 @@
-//! Mesh readers against the shared corpus (`../shared/corpus/MANIFEST.md`
+//! Mesh readers against the shared corpus (`corpus/meshes/MANIFEST.md`
 //! gives each file's triangle count after node transforms) and against small
 //! files written here for the features the corpus lacks.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 
 use prim::io::{read_mesh, MeshReadOptions};
-
-/// `../shared/corpus` beside the checkout (CI), or two levels up (a worktree
-/// under `wt/`).
-fn corpus() -> Option<PathBuf> {
-    let candidates = [
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"),
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/corpus"),
-    ];
-    let found = candidates
-        .iter()
-        .map(PathBuf::from)
-        .find(|p| p.join("MANIFEST.md").exists());
-    if found.is_none() {
-        eprintln!("notice: shared corpus not found at {candidates:?}; corpus tests skipped");
-    }
-    found
-}
 
 /// (path, triangles) for every model row of the MANIFEST's main table.
 fn manifest(root: &Path) -> Vec<(String, usize)> {
@@ -43,7 +28,7 @@ fn manifest(root: &Path) -> Vec<(String, usize)> {
 
 #[test]
 fn corpus_triangle_counts_match_manifest() {
-    let Some(root) = corpus() else { return };
+    let root = common::corpus();
     let rows = manifest(&root);
     assert!(rows.len() >= 28, "only {} MANIFEST rows parsed", rows.len());
     let mut failures = Vec::new();
@@ -342,7 +327,7 @@ fn degenerate_triangles_kept_or_dropped() {
 /// the length).
 #[test]
 fn corpus_truncations_are_clean() {
-    let Some(root) = corpus() else { return };
+    let root = common::corpus();
     for (path, _) in manifest(&root) {
         let full = root.join(&path);
         let bytes = std::fs::read(&full).unwrap();

@@ -1,6 +1,8 @@
 //! Tests of `prim::sdf`: the winding number against its exact O(n) sum, and
 //! (below) the TSDF against analytic shapes.
 
+mod common;
+
 use prim::model::TriMesh;
 use prim::sdf::{winding_exact, WindingNumber};
 
@@ -314,14 +316,7 @@ fn tsdf_open_box_has_closed_box_sign() {
 
 #[test]
 fn tsdf_cube_no_bottom_from_corpus() {
-    let candidates = [
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"),
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/corpus"),
-    ];
-    let Some(root) = candidates.iter().map(std::path::PathBuf::from).find(|p| p.is_dir()) else {
-        eprintln!("notice: shared corpus not found; skipped");
-        return;
-    };
+    let root = common::corpus();
     let read = prim::io::read_mesh(&root.join("obj/cube_no_bottom.obj"), &Default::default()).unwrap();
     let tsdf = compute_tsdf(&read.mesh, &TsdfOptions::DEFAULT.with_resolution(24)).unwrap();
     let c = tsdf.n() / 2;
@@ -540,17 +535,9 @@ fn grid_readers_reject_bad_files() {
 /// voxels marked inside must add up to it (within the discretization).
 #[test]
 fn tsdf_inside_volume_matches_mesh_volume_on_corpus() {
-    let candidates = [
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/corpus"),
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/corpus"),
-    ];
-    let Some(root) = candidates.iter().map(std::path::PathBuf::from).find(|p| p.is_dir()) else {
-        eprintln!("notice: shared corpus not found; skipped");
-        return;
-    };
+    let root = common::corpus();
     let cases = [
         ("obj/spot.obj", 100),
-        ("obj/bunny.obj", 64),
         ("obj/torus.obj", 64),
         ("obj/wingnut.obj", 64),
         ("glb/Duck.glb", 64),

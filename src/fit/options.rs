@@ -11,7 +11,7 @@ pub enum FitMode {
     /// Marching-Primitives as released (`MPS.m`): no pruning, no
     /// canonicalization, σ² starting at e^(2·trunc).
     Mp,
-    /// The settings that measure best on the shared corpus (see README § Benchmarks).
+    /// The settings that measure best on the mesh corpus (see README § Benchmarks).
     Default,
 }
 

@@ -5,11 +5,8 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-CORPUS="${PRIM_CORPUS:-$ROOT/../shared/corpus}"
-if [ ! -d "$CORPUS" ]; then
-  echo "40-metrics-crosscheck: no corpus at $CORPUS, skipped"
-  exit 0
-fi
+CORPUS="${PRIM_CORPUS:-$ROOT/corpus/meshes}"
+[ -f "$CORPUS/MANIFEST.md" ] || { echo "error: the mesh corpus $CORPUS is missing" >&2; exit 1; }
 PRIM="$(prim_bin)"
 [ -x "$PRIM" ] || { echo "40-metrics-crosscheck: $PRIM missing (run cargo test --release first)"; exit 2; }
 

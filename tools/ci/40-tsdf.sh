@@ -10,12 +10,8 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 ensure_venv
 PRIM="$(prim_bin)"
-CORPUS="$ROOT/../shared/corpus"
-[ -d "$CORPUS" ] || CORPUS="$ROOT/../../shared/corpus"  # a worktree under wt/
-if [ ! -d "$CORPUS" ]; then
-  echo "notice: $CORPUS not found; tsdf cross-check skipped"
-  exit 0
-fi
+CORPUS="$ROOT/corpus/meshes"
+[ -f "$CORPUS/MANIFEST.md" ] || { echo "error: the mesh corpus $CORPUS is missing" >&2; exit 1; }
 WORK="$(mktemp -d)"
 trap 'rm -rf "$WORK"' EXIT
 status=0
