@@ -1,4 +1,4 @@
-//! Tests of `prim::fit` (DESIGN §6) on TSDFs built here from exact or densely
+//! Tests of `prim::fit` (docs/design.md §6) on TSDFs built here from exact or densely
 //! sampled distances, independent of the crate's own mesh → SDF code.
 
 use kiddo::{ImmutableKdTree, SquaredEuclidean};

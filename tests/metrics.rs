@@ -1,4 +1,4 @@
-//! Tests of `prim::metrics` (DESIGN §7) on generated shapes with exact inside tests
+//! Tests of `prim::metrics` (docs/design.md §7) on generated shapes with exact inside tests
 //! and closed-form answers.
 
 use prim::metrics::{

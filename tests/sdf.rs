@@ -262,7 +262,7 @@ fn tsdf_box_matches_exact_sdf() {
     let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(40)).unwrap();
     let c = [1.0, 1.25, 2.5];
     check_tsdf(&tsdf, |p| box_sdf(p, c, [2.0, 0.75, 0.5]), 0.05);
-    // The normalization of DESIGN §5: bbox centred, longest edge 1.6.
+    // The normalization of docs/design.md §5: bbox centred, longest edge 1.6.
     let norm = tsdf.normalization();
     assert_eq!(norm.centre, c);
     assert!((norm.scale - 0.4).abs() < 1e-12);

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Independent cross-check of `prim eval` (DESIGN §7 conventions).
+"""Independent cross-check of `prim eval` (docs/design.md §7 conventions).
 
 Recomputes CD-L1, CD-L2, F1@tau, NC (absolute and signed) and volumetric IoU for
 mesh pairs with other people's code, and compares them with the JSON that

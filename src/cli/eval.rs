@@ -1,5 +1,5 @@
 //! `prim eval CANDIDATE REFERENCE`: Chamfer, F1, NC and IoU with the conventions of
-//! DESIGN §7, optionally gated by `--min-iou` / `--max-cd` (exit 1 when short).
+//! docs/design.md §7, optionally gated by `--min-iou` / `--max-cd` (exit 1 when short).
 
 use anyhow::Context;
 use prim::io::{read_mesh, FileFormat, MeshReadOptions};

@@ -1,4 +1,4 @@
-//! `prim fit GRID -o OUT.prim`: superquadric fit on a TSDF grid (DESIGN §6).
+//! `prim fit GRID -o OUT.prim`: superquadric fit on a TSDF grid (docs/design.md §6).
 
 use std::path::PathBuf;
 use std::process::ExitCode;

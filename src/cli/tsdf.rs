@@ -1,4 +1,4 @@
-//! `prim tsdf MESH -o GRID.npy`: mesh → TSDF grid file (DESIGN §5).
+//! `prim tsdf MESH -o GRID.npy`: mesh → TSDF grid file (docs/design.md §5).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;

@@ -1,5 +1,5 @@
 //! One region's fit: ROI growth, the EM loop with its switch step, and the
-//! occupancy counts used to accept or reject (DESIGN §6, MP `fitSuperquadricTSDF`).
+//! occupancy counts used to accept or reject (docs/design.md §6, MP `fitSuperquadricTSDF`).
 
 use super::lm::{self, Bounds, Data, LmSettings};
 use super::options::{Distance, FitOptions, Init, Sigma2Init};
@@ -283,7 +283,7 @@ fn validity(sq: &Sq, lo: [f64; 3], hi: [f64; 3], margin: f64) -> [bool; 6] {
     valid
 }
 
-/// Dual scale factor k(ε) of EMS/MP (DESIGN §3).
+/// Dual scale factor k(ε) of EMS/MP (docs/design.md §3).
 fn dual_scale(eps: f64) -> f64 {
     let s2 = std::f64::consts::SQRT_2;
     if eps <= 1.0 {

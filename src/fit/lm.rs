@@ -4,7 +4,7 @@
 //! Why our own and not a crate: the problem has exactly 11 parameters, so the
 //! normal equations are an 11×11 Cholesky; the rotation lives on a manifold
 //! (local increments, see [`super::sq`]); ε, the semi-axes and the centre need
-//! box bounds (the `levenberg-marquardt` crate has none, and DESIGN §9 notes its
+//! box bounds (the `levenberg-marquardt` crate has none, and docs/design.md §9 notes its
 //! nalgebra version trap); and we accumulate JᵀJ and Jᵀr chunk by chunk
 //! without storing the m×11 Jacobian, in a fixed chunk order so the result is
 //! bit-identical whatever the thread count.

@@ -1,4 +1,4 @@
-//! Superquadric fitting on a TSDF: Marching-Primitives (DESIGN §6), faster
+//! Superquadric fitting on a TSDF: Marching-Primitives (docs/design.md §6), faster
 //! and with optional improvements.
 //!
 //! [`fit`] runs the marching loop on a [`Tsdf`]: threshold the unexplained
@@ -70,7 +70,7 @@ pub struct Fit {
     pub report: FitReport,
 }
 
-/// Fits superquadrics to a TSDF (DESIGN §6).
+/// Fits superquadrics to a TSDF (docs/design.md §6).
 ///
 /// The grid's values are signed distances in normalized units (negative
 /// inside); its [`Normalization`](crate::sdf::Normalization) is undone on the

@@ -11,7 +11,7 @@ pub enum FitMode {
     /// Marching-Primitives as released (`MPS.m`): no pruning, no
     /// canonicalization, σ² starting at e^(2·trunc).
     Mp,
-    /// The settings that measure best on the mesh corpus (see README § Benchmarks).
+    /// The settings that measure best on the mesh corpus (see docs/benchmarks.md).
     Default,
 }
 
@@ -217,7 +217,7 @@ impl FitOptions {
         canonicalize: false,
     };
 
-    /// The settings that measure best (README § Benchmarks).
+    /// The settings that measure best (docs/benchmarks.md).
     pub const DEFAULT: FitOptions = FitOptions {
         mode: FitMode::Default,
         // Measured on random superquadrics (tests/fit.rs `dev_sweep`): 5 LM
@@ -234,11 +234,11 @@ impl FitOptions {
         // cost summed from the single-precision kernel.
         lm_gain_tolerance: 1e-6,
         // Pruning by evidence alone (the union's TSDF misfit may not rise):
-        // on the 13 DESIGN §8 meshes it gave a lower or equal CD-L2 than
+        // on the 13 meshes of docs/design.md §8 it gave a lower or equal CD-L2 than
         // unique volume < 10 % followed by the occupancy-IoU budget of 0.002
         // on all 13 and a higher IoU on 10 (equal on 2; lamp 0.810 → 0.803)
         // (table_medium CD-L2 0.829 → 0.052, Duck 0.162 → 0.057), with 1–2.8×
-        // the primitives (README § Benchmarks, the ablation). The
+        // the primitives (docs/benchmarks.md, the ablation). The
         // unique-volume rule (alone or before the evidence) removes real
         // parts covered mostly by their neighbours (spot 0.023 → 0.056).
         prune_unique_volume: 0.0,
@@ -251,14 +251,14 @@ impl FitOptions {
         single_precision: true,
         // Leftover regions of a few voxels grew 3–5 times over explained
         // voxels and were then rejected; two growths keep every part on the
-        // 13 DESIGN §8 meshes (plane CD-L2 0.210 → 0.096 ×10⁻³, ketchup 3.9 → 1.1 s).
+        // 13 docs/design.md §8 meshes (plane CD-L2 0.210 → 0.096 ×10⁻³, ketchup 3.9 → 1.1 s).
         max_roi_growths: Some(2),
         max_active: Some(6000),
         // Kept at MP's values although the small leftover regions they let
         // through cost most of the fit's time on simple meshes (ketchup: 3 of
         // 3.5 s): regions of ≥ ceil(N/5) voxels lost a cabinet part (CD-L2
         // 0.70 → 3.13 ×10⁻³), and a 1.5-voxel mask lost parts of plane, bench
-        // and cabinet (13 DESIGN §8 meshes, 100k points).
+        // and cabinet (13 docs/design.md §8 meshes, 100k points).
         ..FitOptions::MP
     };
 

@@ -1,4 +1,4 @@
-//! Pruning of redundant primitives (MP has no such step; DESIGN §6 "No
+//! Pruning of redundant primitives (MP has no such step; docs/design.md §6 "No
 //! pruning"), written once over [`Solid`] so that the fit's raw
 //! superquadrics and the importer's matched primitives (exact gauges) are
 //! pruned by the same rules:

@@ -1,4 +1,4 @@
-//! 26-connected components of {TSDF ≤ τ} and regions of interest (DESIGN §6).
+//! 26-connected components of {TSDF ≤ τ} and regions of interest (docs/design.md §6).
 
 /// A connected region of voxels, indices in the grid's `[ix][iy][iz]` order.
 #[derive(Debug, Clone)]

@@ -1,5 +1,5 @@
 //! The superquadric being fitted, its radial distance and the analytic
-//! derivatives of that distance (DESIGN §3).
+//! derivatives of that distance (docs/design.md §3).
 //!
 //! In the local frame X = Rᵀ(p − t), with u = |X₀|/a, v = |X₁|/b, w = |X₂|/c,
 //! the gauge is g = S(S(u, v; ε2), w; ε1) where S(p, q; e) = (p^(2/e) + q^(2/e))^(e/2),

@@ -7,7 +7,7 @@
 //!    (2, ∞); when an exponent lies within [`MatchOptions::boundary_margin`]
 //!    of 0.5 or 2, the neighbouring class too; and when ε2 is near 2 with
 //!    a ≈ b, the 45°-rotated dual with ε2 → 2 − ε2 (a rhombus-like profile is
-//!    a square turned 45°, DESIGN §3).
+//!    a square turned 45°, docs/design.md §3).
 //! 2. Data. Grid voxels within [`MatchOptions::band`] truncations of the source
 //!    superquadric's surface (by radial distance), subsampled deterministically
 //!    to at most [`MatchOptions::max_samples`]. Weights: 1 where the TSDF is
@@ -602,7 +602,7 @@ fn candidates(src: &State, opts: &MatchOptions) -> Vec<(State, bool)> {
             out.push((s, false));
         }
     }
-    // The 45° dual about z: ε2 → 2 − ε2, semi-axes k·min(a, b) (DESIGN §3).
+    // The 45° dual about z: ε2 → 2 − ε2, semi-axes k·min(a, b) (docs/design.md §3).
     let ratio = src.size[0] / src.size[1];
     if e[1] >= CLASS_HIGH - opts.dual_margin && ratio > opts.dual_ratio.0 && ratio < opts.dual_ratio.1 {
         let eps2 = (2.0 - src.eps[1]).max(EPS_MIN as f64);

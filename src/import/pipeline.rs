@@ -26,7 +26,7 @@ pub struct ImportOptions {
     pub max_primitives: Option<usize>,
     /// After matching, drop primitives of which less than this share of
     /// their own volume is covered by no other ([`prune_redundant`]); 0 turns
-    /// it off. Default: 0.02. On the 13 DESIGN §8 meshes 0.05 dropped real
+    /// it off. Default: 0.02. On the 13 meshes of docs/design.md §8 0.05 dropped real
     /// parts once the evidence prune follows (mean matched CD-L2 0.045 against
     /// 0.039 at 0.02, IoU 0.942 against 0.950; spot 0.038 against 0.022), and 0
     /// kept copies that the evidence prune does not remove (median `.prim`
@@ -42,12 +42,12 @@ pub struct ImportOptions {
     /// to the TSDF by more than this share (the evidence prune of
     /// `import::prune`); `None` turns it off. Default: `Some(0.0)`, a removal
     /// may not worsen the fit at all. It removes the caps a rectangular dome
-    /// came back with (tests/import.rs); on DESIGN §8's 13 meshes it removed
+    /// came back with (tests/import.rs); on the 13 meshes of docs/design.md §8 it removed
     /// one of bench's 13 primitives and nothing else.
     pub prune_by_evidence: Option<f64>,
     /// Between the two prunes, refit every matched primitive against the
     /// misfit of the whole union to the TSDF ([`refine_union`]). Default:
-    /// true. Measured on the 13 meshes of DESIGN §8 (README), before the
+    /// true. Measured on the 13 meshes of docs/design.md §8 (docs/benchmarks.md), before the
     /// extrusion distance of the flat-ended types came in: mean CD-L2
     /// 0.190 → 0.172 ×10⁻³ and mean IoU 0.904 → 0.910, matched no worse than
     /// raw on both 8 → 9 of 13.
@@ -57,7 +57,7 @@ pub struct ImportOptions {
     /// fit runs unpruned and the matching stage prunes (the two prunes above),
     /// on the matched primitives, with the TSDF's evidence. With `raw` the
     /// fit's prunes always run, since nothing prunes after them. Measured on
-    /// DESIGN §8's 13 meshes (README): the matched import's mean CD-L2 went
+    /// the 13 meshes of docs/design.md §8 (docs/benchmarks.md): the matched import's mean CD-L2 went
     /// from 0.168 to 0.042 ×10⁻³ and mean IoU from 0.919 to 0.940; the fit's
     /// prunes had dropped real parts that matching would have kept
     /// (table_medium, 4 primitives: CD-L2 0.748 → 0.026), at a median import
@@ -281,7 +281,7 @@ pub fn import_mesh(
 ///
 /// A preset (`fit.mode` with `fit.preset` = this crate's version) names every
 /// fit setting at once; only settings that differ from the mode's preset are
-/// written out besides. That keeps a typical `.prim` under 1 KB (DESIGN §8)
+/// written out besides. That keeps a typical `.prim` under 1 KB (docs/design.md §8)
 /// while still recording exactly how it was made.
 pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
     let preset = FitOptions::for_mode(opts.fit.mode).metadata();
@@ -345,7 +345,7 @@ pub fn describe_counts(counts: &[usize; 10]) -> String {
 }
 
 /// Measures `primitives` against the `reference` mesh with the `prim eval`
-/// conventions (DESIGN §7) and returns the figures as the well-known
+/// conventions (docs/design.md §7) and returns the figures as the well-known
 /// `fidelity.*` metadata entries of spec §7.2 (CD-L2 ×10³, CD-L1, F1 at the
 /// first τ, NC, IoU), in that order.
 pub fn fidelity(

@@ -9,7 +9,7 @@ use crate::tess::{tessellate, TessOptions};
 use std::borrow::Cow;
 
 /// The inside test of a mesh: |generalized winding number| ≥ 0.5. The absolute
-/// value makes it work for files wound either way (DESIGN §7).
+/// value makes it work for files wound either way (docs/design.md §7).
 #[derive(Debug, Clone)]
 pub struct WindingInside(WindingNumber);
 

@@ -1,4 +1,4 @@
-//! Evaluation metrics: Chamfer, F1, normal consistency, volumetric IoU (DESIGN §7).
+//! Evaluation metrics: Chamfer, F1, normal consistency, volumetric IoU (docs/design.md §7).
 //!
 //! The conventions are those of the Occupancy Networks lineage that most peers
 //! copy, so figures compare with published ones:

@@ -17,7 +17,7 @@ use std::borrow::Cow;
 pub struct EvalOptions {
     /// Surface samples drawn on each side (candidate and reference).
     ///
-    /// Default value: [`EvalOptions::DEFAULT_POINTS`] (100,000, DESIGN §7). Units: points.
+    /// Default value: [`EvalOptions::DEFAULT_POINTS`] (100,000, docs/design.md §7). Units: points.
     pub points: usize,
     /// Seed of the deterministic sample streams (see the module docs).
     ///
@@ -35,7 +35,7 @@ pub struct EvalOptions {
     /// when false, samples of a part that lie inside another part are dropped and
     /// redrawn, so the samples cover the outer surface of the union.
     ///
-    /// Default value: false (outer surface of the union, DESIGN §7).
+    /// Default value: false (outer surface of the union, docs/design.md §7).
     pub concatenated: bool,
 }
 
@@ -54,7 +54,7 @@ impl EvalOptions {
     /// Largest accepted number of F1 thresholds.
     pub const MAX_TAUS: usize = 32;
 
-    /// The conventions of DESIGN §7.
+    /// The conventions of docs/design.md §7.
     pub const DEFAULT: EvalOptions = EvalOptions {
         points: Self::DEFAULT_POINTS,
         seed: Self::DEFAULT_SEED,

@@ -27,7 +27,7 @@ pub struct SampleCounts {
 }
 
 /// The conventions an [`EvalReport`] was computed with, in words and numbers, so
-/// that a published figure can be compared with others (DESIGN §7).
+/// that a published figure can be compared with others (docs/design.md §7).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Conventions {
     /// How both shapes were mapped into one frame.

@@ -128,7 +128,7 @@ impl<'a> EvalShape<'a> {
     }
 }
 
-/// The evaluation frame (DESIGN §7): the uniform scale and translation that centre
+/// The evaluation frame (docs/design.md §7): the uniform scale and translation that centre
 /// the *reference's* bounding box at the origin and make its longest edge 1, so the
 /// reference lies in [−0.5, 0.5]³. The candidate is mapped by the same transform.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]

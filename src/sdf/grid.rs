@@ -1,5 +1,5 @@
 //! The TSDF grid: vertex-centred samples on linspace(lo, hi, N) per axis
-//! (DESIGN §5), plus the normalization that maps the input mesh into it.
+//! (docs/design.md §5), plus the normalization that maps the input mesh into it.
 
 use crate::error::{Error, Result};
 

@@ -1,4 +1,4 @@
-//! Mesh → truncated signed distance field (DESIGN §5).
+//! Mesh → truncated signed distance field (docs/design.md §5).
 //!
 //! - [`compute_tsdf`] with [`TsdfOptions`]: normalize, then sample exact
 //!   distances in the truncation band, signed by the winding number.

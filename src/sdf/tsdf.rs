@@ -1,4 +1,4 @@
-//! Mesh → TSDF (DESIGN §5): normalize, then sample the truncated signed
+//! Mesh → TSDF (docs/design.md §5): normalize, then sample the truncated signed
 //! distance on a vertex-centred grid.
 //!
 //! # How
@@ -53,7 +53,7 @@ pub struct TsdfOptions {
     /// Truncation distance in voxel spacings. Default: 1.2.
     pub truncation_voxels: f64,
     /// Longest bounding-box edge after normalization, normalized units.
-    /// Default: 1.6 (DESIGN §5). Ignored when [`TsdfOptions::normalization`] is set.
+    /// Default: 1.6 (docs/design.md §5). Ignored when [`TsdfOptions::normalization`] is set.
     pub longest_edge: f64,
     /// The grid spans `[lo, hi]` on every axis. Default: [−1, 1].
     pub range: [f64; 2],
@@ -73,7 +73,7 @@ impl TsdfOptions {
     pub const DEFAULT_TRUNCATION_VOXELS: f64 = 1.2;
     /// Default longest edge after normalization.
     pub const DEFAULT_LONGEST_EDGE: f64 = 1.6;
-    /// The defaults (DESIGN §5, matching Marching-Primitives).
+    /// The defaults (docs/design.md §5, matching Marching-Primitives).
     pub const DEFAULT: TsdfOptions = TsdfOptions {
         resolution: Self::DEFAULT_RESOLUTION,
         truncation_voxels: Self::DEFAULT_TRUNCATION_VOXELS,
@@ -172,7 +172,7 @@ impl Default for TsdfOptions {
     }
 }
 
-/// The bounding-box normalization of DESIGN §5: centre the box, scale its
+/// The bounding-box normalization of docs/design.md §5: centre the box, scale its
 /// longest edge to `longest_edge`. Errors for an empty or single-point mesh.
 pub fn bbox_normalization(mesh: &TriMesh, longest_edge: f64) -> Result<Normalization> {
     let (lo, hi) = mesh

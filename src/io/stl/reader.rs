@@ -12,7 +12,7 @@
 //!    facet are ignored with a warning.
 //!
 //! `stl_io` is not used for reading: it takes an ASCII file beginning with a
-//! bare `solid` line for binary (DESIGN §9) and reports no positions.
+//! bare `solid` line for binary (docs/design.md §9) and reports no positions.
 //!
 //! # What is accepted beyond the letter of the format
 //! - ASCII: keywords in any case (`ENDLOOP`); several `solid … endsolid` blocks in one file; any whitespace and
