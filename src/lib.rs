@@ -11,7 +11,7 @@
 //! ```
 //!
 //! Layers point one way: [`format`](mod@format) (bytes ↔ records) ← [`model`] (validated
-//! types, the nine shapes) ← [`tess`], [`io`], [`sdf`], [`fit`], [`metrics`].
+//! types, the nine shapes) ← [`tess`], [`io`], [`sdf`], [`fit`], [`metrics`], [`render`].
 //! The `prim` binary is glue over these.
 //!
 //! The file format is specified normatively in `spec/prim-format.md`; code
@@ -26,6 +26,7 @@ pub mod io;
 pub mod limits;
 pub mod metrics;
 pub mod model;
+pub mod render;
 pub mod sdf;
 pub mod tess;
 #[cfg(test)]

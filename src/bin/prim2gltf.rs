@@ -4,6 +4,9 @@
 //! its `.bin`. Exit codes: 0 ok, 2 error.
 
 #[allow(dead_code)]
+#[path = "../cli/common.rs"]
+mod common;
+#[allow(dead_code)]
 #[path = "../cli/export.rs"]
 mod export;
 
@@ -21,7 +24,12 @@ use std::process::ExitCode;
 struct Cli {
     /// The `.prim` or `.prim.json` file.
     input: PathBuf,
-    /// The output (`.glb` or `.gltf`); default: the input with `.glb`.
+    /// The output (`.glb` or `.gltf`); default: the input with `.glb`. Other
+    /// mesh formats: `prim export`.
+    #[arg(value_name = "OUT")]
+    output_positional: Option<PathBuf>,
+    /// The output, as the positional OUT.
+    #[arg(short, long, value_name = "OUT", conflicts_with = "output_positional")]
     output: Option<PathBuf>,
     #[command(flatten)]
     mesh: export::MeshArgs,
@@ -53,8 +61,21 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    let output = cli.output.clone().unwrap_or_else(|| default_output(&cli.input));
-    match export::export_file(&cli.input, &output, &cli.mesh.options(), cli.json) {
+    let output = cli
+        .output
+        .clone()
+        .or(cli.output_positional.clone())
+        .unwrap_or_else(|| default_output(&cli.input));
+    let checked = if common::has_extension(&output, "glb") || common::has_extension(&output, "gltf") {
+        common::check_output("OUT", &output, common::OutputKind::Mesh, false)
+    } else {
+        Err(anyhow::anyhow!(
+            "{}: prim2gltf writes .glb or .gltf; for .obj or .stl use `prim export`",
+            output.display()
+        ))
+    };
+    let result = checked.and_then(|()| export::export_file(&cli.input, &output, &cli.mesh.options(), cli.json));
+    match result {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");

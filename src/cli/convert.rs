@@ -4,6 +4,7 @@
 //! settings); mesh → mesh runs both; Marching-Primitives result rows (`.csv`,
 //! `.npy`, K×11) ↔ `.prim` (type 0).
 
+use super::common;
 use super::import::{import_file, report, ImportSettings};
 use super::EXIT_ERROR;
 use prim::io::{export_primitives, read_model, write_model, ExportOptions, FileFormat, Storage, WriteOptions};
@@ -30,17 +31,29 @@ pub struct Args {
     /// Input file; its format comes from the extension.
     input: PathBuf,
     /// Output file; its format comes from the extension.
-    output: PathBuf,
-    /// Record storage of a `.prim` / `.prim.json` output.
-    #[arg(long, value_enum, default_value_t = Records::Keep)]
-    records: Records,
+    #[arg(value_name = "OUT")]
+    output_positional: Option<PathBuf>,
+    /// The output, as the positional OUT.
+    #[arg(short, long, value_name = "OUT", conflicts_with = "output_positional")]
+    output: Option<PathBuf>,
+    /// Record storage of a `.prim` / `.prim.json` output [default: keep].
+    #[arg(long, value_enum)]
+    records: Option<Records>,
 }
 
 /// Runs `prim convert`; an unsupported pair of formats exits 2.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let output = common::one_output(args.output, args.output_positional)?;
     let from = FileFormat::from_path(&args.input);
-    let to = FileFormat::from_path(&args.output);
-    let storage = match args.records {
+    let to = FileFormat::from_path(&output);
+    if args.records.is_some() && !to.is_some_and(FileFormat::is_prim) {
+        anyhow::bail!(
+            "--records sets the storage of a .prim / .prim.json output, not of {}",
+            output.display()
+        );
+    }
+    common::check_output("OUT", &output, common::OutputKind::Any, false)?;
+    let storage = match args.records.unwrap_or(Records::Keep) {
         Records::Keep => Storage::AsModel,
         Records::Plain => Storage::Use(RecordStorage::Plain),
         Records::Deflate => Storage::Use(RecordStorage::Deflate),
@@ -49,7 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match (from, to) {
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(FileFormat::Prim | FileFormat::PrimJson)) => {
             let model = read_model(&args.input)?;
-            write_model(&args.output, &model, &WriteOptions::DEFAULT.with_storage(storage))?;
+            write_model(&output, &model, &WriteOptions::DEFAULT.with_storage(storage))?;
             Ok(ExitCode::SUCCESS)
         }
         (Some(FileFormat::Csv | FileFormat::Npy), Some(FileFormat::Prim | FileFormat::PrimJson)) => {
@@ -59,7 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 eprintln!("warning: {}: {w}", args.input.display());
             }
             let model = prim::model::Model::new(rows.primitives);
-            write_model(&args.output, &model, &WriteOptions::DEFAULT.with_storage(storage))?;
+            write_model(&output, &model, &WriteOptions::DEFAULT.with_storage(storage))?;
             Ok(ExitCode::SUCCESS)
         }
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(f @ (FileFormat::Csv | FileFormat::Npy))) => {
@@ -69,12 +82,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             } else {
                 prim::io::MpRowFormat::Npy
             };
-            prim::io::write_mp_rows(&args.output, model.primitives(), format)?;
+            prim::io::write_mp_rows(&output, model.primitives(), format)?;
             Ok(ExitCode::SUCCESS)
         }
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(t)) if t.is_mesh() => {
             let model = read_model(&args.input)?;
-            export_primitives(&args.output, model.primitives(), &ExportOptions::DEFAULT)?;
+            export_primitives(&output, model.primitives(), &ExportOptions::DEFAULT)?;
             Ok(ExitCode::SUCCESS)
         }
         (Some(f), Some(t)) if f.is_mesh() && (t.is_prim() || t.is_mesh()) => {
@@ -83,11 +96,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 settings.storage = s;
             }
             let to_prim = t.is_prim();
-            let (model, mut summary) =
-                import_file(&args.input, to_prim.then_some(args.output.as_path()), &settings, true)?;
+            let (model, mut summary) = import_file(&args.input, to_prim.then_some(output.as_path()), &settings, true)?;
             if !to_prim {
-                export_primitives(&args.output, model.primitives(), &ExportOptions::DEFAULT)?;
-                summary.output = args.output.display().to_string();
+                common::context(
+                    export_primitives(&output, model.primitives(), &ExportOptions::DEFAULT),
+                    "writing",
+                    &output,
+                )?;
+                summary.output = output.display().to_string();
+                summary.bytes = common::file_size(&output);
             }
             report(&summary, false)?;
             Ok(ExitCode::SUCCESS)
@@ -98,7 +115,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 "error: converting {} ({}) to {} ({}) is not supported; supported: .prim/.prim.json <-> .prim/.prim.json, .obj, .stl, .gltf, .glb, mesh -> mesh, and MP rows (.csv/.npy) <-> .prim",
                 args.input.display(),
                 name(from),
-                args.output.display(),
+                output.display(),
                 name(to)
             );
             Ok(ExitCode::from(EXIT_ERROR))

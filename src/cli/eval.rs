@@ -23,8 +23,8 @@ pub struct Args {
     /// Seed of the sample streams.
     #[arg(long, default_value_t = EvalOptions::DEFAULT_SEED)]
     pub seed: u64,
-    /// F1 thresholds in frame units (reference's longest edge = 1), comma-separated.
-    #[arg(long, value_delimiter = ',', default_values_t = EvalOptions::DEFAULT_TAUS.to_vec())]
+    /// F1 thresholds in frame units (reference's longest edge = 1), comma-separated [default: 0.01,0.02,0.05].
+    #[arg(long, value_delimiter = ',', value_name = "TAU,...", hide_default_value = true, default_values_t = EvalOptions::DEFAULT_TAUS.to_vec())]
     pub tau: Vec<f64>,
     /// Uniform points in [-0.55, 0.55]^3 for the volumetric IoU.
     #[arg(long, default_value_t = EvalOptions::DEFAULT_IOU_POINTS)]

@@ -35,6 +35,17 @@ impl MeshArgs {
     }
 }
 
+/// A mesh format that fits in one stream.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StreamFormat {
+    /// Wavefront OBJ.
+    Obj,
+    /// STL (binary, or ASCII with `--ascii`).
+    Stl,
+    /// Binary glTF.
+    Glb,
+}
+
 /// What `prim export` writes.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ExportFormat {
@@ -47,11 +58,15 @@ pub enum ExportFormat {
 /// Arguments of `prim export`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The `.prim` or `.prim.json` file.
+    /// The `.prim` or `.prim.json` file; `-` reads stdin.
     pub input: PathBuf,
-    /// The mesh file to write; its extension picks the format (.obj, .stl, .gltf, .glb).
+    /// The mesh file to write; its extension picks the format (.obj, .stl,
+    /// .gltf, .glb). `-` writes to stdout in the format of `--to`.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// The format written to stdout with `-o -`.
+    #[arg(long, value_enum, value_name = "FORMAT")]
+    pub to: Option<StreamFormat>,
     #[command(flatten)]
     pub mesh: MeshArgs,
     /// Write ASCII STL instead of binary (only for .stl).
@@ -68,10 +83,17 @@ pub struct Args {
 }
 
 /// Reads `input`, writes `output`, prints a one-line summary (or JSON).
+// Used by the prim2gltf binary, which includes this file.
+#[allow(dead_code)]
 pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: bool) -> anyhow::Result<ExitCode> {
     let model = read_model(input).with_context(|| format!("reading {}", input.display()))?;
     let summary = export_primitives(output, model.primitives(), options)
         .with_context(|| format!("writing {}", output.display()))?;
+    print_summary(output, &summary, json)
+}
+
+/// The one-line summary of an export (or its JSON).
+fn print_summary(output: &Path, summary: &prim::io::ExportSummary, json: bool) -> anyhow::Result<ExitCode> {
     if json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
@@ -88,8 +110,35 @@ pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: b
 
 /// Runs `prim export`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    // Refuse what cannot work before reading anything.
+    let stream = super::common::is_dash(&args.output);
     if args.format == ExportFormat::MpCsv {
-        let model = read_model(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
+        if stream || !super::common::has_extension(&args.output, "csv") {
+            anyhow::bail!("--format mp-csv writes a .csv file");
+        }
+        super::common::check_output("-o", &args.output, super::common::OutputKind::Any, false)?;
+        if args.ascii || args.to.is_some() {
+            anyhow::bail!("--ascii and --to are for mesh outputs, not --format mp-csv");
+        }
+    } else {
+        super::common::check_output("-o", &args.output, super::common::OutputKind::Mesh, true)?;
+        let stl = if stream {
+            args.to == Some(StreamFormat::Stl)
+        } else {
+            super::common::has_extension(&args.output, "stl")
+        };
+        if args.ascii && !stl {
+            anyhow::bail!("--ascii is only for STL output");
+        }
+        if stream && args.to.is_none() {
+            anyhow::bail!("-o - (stdout) needs --to obj|stl|glb");
+        }
+        if !stream && args.to.is_some() {
+            anyhow::bail!("--to is only for -o - (stdout); a file's extension picks its format");
+        }
+    }
+    let model = super::common::read_model(&args.input)?;
+    if args.format == ExportFormat::MpCsv {
         prim::io::write_mp_rows(&args.output, model.primitives(), prim::io::MpRowFormat::Csv)
             .with_context(|| format!("writing {}", args.output.display()))?;
         if !args.json {
@@ -100,5 +149,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let options = args.mesh.options().with_ascii(args.ascii);
-    export_file(&args.input, &args.output, &options, args.json)
+    if stream {
+        let format = match args.to {
+            Some(StreamFormat::Obj) => prim::io::FileFormat::Obj,
+            Some(StreamFormat::Stl) => prim::io::FileFormat::Stl,
+            _ => prim::io::FileFormat::Glb,
+        };
+        let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+        let summary = prim::io::export_primitives_to(&mut out, format, model.primitives(), &options)?;
+        std::io::Write::flush(&mut out).context("writing stdout")?;
+        if args.json {
+            eprintln!("{}", serde_json::to_string(&summary)?);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let summary = super::common::context(
+        export_primitives(&args.output, model.primitives(), &options),
+        "writing",
+        &args.output,
+    )?;
+    print_summary(&args.output, &summary, args.json)
 }

@@ -5,10 +5,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use super::common::{self, OutputKind};
 use anyhow::Context;
 use prim::fit::FitOptions;
 use prim::import::{describe_counts, fidelity, import_mesh, ImportOptions, Stage};
-use prim::io::{read_mesh, write_model, MeshReadOptions, WriteOptions};
+use prim::io::{read_mesh, read_mesh_bytes, write_model, MeshReadOptions, WriteOptions};
 use prim::metrics::EvalOptions;
 use prim::model::{Model, RecordStorage};
 use prim::sdf::TsdfOptions;
@@ -17,9 +18,9 @@ use sha2::Digest;
 /// Arguments of `prim import`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Input mesh (OBJ, STL, glTF, GLB).
+    /// Input mesh (OBJ, STL, glTF, GLB); `-` reads stdin.
     mesh: PathBuf,
-    /// Output `.prim` (or `.prim.json`).
+    /// Output `.prim` (or `.prim.json`); `-` writes a binary `.prim` to stdout.
     #[arg(short, long)]
     output: PathBuf,
     /// TSDF grid points per axis.
@@ -37,23 +38,24 @@ pub struct Args {
     raw: bool,
     /// After matching, drop primitives of which less than this share of their
     /// own volume is covered by no other (0 turns the post-match prune off).
-    #[arg(long, value_name = "SHARE", default_value_t = ImportOptions::DEFAULT.prune_after_match)]
-    prune_after_match: f64,
+    /// [default: 0.02]
+    #[arg(long, value_name = "SHARE", conflicts_with = "raw")]
+    prune_after_match: Option<f64>,
     /// Then drop primitives whose removal raises the union's misfit to the
     /// TSDF by no more than this share of it (0: only removals that do not
     /// worsen the fit).
-    #[arg(long, value_name = "SHARE", default_value_t = ImportOptions::DEFAULT.prune_by_evidence.unwrap_or(0.0), conflicts_with = "no_evidence_prune")]
+    #[arg(long, value_name = "SHARE", default_value_t = ImportOptions::DEFAULT.prune_by_evidence.unwrap_or(0.0), conflicts_with_all = ["no_evidence_prune", "raw"])]
     evidence_tolerance: f64,
     /// Turn the evidence prune off.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "raw")]
     no_evidence_prune: bool,
     /// Skip the refit of the matched primitives against the whole union's
     /// misfit to the TSDF.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "raw")]
     no_union_refit: bool,
     /// Keep the fit's own prunes when matching (by default the fit runs
     /// unpruned and the matching stage prunes; `--raw` always prunes in the fit).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "raw")]
     prune_in_fit: bool,
     /// Keep at most K primitives (the largest by volume).
     #[arg(long, value_name = "K")]
@@ -98,17 +100,26 @@ impl ImportSettings {
 }
 
 /// Prints the end-of-import summary (or nothing with `json`).
+/// With the `.prim` on stdout (`-o -`) the summary goes to stderr.
 pub fn report(summary: &Summary, json: bool) -> anyhow::Result<()> {
-    if json {
-        println!("{}", serde_json::to_string_pretty(summary)?);
+    let text = if json {
+        serde_json::to_string_pretty(summary)?
+    } else if common::quiet() {
+        return Ok(());
     } else {
-        print_summary(summary);
+        summary_text(summary)
+    };
+    if summary.output == "-" {
+        eprintln!("{text}");
+    } else {
+        println!("{text}");
     }
     Ok(())
 }
 
 /// Runs `prim import`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    common::check_output("-o", &args.output, OutputKind::Prim, true)?;
     let mut options = ImportOptions::DEFAULT;
     options.tsdf = options.tsdf.with_resolution(args.resolution);
     options.fit = match args.mode {
@@ -118,10 +129,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     options.fit = super::fit::apply_settings(options.fit, &args.fit_settings, "--fit-set")?;
     options.raw = args.raw;
     options.max_primitives = args.max_primitives;
-    if !(args.prune_after_match.is_finite() && (0.0..1.0).contains(&args.prune_after_match)) {
-        anyhow::bail!("--prune-after-match must be in [0, 1), got {}", args.prune_after_match);
+    let prune_after_match = args
+        .prune_after_match
+        .unwrap_or(ImportOptions::DEFAULT.prune_after_match);
+    if !(prune_after_match.is_finite() && (0.0..1.0).contains(&prune_after_match)) {
+        anyhow::bail!("--prune-after-match must be in [0, 1), got {prune_after_match}");
     }
-    options.prune_after_match = args.prune_after_match;
+    options.prune_after_match = prune_after_match;
     if !(args.evidence_tolerance.is_finite() && args.evidence_tolerance >= 0.0) {
         anyhow::bail!("--evidence-tolerance must be ≥ 0, got {}", args.evidence_tolerance);
     }
@@ -137,7 +151,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             RecordStorage::Plain
         },
     };
-    let (_, summary) = import_file(&args.mesh, Some(&args.output), &settings, !args.json)?;
+    let (_, summary) = import_file(
+        &args.mesh,
+        Some(&args.output),
+        &settings,
+        !args.json && !common::quiet(),
+    )?;
     report(&summary, args.json)?;
     Ok(ExitCode::SUCCESS)
 }
@@ -147,10 +166,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 pub struct Summary {
     input: String,
     pub(crate) output: String,
+    /// Bytes written (0 when nothing was).
     triangles: usize,
     primitives: usize,
     per_type: std::collections::BTreeMap<String, usize>,
-    bytes: u64,
+    pub(crate) bytes: u64,
     seconds: std::collections::BTreeMap<String, f64>,
     fidelity: std::collections::BTreeMap<String, String>,
     matching: Vec<prim::import::MatchRecord>,
@@ -165,11 +185,20 @@ pub fn import_file(
     interactive: bool,
 ) -> anyhow::Result<(Model, Summary)> {
     let t0 = Instant::now();
-    let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
-    let read = read_mesh(mesh, &MeshReadOptions::DEFAULT).with_context(|| format!("reading {}", mesh.display()))?;
+    let (read, bytes) = if common::is_dash(mesh) {
+        let bytes = common::read_stdin()?;
+        let format = prim::io::guess_format(&bytes)
+            .ok_or_else(|| anyhow::anyhow!("reading stdin: not a mesh format prim reads (OBJ, STL, glTF, GLB)"))?;
+        let read = read_mesh_bytes(&bytes, format, None, &MeshReadOptions::DEFAULT).context("reading stdin")?;
+        (read, bytes)
+    } else {
+        let read = common::context(read_mesh(mesh, &MeshReadOptions::DEFAULT), "reading", mesh)?;
+        let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
+        (read, bytes)
+    };
     if interactive {
         for w in &read.warnings {
-            eprintln!("warning: {w}");
+            common::warn(w);
         }
     }
     let t_read = t0.elapsed().as_secs_f64();
@@ -192,8 +221,7 @@ pub fn import_file(
             b.set_position(done as u64);
         }
     };
-    let mut import = import_mesh(&read.mesh, &settings.options, &progress)
-        .with_context(|| format!("importing {}", mesh.display()))?;
+    let mut import = common::context(import_mesh(&read.mesh, &settings.options, &progress), "importing", mesh)?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -205,9 +233,15 @@ pub fn import_file(
     model.set_metadata("source.file", name)?;
     model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(&bytes)))?;
     model.set_metadata("source.triangles", read.mesh.triangle_count().to_string())?;
-    let mut t_eval = 0.0;
+    let mut t_eval = None;
     let mut figures = std::collections::BTreeMap::new();
-    if settings.eval {
+    if settings.eval && model.is_empty() {
+        // Nothing to measure: the same file as without --eval, and a warning.
+        common::warn(format_args!(
+            "{}: no primitive, so no fidelity to measure (--eval ignored)",
+            mesh.display()
+        ));
+    } else if settings.eval {
         let te = Instant::now();
         let (_, entries) = fidelity(model.primitives(), &read.mesh, &EvalOptions::DEFAULT)
             .with_context(|| format!("evaluating against {}", mesh.display()))?;
@@ -215,13 +249,18 @@ pub fn import_file(
             model.set_metadata(k.clone(), v.clone())?;
             figures.insert(k, v);
         }
-        t_eval = te.elapsed().as_secs_f64();
+        t_eval = Some(te.elapsed().as_secs_f64());
     }
     model.set_storage(settings.storage);
     let written = match output {
+        Some(out) if common::is_dash(out) => {
+            let bytes = prim::format::to_vec(model, &WriteOptions::DEFAULT).context("encoding the .prim")?;
+            common::write_stdout(&bytes)?;
+            bytes.len() as u64
+        }
         Some(out) => {
-            write_model(out, model, &WriteOptions::DEFAULT).with_context(|| format!("writing {}", out.display()))?;
-            std::fs::metadata(out).map(|m| m.len()).unwrap_or(0)
+            common::context(write_model(out, model, &WriteOptions::DEFAULT), "writing", out)?;
+            common::file_size(out)
         }
         None => 0,
     };
@@ -236,10 +275,10 @@ pub fn import_file(
         ("tsdf", import.seconds.tsdf),
         ("fit", import.seconds.fit),
         ("match", import.seconds.matching),
-        ("eval", t_eval),
-        ("total", t0.elapsed().as_secs_f64()),
     ]
     .into_iter()
+    .chain(t_eval.map(|t| ("eval", t)))
+    .chain([("total", t0.elapsed().as_secs_f64())])
     .map(|(k, v)| (k.to_string(), v))
     .collect();
     let summary = Summary {
@@ -260,14 +299,29 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn print_summary(s: &Summary) {
+/// The stages in pipeline order, for the text summary (the JSON map is keyed).
+const STAGES: [&str; 6] = ["read", "tsdf", "fit", "match", "eval", "total"];
+
+/// Labels and units of the fidelity figures in the text summary.
+fn fidelity_label(key: &str) -> Option<&'static str> {
+    Some(match key {
+        "fidelity.cd_l1" => "CD-L1",
+        "fidelity.cd_l2" => "CD-L2",
+        "fidelity.f1" => "F1",
+        "fidelity.iou" => "IoU",
+        "fidelity.nc" => "NC",
+        _ => return None,
+    })
+}
+
+fn summary_text(s: &Summary) -> String {
     let mut counts = [0usize; 10];
     for (name, n) in &s.per_type {
         if let Some(t) = prim::model::PrimType::from_name(name) {
             counts[t.code() as usize] = *n;
         }
     }
-    println!(
+    let mut text = format!(
         "{} ({} triangles) -> {}: {} primitive(s): {}; {} bytes",
         s.input,
         s.triangles,
@@ -276,10 +330,34 @@ fn print_summary(s: &Summary) {
         describe_counts(&counts),
         s.bytes
     );
-    let secs: Vec<String> = s.seconds.iter().map(|(k, v)| format!("{k} {v:.3}")).collect();
-    println!("seconds: {}", secs.join(", "));
+    let secs: Vec<String> = STAGES
+        .iter()
+        .filter_map(|k| s.seconds.get(*k).map(|v| format!("{k} {v:.3}")))
+        .collect();
+    text += &format!("\nseconds: {}", secs.join(", "));
     if !s.fidelity.is_empty() {
-        let f: Vec<String> = s.fidelity.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-        println!("fidelity: {}", f.join(", "));
+        let tau = s.fidelity.get("fidelity.f1_tau").map(String::as_str).unwrap_or("?");
+        let f: Vec<String> = s
+            .fidelity
+            .iter()
+            .filter_map(|(k, v)| {
+                let label = fidelity_label(k)?;
+                let value: f64 = v.parse().ok()?;
+                // The stored CD-L2 is the figure ×10³ (docs/design.md §7): say so.
+                Some(match k.as_str() {
+                    "fidelity.f1" => format!("F1@{tau} {value:.4}"),
+                    "fidelity.cd_l2" => format!("{label} {value:.4e} ×10⁻³"),
+                    "fidelity.cd_l1" => format!("{label} {value:.4e}"),
+                    _ => format!("{label} {value:.4}"),
+                })
+            })
+            .collect();
+        text += &format!("\nfidelity: {} (frame: the input's longest edge = 1)", f.join(", "));
     }
+    if common::verbose() {
+        for m in &s.matching {
+            text += &format!("\nmatch: {}", serde_json::to_string(m).unwrap_or_default());
+        }
+    }
+    text
 }

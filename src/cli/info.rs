@@ -73,7 +73,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     match model.bounding_box() {
-        Some((lo, hi)) => println!("bounding box (conservative, spec §5.5): min {lo:?} max {hi:?}"),
+        // Seven significant digits: what the f32 records hold.
+        Some((lo, hi)) => println!(
+            "bounding box (conservative, spec §5.5): min {} max {}",
+            short(lo),
+            short(hi)
+        ),
         None => println!("bounding box: none (no primitive)"),
     }
     println!("named primitives: {}", model.names().filter(Option::is_some).count());
@@ -86,4 +91,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::from(EXIT_OK))
+}
+
+/// A point with seven significant digits, `[x, y, z]`.
+fn short(p: [f64; 3]) -> String {
+    let f = |v: f64| {
+        let s = format!("{:.6e}", v);
+        s.parse::<f64>().map_or(s, |r| r.to_string())
+    };
+    format!("[{}, {}, {}]", f(p[0]), f(p[1]), f(p[2]))
 }

@@ -1,12 +1,15 @@
 //! Argument parsing and dispatch for the `prim` binary. Exit codes: 0 ok,
 //! 1 a check failed (validation, metric threshold), 2 error.
 
+pub mod common;
+mod completions;
 mod convert;
 mod eval;
 mod export;
 mod fit;
 mod import;
 mod info;
+mod render;
 mod validate;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +23,12 @@ mod tsdf;
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Print nothing but errors (and `--json` reports).
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// Print more detail.
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
 }
 
 #[derive(Subcommand, Debug)]
@@ -40,6 +49,10 @@ enum Command {
     Fit(fit::Args),
     /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
     Eval(eval::Args),
+    /// Draw a .prim file (coloured by primitive type) or a mesh into a PNG, headless.
+    Render(render::Args),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(completions::Args),
 }
 
 /// Exit code for success.
@@ -66,6 +79,13 @@ pub fn main() -> ExitCode {
         }
         default_hook(info);
     }));
+    // An interrupted write must not leave its temporary file behind:
+    // destructors do not run on a signal, so remove it here (130: killed by
+    // SIGINT, as a shell reports it).
+    let _ = ctrlc::set_handler(|| {
+        prim::io::remove_pending_temp_files();
+        std::process::exit(130);
+    });
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -74,6 +94,7 @@ pub fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
+    common::set_verbosity(cli.quiet, cli.verbose);
     let result = match cli.command {
         Command::Validate(a) => validate::run(a),
         Command::Info(a) => info::run(a),
@@ -83,6 +104,8 @@ pub fn main() -> ExitCode {
         Command::Import(a) => import::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Fit(a) => fit::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Completions(a) => completions::run(a),
     };
     match result {
         Ok(code) => code,

@@ -2,7 +2,48 @@
 
 use crate::error::{Error, Result};
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Temporary files of the atomic writes in progress, for
+/// [`remove_pending_temp_files`].
+static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Removes the temporary files of every [`atomic_write`] still in progress.
+///
+/// A signal handler calls this before the process exits on SIGINT or
+/// SIGTERM: destructors do not run then, and an interrupted export would
+/// leave a hidden `.prim-tmp-*` file of hundreds of megabytes beside its
+/// target. The targets themselves are untouched.
+pub fn remove_pending_temp_files() {
+    // A poisoned lock still holds the list; removing the files is all we need.
+    let pending = PENDING.lock().unwrap_or_else(|e| e.into_inner());
+    for p in pending.iter() {
+        let _ = std::fs::remove_file(p);
+    }
+}
+
+/// Keeps a temporary path in [`PENDING`] for as long as it lives.
+struct Registered(PathBuf);
+
+impl Registered {
+    fn new(path: &Path) -> Registered {
+        PENDING
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(path.to_path_buf());
+        Registered(path.to_path_buf())
+    }
+}
+
+impl Drop for Registered {
+    fn drop(&mut self) {
+        let mut pending = PENDING.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(i) = pending.iter().position(|p| *p == self.0) {
+            pending.swap_remove(i);
+        }
+    }
+}
 
 /// Writes `path` atomically: `write` fills a buffered temporary file in the
 /// same directory, which is flushed, synced and renamed over `path` only if
@@ -21,6 +62,7 @@ where
         .tempfile_in(dir)
         .map_err(|e| Error::io(Some(dir.to_path_buf()), e))?;
     let (file, tmp_path) = tmp.into_parts();
+    let _registered = Registered::new(&tmp_path);
     let mut w = BufWriter::new(file);
     write(&mut w)?;
     let file = w

@@ -219,34 +219,18 @@ pub fn export_primitives_as(
     let mut counts = Vec::new();
     let mut files = vec![path.to_path_buf()];
     match format {
-        FileFormat::Obj => atomic_write(path, |w| {
-            let mut sink = if options.merge {
-                ObjWriter::merged(w)
-            } else {
-                ObjWriter::new(w)
-            };
-            counts = run(primitives, options, &mut sink)?;
-            sink.finish().map(|_| ())
+        FileFormat::Obj | FileFormat::Stl | FileFormat::Glb => atomic_write(path, |w| {
+            counts = write_counts(w, format, primitives, options)?;
+            Ok(())
         })?,
-        FileFormat::Stl => atomic_write(path, |w| {
-            let mut sink = if options.ascii {
-                StlWriter::ascii(w)
-            } else {
-                StlWriter::binary(w)
-            };
-            counts = run(primitives, options, &mut sink)?;
-            sink.finish().map(|_| ())
-        })?,
-        FileFormat::Glb | FileFormat::Gltf => {
+        FileFormat::Gltf => {
             let mut sink = if options.merge {
                 GltfWriter::merged()
             } else {
                 GltfWriter::new()
             };
             counts = run(primitives, options, &mut sink)?;
-            if format == FileFormat::Glb {
-                atomic_write(path, |w| sink.finish_glb(w))?;
-            } else {
+            {
                 let bin = path.with_extension("bin");
                 let uri = bin
                     .file_name()
@@ -276,4 +260,70 @@ pub fn export_primitives_as(
         files,
         per_primitive: counts,
     })
+}
+
+/// Writes `primitives` as one OBJ, STL or GLB stream into `w` (for stdout;
+/// files go through [`export_primitives`], which writes atomically). `.gltf`
+/// needs a second file for its buffer and is
+/// [`crate::ErrorKind::Unsupported`] here. The summary's `files` is empty.
+pub fn export_primitives_to(
+    w: &mut dyn std::io::Write,
+    format: FileFormat,
+    primitives: &[Primitive],
+    options: &ExportOptions,
+) -> Result<ExportSummary> {
+    options.tess.validate()?;
+    let counts = write_counts(w, format, primitives, options)?;
+    Ok(ExportSummary {
+        primitives: primitives.len(),
+        vertices: counts.iter().map(|c| c.vertices).sum(),
+        triangles: counts.iter().map(|c| c.triangles).sum(),
+        files: Vec::new(),
+        per_primitive: counts,
+    })
+}
+
+/// The single-stream formats' writer, shared by files and streams.
+fn write_counts(
+    w: &mut dyn std::io::Write,
+    format: FileFormat,
+    primitives: &[Primitive],
+    options: &ExportOptions,
+) -> Result<Vec<PrimitiveSummary>> {
+    match format {
+        FileFormat::Obj => {
+            let mut sink = if options.merge {
+                ObjWriter::merged(w)
+            } else {
+                ObjWriter::new(w)
+            };
+            let counts = run(primitives, options, &mut sink)?;
+            sink.finish()?;
+            Ok(counts)
+        }
+        FileFormat::Stl => {
+            let mut sink = if options.ascii {
+                StlWriter::ascii(w)
+            } else {
+                StlWriter::binary(w)
+            };
+            let counts = run(primitives, options, &mut sink)?;
+            sink.finish()?;
+            Ok(counts)
+        }
+        FileFormat::Glb => {
+            let mut sink = if options.merge {
+                GltfWriter::merged()
+            } else {
+                GltfWriter::new()
+            };
+            let counts = run(primitives, options, &mut sink)?;
+            sink.finish_glb(w)?;
+            Ok(counts)
+        }
+        other => Err(Error::unsupported(
+            Position::default(),
+            format!("{other:?}: a stream takes .obj, .stl or .glb (a .gltf needs a file for its buffer)"),
+        )),
+    }
 }

@@ -45,7 +45,7 @@ impl<W: Write> ObjWriter<W> {
     fn header(&mut self) -> Result<()> {
         if !self.started {
             self.started = true;
-            writeln!(self.out, "# prim: tessellated primitives (https://github.com/prim)")?;
+            writeln!(self.out, "# prim {}: tessellated primitives", env!("CARGO_PKG_VERSION"))?;
             if self.merge {
                 writeln!(self.out, "o prim")?;
             }
