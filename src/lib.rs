@@ -34,3 +34,8 @@ mod testing;
 
 pub use error::{Error, ErrorKind, Finding, Position, Report, Result};
 pub use limits::Limits;
+
+/// The README's Rust examples, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -207,3 +207,19 @@ pub fn one_output(flag: Option<PathBuf>, positional: Option<PathBuf>) -> anyhow:
         (None, None) => anyhow::bail!("no output: give -o OUT"),
     }
 }
+
+/// An error and its causes, each said once: a cause whose text the message
+/// already holds (the library's errors print their source) is left out.
+pub fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let part = cause.to_string();
+        if !text.contains(&part) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&part);
+        }
+    }
+    text
+}

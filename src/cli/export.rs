@@ -96,7 +96,7 @@ pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: b
 fn print_summary(output: &Path, summary: &prim::io::ExportSummary, json: bool) -> anyhow::Result<ExitCode> {
     if json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
+    } else if !super::common::quiet() {
         println!(
             "{}: {} primitives, {} triangles, {} vertices",
             output.display(),
@@ -141,9 +141,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.format == ExportFormat::MpCsv {
         prim::io::write_mp_rows(&args.output, model.primitives(), prim::io::MpRowFormat::Csv)
             .with_context(|| format!("writing {}", args.output.display()))?;
-        if !args.json {
+        if !args.json && !super::common::quiet() {
             println!("{}: {} Marching-Primitives rows", args.output.display(), model.len());
-        } else {
+        } else if args.json {
             println!("{}", serde_json::json!({"output": args.output, "rows": model.len()}));
         }
         return Ok(ExitCode::SUCCESS);

@@ -94,7 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "seconds": { "read": t_read, "fit": result.report.total_millis / 1e3 },
         });
         println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
+    } else if !super::common::quiet() {
         eprintln!(
             "{}: {}³ grid → {} primitives ({} accepted, {} pruned, {} rounds), read {:.3} s, fit {:.3} s → {}",
             args.grid.display(),

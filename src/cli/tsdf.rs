@@ -97,7 +97,7 @@ pub fn run(args: TsdfArgs) -> anyhow::Result<ExitCode> {
             "seconds": { "read": t_read, "tsdf": t_tsdf },
         });
         println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
+    } else if !super::common::quiet() {
         eprintln!(
             "{}: {} triangles → {}³ grid, {} voxels inside, read {:.3} s, tsdf {:.3} s → {}",
             args.mesh.display(),
