@@ -24,6 +24,9 @@ pub struct Position {
     /// 0-based record index (primitive records, triangles, accessors).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub record: Option<u64>,
+    /// A JSON path into the input (`buffers[0].uri`), for JSON formats.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub json_path: Option<String>,
 }
 
 impl Position {
@@ -49,6 +52,13 @@ impl Position {
             ..Position::default()
         }
     }
+    /// A position at a JSON path, like `buffers[0].uri`.
+    pub fn json(path: impl Into<String>) -> Self {
+        Position {
+            json_path: Some(path.into()),
+            ..Position::default()
+        }
+    }
     /// The same position, attributed to a file.
     pub fn with_path(mut self, path: impl Into<PathBuf>) -> Self {
         self.path = Some(path.into());
@@ -56,7 +66,11 @@ impl Position {
     }
     /// True when nothing is known.
     pub fn is_empty(&self) -> bool {
-        self.path.is_none() && self.byte.is_none() && self.line.is_none() && self.record.is_none()
+        self.path.is_none()
+            && self.byte.is_none()
+            && self.line.is_none()
+            && self.record.is_none()
+            && self.json_path.is_none()
     }
 }
 
@@ -65,6 +79,9 @@ impl fmt::Display for Position {
         let mut parts: Vec<String> = Vec::new();
         if let Some(p) = &self.path {
             parts.push(p.display().to_string());
+        }
+        if let Some(j) = &self.json_path {
+            parts.push(j.clone());
         }
         if let Some(r) = self.record {
             parts.push(format!("record {r}"));
@@ -101,24 +118,61 @@ impl fmt::Display for Finding {
 }
 
 /// Every finding of one validation run, in input order.
+///
+/// A report made with [`Report::capped`] keeps at most that many findings and
+/// counts the rest in [`Report::dropped`], so a file of a million broken
+/// records cannot make a million findings.
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Report {
-    /// The findings; empty means valid.
+    /// The findings; empty means valid (when [`Report::dropped`] is 0 too).
     pub findings: Vec<Finding>,
+    /// Findings not kept because the cap was reached.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub dropped: u64,
+    /// The most findings kept; `None`: no cap.
+    #[serde(skip)]
+    cap: Option<u64>,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 impl Report {
-    /// True when there is no finding.
+    /// An empty report that keeps at most `max` findings ([`crate::Limits::max_findings`]).
+    pub fn capped(max: u64) -> Self {
+        Report {
+            cap: Some(max),
+            ..Report::default()
+        }
+    }
+    /// True when there is no finding (kept or dropped).
     pub fn is_empty(&self) -> bool {
-        self.findings.is_empty()
+        self.findings.is_empty() && self.dropped == 0
     }
     /// Adds a finding.
     pub fn push(&mut self, position: Position, section: &'static str, message: impl Into<String>) {
-        self.findings.push(Finding {
+        if self.is_full() {
+            self.dropped += 1;
+            return;
+        }
+        self.add(Finding {
             position,
             section,
             message: message.into(),
         });
+    }
+    /// Adds a finding that is already built (counted in `dropped` past the cap).
+    pub fn add(&mut self, finding: Finding) {
+        if self.is_full() {
+            self.dropped += 1;
+        } else {
+            self.findings.push(finding);
+        }
+    }
+    /// True when the cap is reached: further findings are only counted.
+    pub fn is_full(&self) -> bool {
+        self.cap.is_some_and(|c| self.findings.len() as u64 >= c)
     }
 }
 
@@ -326,9 +380,12 @@ impl fmt::Display for Error {
                 write!(f, ": {message}")
             }
             ErrorKind::Validation(r) => {
-                write!(f, "{} validation finding(s)", r.findings.len())?;
+                write!(f, "{} validation finding(s)", r.findings.len() as u64 + r.dropped)?;
                 for finding in &r.findings {
                     write!(f, "\n  {finding}")?;
+                }
+                if r.dropped > 0 {
+                    write!(f, "\n  … and {} more finding(s) not kept (limit reached)", r.dropped)?;
                 }
                 Ok(())
             }

@@ -65,10 +65,21 @@ pub struct Args {
     /// Print what was written as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Refuse to write more than N triangles (counted before anything is written).
+    #[arg(long, value_name = "N", default_value_t = prim::Limits::DEFAULT.max_triangles)]
+    pub max_triangles: u64,
+    /// Refuse to write more than N bytes (all output files together).
+    #[arg(long, value_name = "N", default_value_t = prim::Limits::DEFAULT.max_output_bytes)]
+    pub max_output_bytes: u64,
 }
 
 /// Reads `input`, writes `output`, prints a one-line summary (or JSON).
 pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: bool) -> anyhow::Result<ExitCode> {
+    if let Some(format) = prim::io::FileFormat::from_path(output) {
+        let files = prim::io::export_files(output, format)?;
+        let files: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+        prim::io::check_outputs_distinct(&[input], &files)?;
+    }
     let model = read_model(input).with_context(|| format!("reading {}", input.display()))?;
     let summary = export_primitives(output, model.primitives(), options)
         .with_context(|| format!("writing {}", output.display()))?;
@@ -89,6 +100,7 @@ pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: b
 /// Runs `prim export`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.format == ExportFormat::MpCsv {
+        prim::io::check_outputs_distinct(&[&args.input], &[&args.output])?;
         let model = read_model(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
         prim::io::write_mp_rows(&args.output, model.primitives(), prim::io::MpRowFormat::Csv)
             .with_context(|| format!("writing {}", args.output.display()))?;
@@ -99,6 +111,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let options = args.mesh.options().with_ascii(args.ascii);
+    let limits = prim::Limits::DEFAULT
+        .with_max_triangles(args.max_triangles)
+        .with_max_output_bytes(args.max_output_bytes);
+    let options = args.mesh.options().with_ascii(args.ascii).with_limits(limits);
     export_file(&args.input, &args.output, &options, args.json)
 }

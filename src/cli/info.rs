@@ -57,7 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     println!(
         "{}: {bytes} bytes, {kind} {}.{}, records {}",
-        args.file.display(),
+        printable(&args.file.display().to_string()),
         prim::format::VERSION_MAJOR,
         prim::format::VERSION_MINOR,
         match model.storage() {
@@ -82,8 +82,35 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         println!("metadata:");
         for (k, v) in model.metadata() {
-            println!("  {k} = {v}");
+            println!("  {} = {}", printable(k), printable(v));
         }
     }
     Ok(ExitCode::from(EXIT_OK))
+}
+
+/// `text` safe to print on a terminal: control characters (ESC, CR, NUL, DEL,
+/// the C1 range) and the bidirectional overrides that reorder a line are
+/// written as escapes (`\u{1b}`), so a file's metadata cannot move the cursor,
+/// rewrite the line or hide text.
+pub(super) fn printable(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        let bidi = matches!(c, '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}');
+        if c.is_control() || bidi {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn printable_escapes_terminal_controls() {
+        assert_eq!(super::printable("a\u{1b}[2Jb\r\0"), "a\\u{1b}[2Jb\\r\\u{0}");
+        assert_eq!(super::printable("x\u{202e}y"), "x\\u{202e}y");
+        assert_eq!(super::printable("plain é"), "plain é");
+    }
 }

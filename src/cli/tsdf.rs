@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use prim::io::{read_mesh, MeshReadOptions};
+use prim::io::{read_mesh, read_mesh_in, MeshReadOptions};
 use prim::sdf::{compute_tsdf_with_progress, write_grid, GridFormat, TsdfOptions};
 
 /// Arguments of `prim tsdf`.
@@ -30,6 +30,14 @@ pub struct TsdfArgs {
     /// Print a JSON report on stdout.
     #[arg(long)]
     json: bool,
+    /// Folder a .gltf file's external buffers are resolved in and confined to
+    /// (default: the file's own folder).
+    #[arg(long, value_name = "DIR")]
+    resource_root: Option<PathBuf>,
+    /// Let a .gltf file read buffers outside the resource root, by absolute
+    /// path, or from non-regular files (only for trusted files).
+    #[arg(long)]
+    allow_outside_resources: bool,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -43,11 +51,35 @@ enum FormatArg {
 /// Runs `prim tsdf`.
 pub fn run(args: TsdfArgs) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
-    let read =
-        read_mesh(&args.mesh, &MeshReadOptions::DEFAULT).with_context(|| format!("reading {}", args.mesh.display()))?;
+    let sidecar = prim::sdf::sidecar_path(&args.output);
+    let npy = !matches!(args.format, Some(FormatArg::MpCsv))
+        && !(args.format.is_none() && args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
+    let outputs: Vec<&std::path::Path> = if npy {
+        vec![&args.output, &sidecar]
+    } else {
+        vec![&args.output]
+    };
+    prim::io::check_outputs_distinct(&[&args.mesh], &outputs)?;
+    let read_options = MeshReadOptions::DEFAULT.with_allow_outside_resources(args.allow_outside_resources);
+    let read = match &args.resource_root {
+        Some(root) => read_mesh_in(&args.mesh, root, &read_options),
+        None => read_mesh(&args.mesh, &read_options),
+    }
+    .with_context(|| format!("reading {}", args.mesh.display()))?;
+    let resources: Vec<&std::path::Path> = read.resources.iter().map(PathBuf::as_path).collect();
+    prim::io::check_outputs_distinct(&resources, &outputs)?;
+    let mut warnings: Vec<String> = read.warnings.iter().map(|w| w.to_string()).collect();
+    // spec-free but documented: the TSDF takes inside as |winding number| ≥ ½,
+    // so an inward-wound mesh still has an inside; say so, it is usually a bug upstream.
+    if read.mesh.signed_volume() < 0.0 {
+        warnings.push(format!(
+            "the mesh is wound inward (signed volume {:.4e} < 0); inside is taken as |winding number| ≥ ½",
+            read.mesh.signed_volume()
+        ));
+    }
     let t_read = t0.elapsed().as_secs_f64();
     if !args.json {
-        for w in &read.warnings {
+        for w in &warnings {
             eprintln!("warning: {w}");
         }
     }
@@ -86,7 +118,7 @@ pub fn run(args: TsdfArgs) -> anyhow::Result<ExitCode> {
         let report = serde_json::json!({
             "mesh": args.mesh,
             "triangles": read.mesh.triangle_count(),
-            "warnings": read.warnings.iter().map(|w| w.to_string()).collect::<Vec<_>>(),
+            "warnings": warnings,
             "output": args.output,
             "sidecar": matches!(format, GridFormat::Npy).then(|| prim::sdf::sidecar_path(&args.output)),
             "format": match format { GridFormat::MpCsv => "mp-csv", _ => "npy" },

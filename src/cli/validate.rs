@@ -1,6 +1,7 @@
 //! `prim validate FILE...`: check `.prim` / `.prim.json` files against every
 //! rule of spec §8 and report each finding with its byte offset and §.
 
+use super::info::printable;
 use super::{EXIT_CHECK_FAILED, EXIT_ERROR, EXIT_OK};
 use prim::format::{self, json, ReadOptions};
 use prim::io::FileFormat;
@@ -17,6 +18,9 @@ pub struct Args {
     /// Print a machine-readable JSON report of every finding.
     #[arg(long)]
     json: bool,
+    /// Keep at most N findings per file; the rest are counted as dropped.
+    #[arg(long, value_name = "N", default_value_t = prim::Limits::DEFAULT.max_findings)]
+    max_findings: u64,
 }
 
 #[derive(serde::Serialize)]
@@ -25,16 +29,26 @@ struct FileReport {
     /// `valid`, `invalid`, or `error` (could not be read).
     status: &'static str,
     findings: Vec<Finding>,
+    /// Findings past `--max-findings`, counted but not listed.
+    #[serde(skip_serializing_if = "is_zero")]
+    dropped: u64,
     #[serde(skip_serializing_if = "Option::is_none")]
     error: Option<String>,
 }
 
+fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
 /// Validates one file: `Ok(report)` (empty = valid) or an I/O / usage error.
-fn check(path: &Path) -> Result<Report, String> {
-    let opts = ReadOptions::DEFAULT;
+fn check(path: &Path, max_findings: u64) -> Result<Report, String> {
+    let opts = ReadOptions::DEFAULT.with_limits(prim::Limits::DEFAULT.with_max_findings(max_findings));
     let format = FileFormat::from_path(path);
     let bytes = match format {
-        Some(FileFormat::Prim | FileFormat::PrimJson) => std::fs::read(path).map_err(|e| format!("{e}"))?,
+        // Regular files only, read through the size limit (a link to /dev/zero is refused).
+        Some(FileFormat::Prim | FileFormat::PrimJson) => {
+            prim::io::read_input(path, &opts.limits).map_err(|e| format!("{e}"))?
+        }
         _ => return Err("not a .prim or .prim.json file name".into()),
     };
     Ok(if format == Some(FileFormat::Prim) {
@@ -46,7 +60,7 @@ fn check(path: &Path) -> Result<Report, String> {
                 prim::ErrorKind::Validation(r) => r,
                 kind => {
                     let mut r = Report::default();
-                    r.findings.push(format::error_finding(&prim::Error::new(kind)));
+                    r.add(format::error_finding(&prim::Error::new(kind)));
                     r
                 }
             },
@@ -59,7 +73,7 @@ fn check(path: &Path) -> Result<Report, String> {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut reports = Vec::new();
     for path in &args.files {
-        let r = match check(path) {
+        let r = match check(path, args.max_findings) {
             Ok(mut report) => {
                 for f in &mut report.findings {
                     f.position.path = None;
@@ -68,6 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     path: path.clone(),
                     status: if report.is_empty() { "valid" } else { "invalid" },
                     findings: report.findings,
+                    dropped: report.dropped,
                     error: None,
                 }
             }
@@ -75,6 +90,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 path: path.clone(),
                 status: "error",
                 findings: Vec::new(),
+                dropped: 0,
                 error: Some(e),
             },
         };
@@ -100,14 +116,21 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
 }
 
 fn print_text(r: &FileReport) {
-    let name = r.path.display();
+    let name = printable(&r.path.display().to_string());
     match r.status {
         "valid" => println!("{name}: valid"),
-        "error" => eprintln!("{name}: error: {}", r.error.as_deref().unwrap_or("")),
+        "error" => eprintln!("{name}: error: {}", printable(r.error.as_deref().unwrap_or(""))),
         _ => {
-            println!("{name}: invalid, {} finding(s)", r.findings.len());
+            println!("{name}: invalid, {} finding(s)", r.findings.len() as u64 + r.dropped);
             for f in &r.findings {
-                println!("  {}", describe(f));
+                println!("  {}", printable(&describe(f)));
+            }
+            if r.dropped > 0 {
+                println!(
+                    "  … {} more finding(s) not shown (--max-findings {})",
+                    r.dropped,
+                    r.findings.len()
+                );
             }
         }
     }

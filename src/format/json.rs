@@ -190,7 +190,7 @@ pub fn from_slice(bytes: &[u8], opts: &ReadOptions) -> Result<Model> {
         doc.primitives.len() as u64,
         opts.limits.max_primitives,
     )?;
-    let mut report = Report::default();
+    let mut report = Report::capped(opts.limits.max_findings);
     for (k, v) in &doc.metadata {
         if let Some((section, msg)) = metadata_entry_problem(k, v) {
             report.push(Position::default(), section, msg);

@@ -162,7 +162,7 @@ pub fn validate(bytes: &[u8], opts: &ReadOptions) -> Report {
         Ok((_, report)) => report,
         Err(e) => {
             let mut r = Report::default();
-            r.findings.push(error_finding(&e));
+            r.add(error_finding(&e));
             r
         }
     }
@@ -210,7 +210,7 @@ fn cited_section(message: &str) -> Option<&'static str> {
 fn decode(bytes: &[u8], opts: &ReadOptions) -> Result<(Option<Model>, Report)> {
     let header = Header::parse(bytes, &opts.limits)?;
     let entries = chunk::parse_table(bytes, &header)?;
-    let mut report = Report::default();
+    let mut report = Report::capped(opts.limits.max_findings);
     for (i, e) in entries.iter().enumerate() {
         let actual = crc32(chunk_data(bytes, e));
         if actual != e.crc {
@@ -317,7 +317,7 @@ fn decode_records(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Rep
         if findings.is_empty() {
             match p.validate() {
                 Ok(v) => out.push(v),
-                Err(err) => report.findings.push(error_finding(&err)),
+                Err(err) => report.add(error_finding(&err)),
             }
             continue;
         }

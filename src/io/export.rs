@@ -1,11 +1,24 @@
 //! Export of primitives to mesh files: tessellate straight into the writer
 //! of the format named by the path.
+//!
+//! # Bounded output
+//! Before anything is written, a counting pass tessellates every primitive
+//! without storing it and checks, primitive by primitive, the triangle and
+//! vertex counts ([`Limits::max_triangles`], [`Limits::max_vertices`]) and
+//! the bytes the format will take ([`Limits::max_output_bytes`]; exact for
+//! binary STL and glTF / GLB, whose buffers are held in memory, and counted
+//! while streaming for OBJ and ASCII STL), and that every vertex is finite in
+//! f32 (a valid primitive with semi-axes near `f32::MAX` has surface points
+//! that are not). A GLB whose length does not fit its 32-bit header fields is
+//! refused. OBJ and STL are streamed to the temporary file; `.gltf` and its
+//! `.bin` are written together ([`super::atomic_write_pair`]).
 
 use super::gltf::GltfWriter;
 use super::obj::ObjWriter;
 use super::stl::StlWriter;
-use super::{atomic_write, FileFormat};
+use super::{atomic_write, atomic_write_pair, FileFormat};
 use crate::error::{Error, Position, Result};
+use crate::limits::Limits;
 use crate::model::{PrimType, Primitive};
 use crate::tess::{MeshSink, TessOptions, Tessellator};
 use std::collections::HashMap;
@@ -24,6 +37,9 @@ pub struct ExportOptions {
     pub merge: bool,
     /// ASCII instead of binary STL (ignored for other formats). Default: `false`.
     pub ascii: bool,
+    /// Output budget: [`Limits::max_triangles`], [`Limits::max_vertices`] and
+    /// [`Limits::max_output_bytes`] (see the module docs). Default: [`Limits::DEFAULT`].
+    pub limits: Limits,
 }
 
 impl ExportOptions {
@@ -32,6 +48,7 @@ impl ExportOptions {
         tess: TessOptions::DEFAULT,
         merge: false,
         ascii: false,
+        limits: Limits::DEFAULT,
     };
     /// Sets [`ExportOptions::tess`].
     pub const fn with_tess(mut self, tess: TessOptions) -> Self {
@@ -41,6 +58,11 @@ impl ExportOptions {
     /// Sets [`ExportOptions::merge`].
     pub const fn with_merge(mut self, merge: bool) -> Self {
         self.merge = merge;
+        self
+    }
+    /// Sets [`ExportOptions::limits`].
+    pub const fn with_limits(mut self, limits: Limits) -> Self {
+        self.limits = limits;
         self
     }
     /// Sets [`ExportOptions::ascii`].
@@ -157,6 +179,108 @@ impl<S: MeshSink + ?Sized> MeshSink for Counting<'_, S> {
     }
 }
 
+/// Bytes a glTF / GLB buffer takes per vertex (position + normal, f32) and
+/// per triangle (three u32 indices).
+const GLTF_VERTEX_BYTES: u64 = 24;
+const GLTF_TRIANGLE_BYTES: u64 = 12;
+
+/// The counting pass: what an export will write, checked against the
+/// limits as it grows, with nothing stored.
+struct Plan<'a> {
+    limits: &'a Limits,
+    format: FileFormat,
+    ascii: bool,
+    /// Index of the primitive being counted.
+    index: u64,
+    name: String,
+    vertices: u64,
+    triangles: u64,
+}
+
+impl Plan<'_> {
+    /// The bytes the format needs for the counts so far, when the counts
+    /// decide them (binary STL, glTF buffers); 0 for streamed text.
+    fn bytes(&self) -> u64 {
+        match self.format {
+            FileFormat::Stl if !self.ascii => 84 + 50 * self.triangles,
+            FileFormat::Glb | FileFormat::Gltf => {
+                GLTF_VERTEX_BYTES * self.vertices + GLTF_TRIANGLE_BYTES * self.triangles
+            }
+            _ => 0,
+        }
+    }
+    fn check(&self) -> Result<()> {
+        let at = || Position::record(self.index, None);
+        Limits::check(at(), "output vertices", self.vertices, self.limits.max_vertices)?;
+        Limits::check(at(), "output triangles", self.triangles, self.limits.max_triangles)?;
+        Limits::check(at(), "output bytes", self.bytes(), self.limits.max_output_bytes)?;
+        if self.format == FileFormat::Glb {
+            // The GLB header and chunk lengths are u32 (glTF 2.0 §4.4.3).
+            Limits::check(
+                at(),
+                "GLB length (32-bit header field)",
+                28 + self.bytes(),
+                u32::MAX as u64,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl MeshSink for Plan<'_> {
+    fn begin_primitive(&mut self, name: &str, _kind: PrimType) -> Result<()> {
+        self.name = name.to_string();
+        Ok(())
+    }
+    fn add_vertex(&mut self, position: [f32; 3], normal: [f32; 3]) -> Result<u32> {
+        if !position.iter().chain(normal.iter()).all(|c| c.is_finite()) {
+            return Err(Error::unsupported(
+                Position::record(self.index, None),
+                format!(
+                    "primitive {}: tessellated vertex {position:?} (normal {normal:?}) is not finite in f32; \
+                     its size is too large to export",
+                    self.name
+                ),
+            ));
+        }
+        self.vertices += 1;
+        self.check()?;
+        Ok(0)
+    }
+    fn add_triangle(&mut self, _triangle: [u32; 3]) -> Result<()> {
+        self.triangles += 1;
+        self.check()
+    }
+    fn end_primitive(&mut self) -> Result<()> {
+        self.index += 1;
+        Ok(())
+    }
+    fn abort(&mut self) {}
+}
+
+/// A writer that refuses to pass more than `limit` bytes, and remembers it did.
+struct Capped<'a> {
+    inner: &'a mut dyn std::io::Write,
+    written: u64,
+    limit: u64,
+    exceeded: &'a std::cell::Cell<bool>,
+}
+
+impl std::io::Write for Capped<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.written + buf.len() as u64 > self.limit {
+            self.exceeded.set(true);
+            return Err(std::io::Error::other("output byte limit reached"));
+        }
+        let n = self.inner.write(buf)?;
+        self.written += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
 /// Tessellates `primitives` into `sink`, returning what was written per primitive.
 fn run<S: MeshSink + ?Sized>(
     primitives: &[Primitive],
@@ -216,28 +340,75 @@ pub fn export_primitives_as(
     options: &ExportOptions,
 ) -> Result<ExportSummary> {
     options.tess.validate()?;
+    if !format.is_mesh() {
+        return Err(Error::unsupported(
+            Position::default().with_path(path),
+            format!("{format:?} is not a mesh format; export writes .obj, .stl, .gltf or .glb"),
+        ));
+    }
+    let mut plan = Plan {
+        limits: &options.limits,
+        format,
+        ascii: options.ascii,
+        index: 0,
+        name: String::new(),
+        vertices: 0,
+        triangles: 0,
+    };
+    Tessellator::new().tessellate_all(primitives, &options.tess, &mut plan)?;
     let mut counts = Vec::new();
-    let mut files = vec![path.to_path_buf()];
+    let files = export_files(path, format)?;
+    let exceeded = std::cell::Cell::new(false);
+    let limit = options.limits.max_output_bytes;
+    let over = |e: Error| {
+        if exceeded.get() {
+            Error::limits(
+                Position::default().with_path(path),
+                "output bytes",
+                limit.saturating_add(1),
+                limit,
+            )
+        } else {
+            e
+        }
+    };
     match format {
         FileFormat::Obj => atomic_write(path, |w| {
+            let mut capped = Capped {
+                inner: w,
+                written: 0,
+                limit,
+                exceeded: &exceeded,
+            };
             let mut sink = if options.merge {
-                ObjWriter::merged(w)
+                ObjWriter::merged(&mut capped)
             } else {
-                ObjWriter::new(w)
+                ObjWriter::new(&mut capped)
             };
             counts = run(primitives, options, &mut sink)?;
             sink.finish().map(|_| ())
-        })?,
+        })
+        .map_err(over)?,
         FileFormat::Stl => atomic_write(path, |w| {
+            let mut capped = Capped {
+                inner: w,
+                written: 0,
+                limit,
+                exceeded: &exceeded,
+            };
             let mut sink = if options.ascii {
-                StlWriter::ascii(w)
+                StlWriter::ascii(&mut capped)
             } else {
-                StlWriter::binary(w)
+                let n = u32::try_from(plan.triangles).map_err(|_| {
+                    Error::limits(Position::default(), "STL triangles", plan.triangles, u32::MAX as u64)
+                })?;
+                StlWriter::binary_streaming(&mut capped, n)?
             };
             counts = run(primitives, options, &mut sink)?;
             sink.finish().map(|_| ())
-        })?,
-        FileFormat::Glb | FileFormat::Gltf => {
+        })
+        .map_err(over)?,
+        _ => {
             let mut sink = if options.merge {
                 GltfWriter::merged()
             } else {
@@ -247,26 +418,15 @@ pub fn export_primitives_as(
             if format == FileFormat::Glb {
                 atomic_write(path, |w| sink.finish_glb(w))?;
             } else {
-                let bin = path.with_extension("bin");
+                let bin = &files[1];
                 let uri = bin
                     .file_name()
                     .and_then(|n| n.to_str())
                     .ok_or_else(|| Error::parameter("path", format!("{} has no usable file name", path.display())))?
                     .to_string();
-                // The buffer first, so a document never points at a missing buffer.
-                let mut json = Vec::new();
-                let mut data = Vec::new();
-                sink.finish_gltf(&mut json, &mut data, &uri)?;
-                atomic_write(&bin, |w| Ok(w.write_all(&data)?))?;
-                atomic_write(path, |w| Ok(w.write_all(&json)?))?;
-                files.push(bin);
+                // Both files or neither: a document must never point at a missing buffer.
+                atomic_write_pair(path, bin, |json, data| sink.finish_gltf(json, data, &uri))?;
             }
-        }
-        other => {
-            return Err(Error::unsupported(
-                Position::default().with_path(path),
-                format!("{other:?} is not a mesh format; export writes .obj, .stl, .gltf or .glb"),
-            ))
         }
     }
     Ok(ExportSummary {
@@ -276,4 +436,24 @@ pub fn export_primitives_as(
         files,
         per_primitive: counts,
     })
+}
+
+/// The files an export to `path` as `format` writes: the mesh file, and for
+/// `.gltf` its buffer named like it with `.bin` (`model.gltf` → `model.bin`).
+pub fn export_files(path: &Path, format: FileFormat) -> Result<Vec<PathBuf>> {
+    let mut files = vec![path.to_path_buf()];
+    if format == FileFormat::Gltf {
+        let bin = path.with_extension("bin");
+        if bin == path {
+            return Err(Error::parameter(
+                "output",
+                format!(
+                    "{}: the .gltf output and its .bin buffer would be the same file",
+                    path.display()
+                ),
+            ));
+        }
+        files.push(bin);
+    }
+    Ok(files)
 }

@@ -14,16 +14,20 @@ mod prim;
 pub(crate) mod read;
 pub mod stl;
 
-pub use atomic::atomic_write;
+pub use atomic::{atomic_write, atomic_write_pair, check_outputs_distinct};
 pub use mp::{
     mp_csv, mp_npy, mp_row, parse_mp_csv, parse_mp_npy, primitive_from_mp_row, read_mp_rows, write_mp_rows,
     MpRowFormat, MpRows, MP_ROW_LEN,
 };
 pub use prim::{read_model, read_model_with, write_model};
-pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
+pub use read::{
+    guess_format, read_input, read_mesh, read_mesh_bytes, read_mesh_in, MeshRead, MeshReadOptions, ReadWarning,
+};
 
 pub use crate::format::{ReadOptions, Storage, WriteOptions};
-pub use export::{export_primitives, export_primitives_as, ExportOptions, ExportSummary, PrimitiveSummary};
+pub use export::{
+    export_files, export_primitives, export_primitives_as, ExportOptions, ExportSummary, PrimitiveSummary,
+};
 
 use std::path::Path;
 

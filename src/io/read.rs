@@ -19,13 +19,27 @@
 //!   removes them instead.
 //! - Things skipped on purpose (glTF points and lines, OBJ lines, trailing
 //!   bytes after a binary STL) are reported as warnings.
+//!
+//! # Untrusted input
+//! - Only regular files are read ([`read_input`]): a FIFO, a device such as
+//!   `/dev/zero` or a directory is refused before it is opened, and a file is
+//!   read through a bound, so a length that lies cannot grow memory.
+//! - One memory budget ([`crate::limits::Budget`], [`Limits::max_alloc`]) covers the
+//!   whole read: the file's bytes, every glTF buffer, decoded accessor, the
+//!   parser's own tables and the mesh, checked before each allocation.
+//! - A `.gltf` file's external buffers are read only from inside its resource
+//!   root (the file's folder, or the one given to [`read_mesh_in`]); absolute
+//!   paths, `..` that leaves the root (also percent-encoded, also through a
+//!   symbolic link), remote URIs and anything that is not a regular file are
+//!   refused with the buffer's JSON path (`buffers[0].uri`), unless
+//!   [`MeshReadOptions::allow_outside_resources`] is set.
 
 use std::fmt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Position, Result};
 use crate::io::FileFormat;
-use crate::limits::Limits;
+use crate::limits::{Budget, Limits};
 use crate::model::TriMesh;
 
 /// Options for [`read_mesh`] and the per-format readers.
@@ -36,6 +50,10 @@ pub struct MeshReadOptions {
     pub limits: Limits,
     /// Remove zero-area triangles instead of keeping them. Default: `false`.
     pub drop_degenerate: bool,
+    /// Let a `.gltf` file read buffers outside its resource root, by absolute
+    /// path, or from files that are not regular files (FIFOs, devices; still
+    /// bounded by the memory budget). Only for trusted files. Default: `false`.
+    pub allow_outside_resources: bool,
 }
 
 impl MeshReadOptions {
@@ -43,10 +61,16 @@ impl MeshReadOptions {
     pub const DEFAULT: MeshReadOptions = MeshReadOptions {
         limits: Limits::DEFAULT,
         drop_degenerate: false,
+        allow_outside_resources: false,
     };
     /// Sets [`MeshReadOptions::limits`].
     pub const fn with_limits(mut self, limits: Limits) -> Self {
         self.limits = limits;
+        self
+    }
+    /// Sets [`MeshReadOptions::allow_outside_resources`].
+    pub const fn with_allow_outside_resources(mut self, allow: bool) -> Self {
+        self.allow_outside_resources = allow;
         self
     }
     /// Sets [`MeshReadOptions::drop_degenerate`].
@@ -90,6 +114,8 @@ pub struct MeshRead {
     pub warnings: Vec<ReadWarning>,
     /// The format that was read.
     pub format: FileFormat,
+    /// Other files the mesh was read from (a `.gltf` file's external buffers).
+    pub resources: Vec<PathBuf>,
 }
 
 /// Reads the mesh file at `path`. The format comes from the extension, and
@@ -107,7 +133,17 @@ pub struct MeshRead {
 /// # Ok::<(), prim::Error>(())
 /// ```
 pub fn read_mesh(path: &Path, options: &MeshReadOptions) -> Result<MeshRead> {
-    let bytes = read_file_limited(path, &options.limits)?;
+    let root = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    read_mesh_in(path, root, options)
+}
+
+/// Like [`read_mesh`], but a `.gltf` file's external buffers are resolved in
+/// (and confined to) `resource_root` instead of the file's own folder.
+pub fn read_mesh_in(path: &Path, resource_root: &Path, options: &MeshReadOptions) -> Result<MeshRead> {
+    let bytes = read_input(path, &options.limits)?;
     let format = match FileFormat::from_path(path) {
         Some(f) if f.is_mesh() => f,
         _ => guess_format(&bytes).ok_or_else(|| {
@@ -117,11 +153,12 @@ pub fn read_mesh(path: &Path, options: &MeshReadOptions) -> Result<MeshRead> {
             )
         })?,
     };
-    read_mesh_bytes(&bytes, format, path.parent(), options).map_err(|e| e.with_path(path))
+    read_mesh_bytes(&bytes, format, Some(resource_root), options).map_err(|e| e.with_path(path))
 }
 
 /// Reads a mesh from memory. `base_dir` is where a `.gltf` file's external
-/// buffers are looked up (`None`: external buffers are an error).
+/// buffers are looked up, and the folder they must stay inside (`None`:
+/// external buffers are an error).
 pub fn read_mesh_bytes(
     bytes: &[u8],
     format: FileFormat,
@@ -162,33 +199,115 @@ pub fn guess_format(bytes: &[u8]) -> Option<FileFormat> {
     None
 }
 
-/// Reads a whole file after checking its size against `limits.max_alloc`.
-pub(crate) fn read_file_limited(path: &Path, limits: &Limits) -> Result<Vec<u8>> {
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
-    limits.check_alloc(Position::default().with_path(path), "file bytes", meta.len(), 1)?;
-    std::fs::read(path).map_err(|e| Error::io(Some(path.to_path_buf()), e))
+/// Reads a whole input file, after checking that it is a regular file (a
+/// symbolic link is followed) whose size fits `limits.max_alloc`. A FIFO, a
+/// device (`/dev/zero`), a socket or a directory is
+/// [`crate::ErrorKind::Unsupported`], refused before it is opened; the read
+/// itself stops at the limit, so a size that changes or lies cannot grow
+/// memory.
+pub fn read_input(path: &Path, limits: &Limits) -> Result<Vec<u8>> {
+    read_path(path, limits.max_alloc, false, false)
 }
 
-/// Triangles as read, before the shared checks of [`finish`].
+/// The crate's former name for [`read_input`].
+pub(crate) fn read_file_limited(path: &Path, limits: &Limits) -> Result<Vec<u8>> {
+    read_input(path, limits)
+}
+
+/// Reads at most `max` bytes of `path`: a longer file is an error, or with
+/// `prefix` only its first `max` bytes are read. Anything but a regular file
+/// is refused unless `allow_special`.
+pub(crate) fn read_path(path: &Path, max: u64, allow_special: bool, prefix: bool) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let at = || Position::default().with_path(path);
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
+    if !meta.is_file() && !allow_special {
+        return Err(Error::unsupported(
+            at(),
+            format!("not a regular file ({}); only regular files are read", file_kind(&meta)),
+        ));
+    }
+    if meta.is_file() && !prefix {
+        Limits::check(at(), "file bytes", meta.len(), max)?;
+    }
+    let file = std::fs::File::open(path).map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
+    let mut bytes = Vec::new();
+    let room = if prefix { max } else { max.saturating_add(1) };
+    file.take(room)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
+    Limits::check(at(), "file bytes", bytes.len() as u64, max)?;
+    Ok(bytes)
+}
+
+/// What kind of file a non-regular file is, for messages.
+fn file_kind(meta: &std::fs::Metadata) -> &'static str {
+    let t = meta.file_type();
+    if t.is_dir() {
+        return "a directory";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    "not a regular file"
+}
+
+/// Triangles as read, before the shared checks of [`finish`], with the
+/// read's one memory budget.
 pub(crate) struct Soup {
     pub positions: Vec<[f32; 3]>,
     pub triangles: Vec<[u32; 3]>,
     pub warnings: Vec<ReadWarning>,
+    /// Everything the read has allocated so far, starting with the input bytes.
+    pub budget: Budget,
+    /// External files read (glTF buffers).
+    pub resources: Vec<PathBuf>,
 }
 
 impl Soup {
-    pub fn new() -> Soup {
-        Soup {
+    /// An empty soup whose budget already holds the `input_len` bytes of the file.
+    pub fn new(limits: &Limits, input_len: usize) -> Result<Soup> {
+        let mut budget = Budget::new(limits);
+        budget.reserve(Position::default(), "read memory (input bytes)", input_len as u64, 1)?;
+        Ok(Soup {
             positions: Vec::new(),
             triangles: Vec::new(),
             warnings: Vec::new(),
-        }
+            budget,
+            resources: Vec::new(),
+        })
     }
     pub fn warn(&mut self, position: Position, message: impl Into<String>) {
         self.warnings.push(ReadWarning {
             position,
             message: message.into(),
         });
+    }
+    /// Reserves room for `vertices` more positions and `triangles` more
+    /// triangles, in the budget first, then in the vectors.
+    pub fn reserve_mesh(&mut self, position: &Position, vertices: u64, triangles: u64) -> Result<()> {
+        self.budget.reserve(
+            position.clone(),
+            "read memory (mesh vertices and triangles)",
+            vertices.saturating_add(triangles),
+            12,
+        )?;
+        self.positions.reserve(vertices as usize);
+        self.triangles.reserve(triangles as usize);
+        Ok(())
     }
 }
 
@@ -199,6 +318,12 @@ pub(crate) fn finish(mut soup: Soup, format: FileFormat, options: &MeshReadOptio
     if soup.triangles.is_empty() {
         return Err(Error::format(Position::default(), None, "the file holds no triangle"));
     }
+    soup.budget.reserve(
+        Position::default(),
+        "read memory (degenerate-triangle flags)",
+        soup.triangles.len() as u64,
+        1,
+    )?;
     let degenerate: Vec<bool> = soup
         .triangles
         .iter()
@@ -243,6 +368,7 @@ pub(crate) fn finish(mut soup: Soup, format: FileFormat, options: &MeshReadOptio
         mesh,
         warnings: soup.warnings,
         format,
+        resources: soup.resources,
     })
 }
 

@@ -90,7 +90,6 @@ pub fn sidecar_path(npy: &Path) -> PathBuf {
 pub fn write_grid(path: &Path, tsdf: &Tsdf, format: GridFormat) -> Result<()> {
     match format {
         GridFormat::Npy => {
-            crate::io::atomic_write(path, |w| write_npy(w, tsdf))?;
             let side = GridSidecar {
                 format: SIDECAR_FORMAT.into(),
                 version: 1,
@@ -104,9 +103,11 @@ pub fn write_grid(path: &Path, tsdf: &Tsdf, format: GridFormat) -> Result<()> {
                 truncation: tsdf.truncation(),
             };
             let text = serde_json::to_string_pretty(&side).map_err(|e| Error::internal(e.to_string()))?;
-            crate::io::atomic_write(&sidecar_path(path), |w| {
-                w.write_all(text.as_bytes())?;
-                w.write_all(b"\n")?;
+            // Both files or neither: a grid without its sidecar cannot be read back.
+            crate::io::atomic_write_pair(path, &sidecar_path(path), |w, side| {
+                write_npy(w, tsdf)?;
+                side.write_all(text.as_bytes())?;
+                side.write_all(b"\n")?;
                 Ok(())
             })
         }

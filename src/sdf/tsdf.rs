@@ -11,7 +11,8 @@
 //!    other voxel's magnitude is the truncation.
 //! 3. **Distance**: the exact point–triangle distance to the nearest triangle,
 //!    through a BVH, searched within the truncation radius only.
-//! 4. **Sign**: negative where the generalized winding number is ≥ 0.5
+//! 4. **Sign**: negative where the generalized winding number's magnitude is
+//!    ≥ 0.5 (so a closed mesh wound inward still has an inside)
 //!    ([`super::WindingNumber`]), so open, seam-split and soup meshes get the
 //!    right inside. Band voxels are evaluated one by one. Away from the band
 //!    the winding number is harmonic (no surface passes between the voxels),
@@ -445,7 +446,9 @@ impl Block {
         if known != NOT_YET {
             return f64::from_bits(known);
         }
-        let w = wn.winding(g.map(coord));
+        // |w|, as `prim eval` does: a closed mesh wound inward has w = −1
+        // inside, and is still a solid (the CLI warns about it).
+        let w = wn.winding(g.map(coord)).abs();
         slot.store(w.to_bits(), Ordering::Relaxed);
         w
     }

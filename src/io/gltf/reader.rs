@@ -34,7 +34,7 @@ use gltf::mesh::Mode;
 use crate::error::{Error, Position, Result};
 use crate::io::read::{check_counts, finish, MeshRead, MeshReadOptions, Soup};
 use crate::io::FileFormat;
-use crate::limits::Limits;
+use crate::limits::{Budget, Limits};
 
 const GLB_MAGIC: &[u8; 4] = b"glTF";
 const CHUNK_JSON: u32 = 0x4E4F_534A;
@@ -101,9 +101,15 @@ pub fn read_gltf(bytes: &[u8], base_dir: Option<&Path>, options: &MeshReadOption
             format!("glTF extension {ext} (compressed geometry) is required but not supported"),
         ));
     }
-    let buffers = load_buffers(&doc, bin, base_dir, limits)?;
+    let mut soup = Soup::new(limits, bytes.len())?;
+    let source = BufferSource {
+        bin,
+        glb: format == FileFormat::Glb,
+        base_dir,
+        allow_outside: options.allow_outside_resources,
+    };
+    let buffers = load_buffers(&doc, &source, &mut soup.budget, &mut soup.resources)?;
 
-    let mut soup = Soup::new();
     let roots: Vec<gltf::Node> = if let Some(s) = doc.default_scene().or_else(|| doc.scenes().next()) {
         s.nodes().collect()
     } else {
@@ -115,6 +121,7 @@ pub fn read_gltf(bytes: &[u8], base_dir: Option<&Path>, options: &MeshReadOption
         }
         doc.nodes().filter(|n| !is_child[n.index()]).collect()
     };
+    check_expansion(&doc, &roots, limits)?;
     let mut stack: Vec<usize> = Vec::new();
     for node in roots {
         visit(&node, IDENTITY, &buffers, limits, &mut soup, &mut stack)?;
@@ -129,6 +136,69 @@ const IDENTITY: Mat4 = [
     [0.0, 0.0, 1.0, 0.0],
     [0.0, 0.0, 0.0, 1.0],
 ];
+
+/// Counts, before anything is expanded, how many node instances and
+/// triangles the scene becomes once every node is instanced under each
+/// parent that lists it (a DAG that lists a child twice per level doubles per
+/// level), and checks both against the limits. Cycles and hierarchies deeper
+/// than [`MAX_DEPTH`] are left to [`visit`], which reports them.
+fn check_expansion(doc: &gltf::Document, roots: &[gltf::Node], limits: &Limits) -> Result<()> {
+    // Per node: (instances, triangles) of its subtree, counted once (memo).
+    let mut memo: Vec<Option<(u64, u64)>> = vec![None; doc.nodes().len()];
+    let mesh_tris: Vec<u64> = doc.meshes().map(|m| mesh_triangles(&m)).collect();
+    let (mut instances, mut triangles) = (0u64, 0u64);
+    for r in roots {
+        let (i, t) = subtree(r, &mut memo, &mesh_tris, 0);
+        instances = instances.saturating_add(i);
+        triangles = triangles.saturating_add(t);
+    }
+    let at = || Position::json("nodes");
+    Limits::check(
+        at(),
+        "glTF node instances after expansion",
+        instances,
+        limits.max_instances,
+    )?;
+    Limits::check(at(), "glTF triangles after instancing", triangles, limits.max_triangles)
+}
+
+/// (instances, triangles) of the subtree at `node`, saturating; a cycle or a
+/// too deep hierarchy counts as nothing here ([`visit`] refuses it).
+fn subtree(node: &gltf::Node, memo: &mut [Option<(u64, u64)>], mesh_tris: &[u64], depth: usize) -> (u64, u64) {
+    if let Some(v) = memo[node.index()] {
+        return v;
+    }
+    if depth >= MAX_DEPTH {
+        return (0, 0);
+    }
+    let mut v = (1u64, node.mesh().map_or(0, |m| mesh_tris[m.index()]));
+    // Marks the node while it is open, so a cycle ends the recursion.
+    memo[node.index()] = Some((0, 0));
+    for c in node.children() {
+        let (i, t) = subtree(&c, memo, mesh_tris, depth + 1);
+        v = (v.0.saturating_add(i), v.1.saturating_add(t));
+    }
+    memo[node.index()] = Some(v);
+    v
+}
+
+/// Triangles one instance of a mesh gives, from its accessors' counts.
+fn mesh_triangles(mesh: &gltf::Mesh) -> u64 {
+    mesh.primitives()
+        .map(|p| {
+            let n = match (p.indices(), p.get(&gltf::Semantic::Positions)) {
+                (Some(i), _) => i.count() as u64,
+                (None, Some(a)) => a.count() as u64,
+                (None, None) => 0,
+            };
+            match p.mode() {
+                Mode::Triangles => n / 3,
+                Mode::TriangleStrip | Mode::TriangleFan => n.saturating_sub(2),
+                _ => 0,
+            }
+        })
+        .fold(0u64, u64::saturating_add)
+}
 
 /// Column-major product a·b.
 fn mul(a: &Mat4, b: &Mat4) -> Mat4 {
@@ -209,7 +279,8 @@ fn add_primitive(
     let nv = pos_acc.count() as u64;
     let base = soup.positions.len() as u64;
     check_counts(limits, &at(), base + nv, soup.triangles.len() as u64)?;
-    let flat = read_accessor(&pos_acc, buffers, limits)?;
+    let flat = read_accessor(&pos_acc, buffers, &mut soup.budget)?;
+    soup.reserve_mesh(&at(), nv, 0)?;
     for (i, p) in flat.chunks_exact(3).enumerate() {
         let q = [0, 1, 2].map(|r| world[0][r] * p[0] + world[1][r] * p[1] + world[2][r] * p[2] + world[3][r]);
         let q = q.map(|c| c as f32);
@@ -225,6 +296,8 @@ fn add_primitive(
         }
         soup.positions.push(q);
     }
+    soup.budget.release(8 * flat.len() as u64);
+    drop(flat);
     let indices: Vec<u32> = match prim.indices() {
         Some(acc) => {
             if acc.dimensions() != Dimensions::Scalar
@@ -236,8 +309,10 @@ fn add_primitive(
                     format!("{name}: index accessor {} is not an unsigned SCALAR", acc.index()),
                 ));
             }
-            let raw = read_accessor(&acc, buffers, limits)?;
-            let mut out = Vec::new();
+            let raw = read_accessor(&acc, buffers, &mut soup.budget)?;
+            soup.budget
+                .reserve(at(), "read memory (glTF indices)", raw.len() as u64, 4)?;
+            let mut out = Vec::with_capacity(raw.len());
             for (k, &v) in raw.iter().enumerate() {
                 if v >= nv as f64 {
                     return Err(Error::format(
@@ -251,11 +326,21 @@ fn add_primitive(
                 }
                 out.push(v as u32);
             }
+            soup.budget.release(8 * raw.len() as u64);
             out
         }
-        None => (0..nv as u32).collect(),
+        None => {
+            soup.budget.reserve(at(), "read memory (glTF indices)", nv, 4)?;
+            (0..nv as u32).collect()
+        }
     };
     let n = indices.len();
+    let tri_count = match mode {
+        Mode::Triangles => n / 3,
+        _ => n.saturating_sub(2),
+    };
+    soup.budget
+        .reserve(at(), "read memory (glTF triangles)", tri_count as u64, 12)?;
     let tris: Vec<[u32; 3]> = match mode {
         Mode::Triangles => {
             if n % 3 != 0 {
@@ -278,6 +363,8 @@ fn add_primitive(
             .collect(),
     };
     check_counts(limits, &at(), base + nv, (soup.triangles.len() + tris.len()) as u64)?;
+    soup.reserve_mesh(&at(), 0, tris.len() as u64)?;
+    soup.budget.release(4 * indices.len() as u64 + 12 * tri_count as u64);
     let flip = det3(world) < 0.0;
     for t in tris {
         let t = t.map(|i| (base + i as u64) as u32);
@@ -369,23 +456,44 @@ fn parse_glb(bytes: &[u8]) -> Result<GlbChunks<'_>> {
     Ok(GlbChunks { json, bin, json_at: at })
 }
 
+/// Where a document's buffers come from.
+struct BufferSource<'a> {
+    /// The GLB `BIN` chunk.
+    bin: Option<&'a [u8]>,
+    /// True for a GLB container (only its buffer 0 may be the `BIN` chunk).
+    glb: bool,
+    /// The resource root external URIs resolve in; `None`: none allowed.
+    base_dir: Option<&'a Path>,
+    /// [`MeshReadOptions::allow_outside_resources`].
+    allow_outside: bool,
+}
+
 fn load_buffers(
     doc: &gltf::Document,
-    bin: Option<&[u8]>,
-    base_dir: Option<&Path>,
-    limits: &Limits,
+    source: &BufferSource,
+    budget: &mut Budget,
+    resources: &mut Vec<std::path::PathBuf>,
 ) -> Result<Vec<Vec<u8>>> {
     let mut out = Vec::new();
-    let mut total = 0u64;
     for buf in doc.buffers() {
         let i = buf.index();
-        let at = || Position::record(i as u64, None);
+        let at = || Position::json(format!("buffers[{i}]"));
+        let at_uri = || Position::json(format!("buffers[{i}].uri"));
         let need = buf.length() as u64;
-        total = total.saturating_add(need);
-        limits.check_alloc(at(), "glTF buffer bytes", total, 1)?;
+        // byteLength is what the buffer will hold: reserved before it is read.
+        budget.reserve(at(), "read memory (glTF buffers)", need, 1)?;
         let data: Vec<u8> = match buf.source() {
-            gltf::buffer::Source::Bin => match bin {
-                Some(b) => b.to_vec(),
+            // glTF 2.0 §4.4.3.3 (binary buffer): only the first buffer of a GLB
+            // may leave `uri` undefined to mean the BIN chunk.
+            gltf::buffer::Source::Bin if !source.glb || i != 0 => {
+                return Err(Error::format(
+                    at(),
+                    Some("glTF 2.0 §4.4.3.3"),
+                    format!("buffers[{i}] has no uri; only buffers[0] of a GLB file may refer to its BIN chunk"),
+                ))
+            }
+            gltf::buffer::Source::Bin => match source.bin {
+                Some(b) => b.get(..need as usize).unwrap_or(b).to_vec(),
                 None => {
                     return Err(Error::format(
                         at(),
@@ -398,32 +506,28 @@ fn load_buffers(
                 if let Some(rest) = uri.strip_prefix("data:") {
                     let Some((_, payload)) = rest.split_once(";base64,") else {
                         return Err(Error::unsupported(
-                            at(),
-                            format!("buffers[{i}]: data URI is not base64"),
+                            at_uri(),
+                            format!("buffers[{i}].uri: data URI is not base64"),
                         ));
                     };
-                    decode_base64(payload).ok_or_else(|| {
+                    decode_base64(payload).map_err(|why| {
                         Error::format(
-                            at(),
+                            at_uri(),
                             Some("glTF 2.0 §3.6.1"),
-                            format!("buffers[{i}]: invalid base64 data URI"),
+                            format!("buffers[{i}].uri: invalid base64 data URI: {why}"),
                         )
                     })?
                 } else {
-                    let Some(dir) = base_dir else {
-                        return Err(Error::unsupported(
-                            at(),
-                            format!("buffers[{i}]: external URI `{uri}` but no base directory"),
-                        ));
-                    };
-                    let rel = percent_decode(uri);
-                    if rel.contains("://") {
-                        return Err(Error::unsupported(at(), format!("buffers[{i}]: remote URI `{uri}`")));
-                    }
-                    let path = dir.join(&rel);
-                    crate::io::read::read_file_limited(&path, limits).map_err(|e| {
-                        Error::format(at(), Some("glTF 2.0 §3.6.1"), format!("buffers[{i}] (`{uri}`): {e}"))
-                    })?
+                    let path = resolve_resource(uri, &format!("buffers[{i}].uri"), source)?;
+                    let data = crate::io::read::read_path(&path, need, source.allow_outside, true).map_err(|e| {
+                        Error::format(
+                            at_uri(),
+                            Some("glTF 2.0 §3.6.1"),
+                            format!("buffers[{i}].uri (`{uri}`): {e}"),
+                        )
+                    })?;
+                    resources.push(path);
+                    data
                 }
             }
         };
@@ -442,18 +546,93 @@ fn load_buffers(
     Ok(out)
 }
 
+/// The file an external URI names, confined to the resource root: no
+/// remote scheme, no absolute path, nothing (after percent-decoding, `..`
+/// and symbolic links) outside the root, and only regular files, unless
+/// `allow_outside`. `json_path` names the URI in errors.
+fn resolve_resource(uri: &str, json_path: &str, source: &BufferSource) -> Result<std::path::PathBuf> {
+    let at = || Position::json(json_path);
+    let refuse = |why: String| {
+        Error::unsupported(
+            at(),
+            format!(
+                "{json_path} `{uri}`: {why} (prim reads resources only inside the model's folder or the \
+                 resource root; --allow-outside-resources / MeshReadOptions::allow_outside_resources lifts this)"
+            ),
+        )
+    };
+    let Some(dir) = source.base_dir else {
+        return Err(Error::unsupported(
+            at(),
+            format!("{json_path}: external URI `{uri}` but no base directory"),
+        ));
+    };
+    let rel = percent_decode(uri);
+    if rel.contains("://") || rel.contains('\0') {
+        return Err(Error::unsupported(
+            at(),
+            format!("{json_path}: remote or invalid URI `{uri}`"),
+        ));
+    }
+    let rel_path = Path::new(&rel);
+    let absolute =
+        rel_path.is_absolute() || rel.starts_with('/') || rel.starts_with('\\') || rel.get(1..2) == Some(":");
+    if absolute && !source.allow_outside {
+        return Err(refuse("an absolute path".into()));
+    }
+    let path = dir.join(rel_path);
+    if source.allow_outside {
+        return Ok(path);
+    }
+    let io = |p: &Path, e: std::io::Error| {
+        Error::format(
+            at(),
+            Some("glTF 2.0 §3.6.1"),
+            format!("{json_path} (`{uri}`): {}: {e}", p.display()),
+        )
+    };
+    let root = dir.canonicalize().map_err(|e| io(dir, e))?;
+    let real = path.canonicalize().map_err(|e| io(&path, e))?;
+    if !real.starts_with(&root) {
+        return Err(refuse(format!(
+            "resolves to {}, outside {}",
+            real.display(),
+            root.display()
+        )));
+    }
+    let meta = std::fs::metadata(&real).map_err(|e| io(&real, e))?;
+    if !meta.is_file() {
+        return Err(refuse("not a regular file".into()));
+    }
+    Ok(real)
+}
+
+/// `a + b`, or a format error naming what overflowed.
+fn add(a: u64, b: u64, what: &str) -> std::result::Result<u64, String> {
+    a.checked_add(b).ok_or_else(|| format!("{what} overflows 64 bits"))
+}
+
+/// `a × b`, or a format error naming what overflowed.
+fn mul_u64(a: u64, b: u64, what: &str) -> std::result::Result<u64, String> {
+    a.checked_mul(b).ok_or_else(|| format!("{what} overflows 64 bits"))
+}
+
 /// One accessor's components as f64, `count × dimensions` values, after
-/// checking every byte it reads lies inside its view and buffer.
-fn read_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>], limits: &Limits) -> Result<Vec<f64>> {
+/// checking every byte it reads lies inside its view and buffer (all offset
+/// arithmetic checked). The values are reserved in `budget`; the caller
+/// releases `8 × len` bytes when it drops them.
+fn read_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>], budget: &mut Budget) -> Result<Vec<f64>> {
     let i = acc.index();
-    let at = || Position::record(i as u64, None);
+    let at = || Position::json(format!("accessors[{i}]"));
+    let bad = |what: String| Error::format(at(), Some("glTF 2.0 §3.6.2"), format!("accessors[{i}]: {what}"));
     let dims = acc.dimensions().multiplicity() as u64;
     let comp = acc.data_type().size() as u64;
     let count = acc.count() as u64;
     let elem = dims * comp;
-    limits.check_alloc(at(), "accessor values", count.saturating_mul(dims), 8)?;
-    let mut out = vec![0.0f64; (count * dims) as usize];
-    let bad = |what: String| Error::format(at(), Some("glTF 2.0 §3.6.2"), format!("accessors[{i}]: {what}"));
+    let values = mul_u64(count, dims, "count × components").map_err(bad)?;
+    budget.reserve(at(), "read memory (glTF accessor values)", values, 8)?;
+    let mut out = vec![0.0f64; values as usize];
+    let offset = acc.offset() as u64;
     if let Some(view) = acc.view() {
         let stride = view.stride().map(|s| s as u64).unwrap_or(elem);
         if stride < elem {
@@ -465,19 +644,27 @@ fn read_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>], limits: &Limits) -> 
         let span = if count == 0 {
             0
         } else {
-            acc.offset() as u64 + stride * (count - 1) + elem
+            let last = mul_u64(stride, count - 1, "byteStride × (count − 1)").map_err(bad)?;
+            add(
+                add(offset, last, "byteOffset + extent").map_err(bad)?,
+                elem,
+                "accessor extent",
+            )
+            .map_err(bad)?
         };
         if span > data.len() as u64 {
             return Err(bad(format!(
-                "{count} elements need {span} bytes of bufferViews[{}], which has {}",
+                "{count} elements from byteOffset {offset} need {span} bytes of bufferViews[{}], which has {}",
                 view.index(),
                 data.len()
             )));
         }
+        // Every index below is < span <= data.len(), so usize arithmetic is safe.
+        let (offset, stride, dims, comp) = (offset as usize, stride as usize, dims as usize, comp as usize);
         for e in 0..count as usize {
-            let start = acc.offset() + e * stride as usize;
-            for d in 0..dims as usize {
-                out[e * dims as usize + d] = component(data, start + d * comp as usize, acc);
+            let start = offset + e * stride;
+            for d in 0..dims {
+                out[e * dims + d] = component(data, start + d * comp, acc);
             }
         }
     }
@@ -494,22 +681,35 @@ fn read_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>], limits: &Limits) -> 
         };
         let idata = view_bytes(&iv.view(), buffers).map_err(bad)?;
         let isz = it.size() as u64;
-        if iv.offset() as u64 + n * isz > idata.len() as u64 {
+        let ioff = iv.offset() as u64;
+        let iend = add(ioff, n * isz, "sparse indices byteOffset + length").map_err(bad)?;
+        if iend > idata.len() as u64 {
             return Err(bad(format!("{n} sparse indices overrun their bufferView")));
         }
         let vv = sparse.values();
         let vdata = view_bytes(&vv.view(), buffers).map_err(bad)?;
-        if vv.offset() as u64 + n * elem > vdata.len() as u64 {
+        let voff = vv.offset() as u64;
+        let vend = add(voff, n * elem, "sparse values byteOffset + length").map_err(bad)?;
+        if vend > vdata.len() as u64 {
             return Err(bad(format!("{n} sparse values overrun their bufferView")));
         }
+        let (ioff, voff, isz, elem) = (ioff as usize, voff as usize, isz as usize, elem as usize);
+        let mut previous: Option<u64> = None;
         for k in 0..n as usize {
-            let target = raw_uint(idata, iv.offset() + k * isz as usize, it);
+            let target = raw_uint(idata, ioff + k * isz, it);
             if target >= count {
                 return Err(bad(format!("sparse index {k} is {target}, past count {count}")));
             }
+            // glTF 2.0 §3.6.2.3: sparse indices strictly increase (no duplicates).
+            if previous.is_some_and(|p| target <= p) {
+                return Err(bad(format!(
+                    "sparse index {k} is {target}, not greater than the one before ({}); indices must strictly increase",
+                    previous.unwrap_or(0)
+                )));
+            }
+            previous = Some(target);
             for d in 0..dims as usize {
-                out[target as usize * dims as usize + d] =
-                    component(vdata, vv.offset() + k * elem as usize + d * comp as usize, acc);
+                out[target as usize * dims as usize + d] = component(vdata, voff + k * elem + d * comp as usize, acc);
             }
         }
     }
@@ -517,18 +717,20 @@ fn read_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>], limits: &Limits) -> 
 }
 
 fn view_bytes<'a>(view: &gltf::buffer::View, buffers: &'a [Vec<u8>]) -> std::result::Result<&'a [u8], String> {
-    let b = &buffers[view.buffer().index()];
+    let b = buffers
+        .get(view.buffer().index())
+        .ok_or_else(|| format!("bufferViews[{}] names a missing buffer", view.index()))?;
     let (o, l) = (view.offset() as u64, view.length() as u64);
-    if o + l > b.len() as u64 {
+    let end = add(o, l, &format!("bufferViews[{}] byteOffset + byteLength", view.index()))?;
+    if end > b.len() as u64 {
         return Err(format!(
-            "bufferViews[{}] spans bytes {o}..{} of buffers[{}], which has {}",
+            "bufferViews[{}] spans bytes {o}..{end} of buffers[{}], which has {}",
             view.index(),
-            o + l,
             view.buffer().index(),
             b.len()
         ));
     }
-    Ok(&b[o as usize..(o + l) as usize])
+    Ok(&b[o as usize..end as usize])
 }
 
 /// Reads one component at `at` (bounds already checked by the caller).
@@ -569,20 +771,33 @@ fn raw_uint(data: &[u8], at: usize, t: DataType) -> u64 {
     }
 }
 
-fn decode_base64(s: &str) -> Option<Vec<u8>> {
-    let mut out = Vec::new();
+/// Strict base64 (RFC 4648 §4, the standard alphabet): no whitespace, `=`
+/// padding only at the end and only as much as the length needs, no
+/// leftover bits set.
+fn decode_base64(s: &str) -> std::result::Result<Vec<u8>, String> {
+    let body = s.trim_end_matches('=');
+    let pad = s.len() - body.len();
+    if pad > 2 || (pad > 0 && s.len() % 4 != 0) {
+        return Err(format!(
+            "{pad} padding character(s) at the end of {} characters",
+            s.len()
+        ));
+    }
+    if body.len() % 4 == 1 {
+        return Err(format!("{} characters cannot encode whole bytes", body.len()));
+    }
+    let mut out = Vec::with_capacity(body.len() / 4 * 3 + 2);
     let mut acc = 0u32;
     let mut bits = 0;
-    for c in s.bytes() {
+    for (k, c) in body.bytes().enumerate() {
         let v = match c {
             b'A'..=b'Z' => c - b'A',
             b'a'..=b'z' => c - b'a' + 26,
             b'0'..=b'9' => c - b'0' + 52,
-            b'+' | b'-' => 62,
-            b'/' | b'_' => 63,
-            b'=' => break,
-            b' ' | b'\n' | b'\r' | b'\t' => continue,
-            _ => return None,
+            b'+' => 62,
+            b'/' => 63,
+            b'=' => return Err(format!("padding `=` at character {k}, before the end")),
+            _ => return Err(format!("character {k} ({:?}) is not base64", c as char)),
         };
         acc = (acc << 6) | v as u32;
         bits += 6;
@@ -592,7 +807,10 @@ fn decode_base64(s: &str) -> Option<Vec<u8>> {
             acc &= (1 << bits) - 1;
         }
     }
-    Some(out)
+    if acc != 0 {
+        return Err("the last character has bits set past the data".into());
+    }
+    Ok(out)
 }
 
 fn percent_decode(s: &str) -> String {

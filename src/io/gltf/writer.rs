@@ -1,7 +1,8 @@
 //! glTF 2.0 / GLB writer: a [`MeshSink`] that fills the binary buffer
 //! directly and builds the JSON document with `gltf-json`.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Position, Result};
+use crate::limits::Limits;
 use crate::model::PrimType;
 use crate::tess::MeshSink;
 use gltf_json as json;
@@ -250,6 +251,17 @@ impl GltfWriter {
     /// to 4 bytes) with `gltf::binary::Glb`.
     pub fn finish_glb(mut self, out: &mut dyn Write) -> Result<()> {
         let doc = self.document(None)?;
+        // glTF 2.0 §4.4.3: the header's length and each chunk's are u32; a
+        // longer file would wrap them, so it is refused (chunks pad to 4).
+        let pad4 = |n: usize| (n as u64).div_ceil(4) * 4;
+        let bin_len = (self.vertices.len() + self.indices.len()) as u64;
+        let total = 12 + 8 + pad4(doc.len()) + if bin_len > 0 { 8 + pad4(bin_len as usize) } else { 0 };
+        Limits::check(
+            Position::default(),
+            "GLB length (32-bit header field)",
+            total,
+            u32::MAX as u64,
+        )?;
         let mut bin = std::mem::take(&mut self.vertices);
         bin.append(&mut self.indices);
         let glb = gltf::binary::Glb {

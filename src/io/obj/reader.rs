@@ -27,11 +27,19 @@ use crate::io::FileFormat;
 /// Reads an OBJ file from memory and flattens every object and group into
 /// one mesh.
 pub fn read_obj(bytes: &[u8], options: &MeshReadOptions) -> Result<MeshRead> {
-    let mut soup = Soup::new();
+    let mut soup = Soup::new(&options.limits, bytes.len())?;
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         return Err(Error::format(Position::byte(0), None, "the OBJ file is empty"));
     }
-    let (triangles, vertices, lines) = prescan(bytes, options, &mut soup)?;
+    let scan = prescan(bytes, options, &mut soup)?;
+    let (triangles, vertices, lines) = (scan.triangles, scan.vertices, scan.lines);
+    // tobj's own tables come out of the read's one budget before it runs.
+    soup.budget.reserve(
+        Position::line(scan.lines),
+        "read memory (OBJ parser tables, estimated)",
+        scan.tobj_bytes(),
+        1,
+    )?;
     if triangles == 0 {
         return Err(Error::format(
             Position::line(lines),
@@ -63,6 +71,7 @@ pub fn read_obj(bytes: &[u8], options: &MeshReadOptions) -> Result<MeshRead> {
             base + nv,
             soup.triangles.len() as u64 + (m.indices.len() / 3) as u64,
         )?;
+        soup.reserve_mesh(&Position::default(), nv, (m.indices.len() / 3) as u64)?;
         soup.positions
             .extend(m.positions.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
         for t in m.indices.chunks_exact(3) {
@@ -79,9 +88,42 @@ pub fn read_obj(bytes: &[u8], options: &MeshReadOptions) -> Result<MeshRead> {
     finish(soup, FileFormat::Obj, options)
 }
 
-/// Checks the file line by line; returns the number of triangles it will
-/// give, the number of vertices and the number of lines.
-fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<(u64, u64, u64)> {
+/// What the pre-scan counted.
+struct Scan {
+    triangles: u64,
+    vertices: u64,
+    lines: u64,
+    texcoords: u64,
+    normals: u64,
+    faces: u64,
+    corners: u64,
+}
+
+impl Scan {
+    /// An upper estimate of what `tobj` 4 allocates for these counts (read
+    /// from its source, not measured by it): every vertex, texture and normal
+    /// line as f32s, a 24-byte index triple per face corner and a 56-byte
+    /// face, one hash entry and output vertex (≈ 80 bytes) per distinct
+    /// corner (at most the corners, taken as at most twice the vertices),
+    /// and three u32 index arrays per triangle.
+    fn tobj_bytes(&self) -> u64 {
+        let distinct = self.corners.min(self.vertices.saturating_mul(2));
+        [
+            self.vertices.saturating_mul(12),
+            self.texcoords.saturating_mul(8),
+            self.normals.saturating_mul(12),
+            self.corners.saturating_mul(24),
+            self.faces.saturating_mul(56),
+            distinct.saturating_mul(80),
+            self.triangles.saturating_mul(36),
+        ]
+        .iter()
+        .fold(0u64, |a, &b| a.saturating_add(b))
+    }
+}
+
+/// Checks the file line by line and counts what it holds.
+fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<Scan> {
     let mut lines = 0u64;
     let (mut nv, mut nvt, mut nvn) = (0u64, 0u64, 0u64);
     let mut triangles = 0u64;
@@ -89,6 +131,7 @@ fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<(
     // references are legal, so they are checked once all vertices are known.
     let mut max_pos: [(u64, u64); 3] = [(0, 0); 3];
     let mut short_faces = 0u64;
+    let (mut faces, mut all_corners) = (0u64, 0u64);
     let mut first_coloured: Option<bool> = None;
     let mut first_short = 0u64;
     for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
@@ -212,6 +255,8 @@ fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<(
                         }
                     }
                 }
+                faces += 1;
+                all_corners += corners;
                 if corners < 3 {
                     short_faces += 1;
                     if short_faces == 1 {
@@ -242,5 +287,13 @@ fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<(
             format!("skipped {short_faces} face(s) with fewer than 3 vertices"),
         );
     }
-    Ok((triangles, nv, lines))
+    Ok(Scan {
+        triangles,
+        vertices: nv,
+        lines,
+        texcoords: nvt,
+        normals: nvn,
+        faces,
+        corners: all_corners,
+    })
 }

@@ -83,7 +83,8 @@ fn read_binary(bytes: &[u8], options: &MeshReadOptions) -> Result<Soup> {
         ));
     }
     check_counts(&options.limits, &Position::byte(80), n.saturating_mul(3), n)?;
-    let mut soup = Soup::new();
+    let mut soup = Soup::new(&options.limits, bytes.len())?;
+    soup.reserve_mesh(&Position::byte(80), n.saturating_mul(3), n)?;
     let extra = bytes.len() as u64 - (84 + 50 * n);
     if extra > 0 {
         soup.warn(
@@ -92,8 +93,6 @@ fn read_binary(bytes: &[u8], options: &MeshReadOptions) -> Result<Soup> {
         );
     }
     let n = n as usize;
-    soup.positions.reserve(3 * n);
-    soup.triangles.reserve(n);
     for f in 0..n {
         let rec = 84 + 50 * f;
         for k in 0..3 {
@@ -119,7 +118,7 @@ fn read_binary(bytes: &[u8], options: &MeshReadOptions) -> Result<Soup> {
 }
 
 fn read_ascii(bytes: &[u8], options: &MeshReadOptions) -> Result<Soup> {
-    let mut soup = Soup::new();
+    let mut soup = Soup::new(&options.limits, bytes.len())?;
     let mut tokens = Tokens::new(bytes);
     while let Some((word, line)) = tokens.next()? {
         if !word.eq_ignore_ascii_case("solid") {
@@ -151,6 +150,13 @@ fn read_ascii(bytes: &[u8], options: &MeshReadOptions) -> Result<Soup> {
             }
             tokens.expect("outer")?;
             tokens.expect("loop")?;
+            // Three vertices and a triangle, 12 bytes each, in the read's budget.
+            soup.budget.reserve(
+                Position::line(tokens.line),
+                "read memory (mesh vertices and triangles)",
+                4,
+                12,
+            )?;
             let base = soup.positions.len() as u32;
             for _ in 0..3 {
                 tokens.expect("vertex")?;

@@ -15,7 +15,8 @@ const BINARY_HEADER: &[u8] = b"prim binary STL (tessellated primitives)";
 /// STL has no objects, normals per vertex or colours: every triangle is a
 /// facet whose normal is computed from its corners. Binary STL needs the
 /// triangle count before the records, so the binary writer keeps the 50-byte
-/// records (the output bytes themselves) until [`StlWriter::finish`]; the
+/// records (the output bytes themselves) until [`StlWriter::finish`], unless
+/// you give it the count up front ([`StlWriter::binary_streaming`]); the
 /// ASCII writer (`solid prim` … `endsolid prim`, which `stl_io` cannot write)
 /// streams facets as they come. Either way it keeps the current primitive's
 /// vertex positions to resolve triangle ids.
@@ -28,6 +29,8 @@ pub struct StlWriter<W: Write> {
     triangles: u64,
     /// (records length, triangle count) at the current primitive's start.
     mark: (usize, u64),
+    /// The facet count already written in the header ([`StlWriter::binary_streaming`]).
+    declared: Option<u32>,
 }
 
 /// The unit normal of a triangle (zero if degenerate), in f64 then f32.
@@ -59,7 +62,25 @@ impl<W: Write> StlWriter<W> {
             records: Vec::new(),
             triangles: 0,
             mark: (0, 0),
+            declared: None,
         }
+    }
+    /// A binary STL writer that streams: it writes the header with `triangles`
+    /// facets now and each record as it comes; [`StlWriter::finish`] fails if
+    /// a different number of triangles arrived. A failed primitive's records
+    /// cannot be taken back, so write through [`crate::io::atomic_write`].
+    pub fn binary_streaming(out: W, triangles: u32) -> Result<Self> {
+        let mut w = StlWriter::binary(out);
+        w.write_header(triangles)?;
+        w.declared = Some(triangles);
+        Ok(w)
+    }
+    fn write_header(&mut self, count: u32) -> Result<()> {
+        let mut header = [b' '; 80];
+        header[..BINARY_HEADER.len()].copy_from_slice(BINARY_HEADER);
+        self.out.write_all(&header)?;
+        self.out.write_all(&count.to_le_bytes())?;
+        Ok(())
     }
     /// An ASCII STL writer.
     pub fn ascii(out: W) -> Self {
@@ -76,13 +97,17 @@ impl<W: Write> StlWriter<W> {
                 writeln!(self.out, "solid prim")?;
             }
             writeln!(self.out, "endsolid prim")?;
+        } else if let Some(declared) = self.declared {
+            if declared as u64 != self.triangles {
+                return Err(Error::internal(format!(
+                    "STL writer: header says {declared} facets, {} were written",
+                    self.triangles
+                )));
+            }
         } else {
             let count = u32::try_from(self.triangles)
                 .map_err(|_| Error::limits(Position::default(), "STL triangles", self.triangles, u32::MAX as u64))?;
-            let mut header = [b' '; 80];
-            header[..BINARY_HEADER.len()].copy_from_slice(BINARY_HEADER);
-            self.out.write_all(&header)?;
-            self.out.write_all(&count.to_le_bytes())?;
+            self.write_header(count)?;
             self.out.write_all(&self.records)?;
         }
         self.out.flush()?;
@@ -123,10 +148,15 @@ impl<W: Write> MeshSink for StlWriter<W> {
             writeln!(self.out, "    endloop\n  endfacet")?;
         } else {
             Limits::check(Position::default(), "STL triangles", self.triangles, u32::MAX as u64)?;
-            for c in n.iter().chain(p.iter().flatten()) {
-                self.records.extend_from_slice(&c.to_le_bytes());
+            let mut rec = [0u8; 50];
+            for (k, c) in n.iter().chain(p.iter().flatten()).enumerate() {
+                rec[4 * k..4 * k + 4].copy_from_slice(&c.to_le_bytes());
             }
-            self.records.extend_from_slice(&[0, 0]);
+            if self.declared.is_some() {
+                self.out.write_all(&rec)?;
+            } else {
+                self.records.extend_from_slice(&rec);
+            }
         }
         Ok(())
     }
