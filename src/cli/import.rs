@@ -11,7 +11,6 @@ use prim::import::{describe_counts, fidelity, import_mesh, ImportOptions, Stage}
 use prim::io::{read_mesh, write_model, MeshReadOptions, WriteOptions};
 use prim::metrics::EvalOptions;
 use prim::model::{Model, RecordStorage};
-use prim::sdf::TsdfOptions;
 use sha2::Digest;
 
 /// Arguments of `prim import`.
@@ -22,9 +21,17 @@ pub struct Args {
     /// Output `.prim` (or `.prim.json`).
     #[arg(short, long)]
     output: PathBuf,
-    /// TSDF grid points per axis.
-    #[arg(long, default_value_t = TsdfOptions::DEFAULT_RESOLUTION)]
-    resolution: usize,
+    /// TSDF grid points per axis, the same for every part (by default each
+    /// part's grid starts at 100 and is refined for thin parts, up to
+    /// `--max-resolution`).
+    #[arg(long, value_name = "N")]
+    resolution: Option<usize>,
+    /// Cap of the resolution that adapts to each part's thickness.
+    #[arg(long, value_name = "N", default_value_t = ImportOptions::DEFAULT.max_resolution.unwrap_or(160), conflicts_with = "resolution")]
+    max_resolution: usize,
+    /// Fit the whole mesh on one grid instead of splitting it into parts.
+    #[arg(long)]
+    no_parts: bool,
     /// Fit mode: `default` (measured best) or `mp` (Marching-Primitives as published).
     #[arg(long, value_enum, default_value_t = ModeArg::Default)]
     mode: ModeArg,
@@ -110,7 +117,14 @@ pub fn report(summary: &Summary, json: bool) -> anyhow::Result<()> {
 /// Runs `prim import`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut options = ImportOptions::DEFAULT;
-    options.tsdf = options.tsdf.with_resolution(args.resolution);
+    match args.resolution {
+        Some(n) => {
+            options.tsdf = options.tsdf.with_resolution(n);
+            options.max_resolution = None;
+        }
+        None => options.max_resolution = Some(args.max_resolution),
+    }
+    options.split_parts = !args.no_parts;
     options.fit = match args.mode {
         ModeArg::Default => FitOptions::DEFAULT,
         ModeArg::Mp => FitOptions::MP,
@@ -153,6 +167,7 @@ pub struct Summary {
     bytes: u64,
     seconds: std::collections::BTreeMap<String, f64>,
     fidelity: std::collections::BTreeMap<String, String>,
+    parts: Vec<prim::import::PartReport>,
     matching: Vec<prim::import::MatchRecord>,
 }
 
@@ -251,6 +266,7 @@ pub fn import_file(
         bytes: written,
         seconds,
         fidelity: figures,
+        parts: import.parts,
         matching: import.matching,
     };
     Ok((import.model, summary))
@@ -278,6 +294,14 @@ fn print_summary(s: &Summary) {
     );
     let secs: Vec<String> = s.seconds.iter().map(|(k, v)| format!("{k} {v:.3}")).collect();
     println!("seconds: {}", secs.join(", "));
+    let grids: Vec<String> = s.parts.iter().map(|p| p.grid.to_string()).collect();
+    let shells = s.parts.iter().filter(|p| p.shell.is_some()).count();
+    println!(
+        "parts: {} (grids {}){}",
+        s.parts.len(),
+        grids.join(", "),
+        if shells > 0 { format!(", {shells} fitted as a shell") } else { String::new() }
+    );
     if !s.fidelity.is_empty() {
         let f: Vec<String> = s.fidelity.iter().map(|(k, v)| format!("{k} = {v}")).collect();
         println!("fidelity: {}", f.join(", "));

@@ -1096,6 +1096,48 @@ fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &Match
     })
 }
 
+/// The import's matching stage: every part's superquadrics matched on its
+/// own grid ([`match_primitives`]), the parts in parallel.
+pub(crate) fn run(state: &mut super::state::State, opts: &super::ImportOptions) -> Result<()> {
+    let ranges = state.part_ranges();
+    let total = state.primitives.len();
+    (state.progress)(super::Stage::Match, 0, total);
+    let st = &*state;
+    let matched: Vec<Vec<(Primitive, Matched)>> = ranges
+        .par_iter()
+        .enumerate()
+        .map(|(part, r)| {
+            if st.parts[part].fallback {
+                // A bounding-box primitive has no fit to match (`fit.rs`).
+                let keep = |p: &super::state::Placed| {
+                    let m = Matched {
+                        primitive: p.primitive,
+                        source_cost: 0.0,
+                        candidates: Vec::new(),
+                    };
+                    (p.primitive, m)
+                };
+                return Ok(st.primitives[r.clone()].iter().map(keep).collect());
+            }
+            if r.is_empty() {
+                return Ok(Vec::new());
+            }
+            let in_grid = st.to_grid(part, r.clone())?;
+            match_primitives(&in_grid, st.parts[part].grid()?, &opts.matching)?
+                .into_iter()
+                .map(|m| Ok((st.from_grid(part, &m.primitive)?, m)))
+                .collect()
+        })
+        .collect::<Result<_>>()?;
+    for (placed, (p, m)) in state.primitives.iter_mut().zip(matched.into_iter().flatten()) {
+        placed.primitive = p;
+        placed.source_cost = m.source_cost;
+        placed.candidates = m.candidates;
+    }
+    (state.progress)(super::Stage::Match, total, total);
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

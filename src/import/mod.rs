@@ -1,13 +1,30 @@
-//! The importer: mesh → TSDF → superquadric fit → nine-type match → `.prim`.
+//! The importer: mesh → parts → TSDF per part → superquadric fit →
+//! nine-type match → `.prim`.
 //!
-//! [`import_mesh`] runs the whole chain; [`matching`] holds the nine-type
-//! classification and exact-gauge refits; [`fidelity`] measures a result
-//! against its source so an archive knows what it kept.
+//! [`import_mesh`] runs the whole chain, an ordered list of stages over one
+//! [`State`](state::State), one file each: `parts.rs` (split into parts),
+//! `grid.rs` (a grid per part, its resolution adapted to the part's
+//! thickness), `fit.rs` (Marching-Primitives per part, shells for parts with
+//! no interior), [`matching`] (the nine-type classification and exact-gauge
+//! refits), `prune.rs` (volume and evidence prunes), `refine.rs` (the union
+//! refit). [`fidelity`] measures a result against its source so an archive
+//! knows what it kept.
 
+mod fit;
+mod grid;
 pub mod matching;
+mod options;
+mod parts;
 mod pipeline;
 mod prune;
+mod refine;
+mod report;
+pub mod state;
 
+pub use grid::resolution_for;
 pub use matching::refine_union;
-pub use pipeline::{describe_counts, fidelity, import_mesh, Import, ImportOptions, MatchRecord, Stage, StageSeconds};
+pub use options::{Import, ImportOptions, MatchRecord, PartReport, Stage, StageSeconds};
+pub use parts::components;
+pub use pipeline::import_mesh;
 pub use prune::prune_redundant;
+pub use report::{describe_counts, fidelity, settings_metadata};

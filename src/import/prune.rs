@@ -10,9 +10,76 @@
 //! removal does not worsen the union's misfit to the TSDF.
 
 use super::matching::State;
+use super::options::ImportOptions;
+use crate::error::Result;
 use crate::fit::prune::{prune_by_evidence as evidence, prune_unique, Signed};
 use crate::model::{Gauge, Primitive};
 use crate::sdf::Tsdf;
+use rayon::prelude::*;
+
+/// The import's volume prune ([`ImportOptions::prune_after_match`]): over
+/// every primitive of every part at once, in the input's coordinates (it
+/// needs no grid), so a part covered by another's primitives is not
+/// covered twice.
+pub(crate) fn redundant(state: &mut super::state::State, opts: &ImportOptions) -> Result<()> {
+    let prims: Vec<Primitive> = state.primitives.iter().map(|p| p.primitive).collect();
+    let keep = prune_redundant(&prims, opts.prune_after_match);
+    state.retain(|i| keep.binary_search(&i).is_ok());
+    Ok(())
+}
+
+/// The import's evidence prune ([`ImportOptions::prune_by_evidence`]): per
+/// part, against the part's grid, the parts in parallel. A part keeps at
+/// least one primitive.
+pub(crate) fn by_evidence(state: &mut super::state::State, opts: &ImportOptions) -> Result<()> {
+    let Some(tolerance) = opts.prune_by_evidence else {
+        return Ok(());
+    };
+    let ranges = state.part_ranges();
+    let st = &*state;
+    let removed: Vec<Vec<usize>> = ranges
+        .par_iter()
+        .enumerate()
+        .map(|(part, r)| {
+            if r.is_empty() || st.parts[part].fallback {
+                return Ok(Vec::new());
+            }
+            let in_grid = st.to_grid(part, r.clone())?;
+            let mut gone = prune_by_evidence(&in_grid, st.parts[part].grid()?, opts.matching.first_order, tolerance);
+            gone.truncate(in_grid.len().saturating_sub(1));
+            Ok(gone.into_iter().map(|i| r.start + i).collect())
+        })
+        .collect::<Result<_>>()?;
+    let mut removed: Vec<usize> = removed.into_iter().flatten().collect();
+    removed.sort_unstable();
+    state.retain(|i| removed.binary_search(&i).is_err());
+    Ok(())
+}
+
+/// The import's primitive cap ([`ImportOptions::max_primitives`]): keeps
+/// the k largest by closed-form volume, in their order.
+pub(crate) fn keep_largest(state: &mut super::state::State, opts: &ImportOptions) -> Result<()> {
+    let Some(k) = opts.max_primitives else {
+        return Ok(());
+    };
+    let prims = &state.primitives;
+    if prims.len() <= k {
+        return Ok(());
+    }
+    let mut order: Vec<usize> = (0..prims.len()).collect();
+    order.sort_by(|&a, &b| {
+        prims[b]
+            .primitive
+            .volume()
+            .partial_cmp(&prims[a].primitive.volume())
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then(a.cmp(&b))
+    });
+    let mut keep: Vec<usize> = order[..k].to_vec();
+    keep.sort_unstable();
+    state.retain(|i| keep.binary_search(&i).is_ok());
+    Ok(())
+}
 
 /// Indices of `prims` to keep (ascending) after pruning every primitive
 /// whose share of its own volume that no other covers falls below

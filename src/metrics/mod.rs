@@ -20,6 +20,9 @@
 //!   both directions averaged; the signed variant too.
 //! - **IoU** on [`EvalOptions::iou_points`] (100,000) uniform points in
 //!   [−0.55, 0.55]³; a shape's inside is the union of its parts' inside tests.
+//! - **Coverage** ([`Coverage`]): recall@0.02 of the reference's *visible*
+//!   surface (samples with the reference's inside on both sides of their face
+//!   are left out and counted) and precision@0.01.
 //! - **Candidate surface**: the outer surface of the union (a sample of one part
 //!   inside another part is dropped and redrawn), or with
 //!   [`EvalOptions::concatenated`] every part's whole surface.
@@ -58,6 +61,7 @@
 //! ```
 
 mod adapt;
+mod coverage;
 mod nn;
 mod options;
 mod report;
@@ -65,6 +69,7 @@ mod sample;
 mod shape;
 mod surface;
 
+pub use coverage::{coverage, Coverage, PRECISION_TAU, RECALL_TAU, SIDE_STEP};
 pub use adapt::{tess_options_for, WindingInside, MESH_OCCUPANCY, PRIMITIVE_OCCUPANCY, PRIMITIVE_TOLERANCE};
 pub use nn::NearestTree;
 pub use options::EvalOptions;
@@ -133,6 +138,7 @@ pub fn evaluate(candidate: &EvalShape, reference: &EvalShape, opts: &EvalOptions
     )?;
     let surface = compare_samples(&p, &q, opts.taus())?;
     let (iou, in_c, in_r, both) = volumetric_iou(candidate, reference, &frame, opts.iou_points, opts.seed);
+    let coverage = coverage(&p, &q, reference, &frame)?;
     Ok(EvalReport {
         cd_l1: surface.cd_l1,
         cd_l2: surface.cd_l2,
@@ -141,6 +147,7 @@ pub fn evaluate(candidate: &EvalShape, reference: &EvalShape, opts: &EvalOptions
         normal_consistency: surface.normal_consistency,
         normal_consistency_signed: surface.normal_consistency_signed,
         iou,
+        coverage,
         candidate_to_reference: surface.candidate_to_reference,
         reference_to_candidate: surface.reference_to_candidate,
         samples: SampleCounts {

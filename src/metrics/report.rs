@@ -1,5 +1,6 @@
 //! [`EvalReport`]: the figures of one evaluation and the conventions behind them.
 
+use super::coverage::Coverage;
 use super::shape::Frame;
 use super::surface::{Directed, F1Score};
 use std::fmt;
@@ -87,6 +88,8 @@ pub struct EvalReport {
     pub normal_consistency_signed: f64,
     /// Volumetric IoU; `None` (JSON `null`) when neither shape contains any IoU point.
     pub iou: Option<f64>,
+    /// Recall@0.02 of the visible reference surface and precision@0.01.
+    pub coverage: Coverage,
     /// Candidate → reference figures (accuracy).
     pub candidate_to_reference: Directed,
     /// Reference → candidate figures (completeness).
@@ -108,6 +111,13 @@ impl fmt::Display for EvalReport {
                 s.tau, s.f1, s.precision, s.recall
             )?;
         }
+        let c = &self.coverage;
+        writeln!(
+            f,
+            "recall@{}    {:.4}  (visible reference surface: {} samples, {} internal left out)",
+            c.recall_tau, c.recall, c.reference_visible, c.reference_internal
+        )?;
+        writeln!(f, "precision@{} {:.4}", c.precision_tau, c.precision)?;
         writeln!(f, "NC             {:.4}", self.normal_consistency)?;
         writeln!(f, "NC (signed)    {:.4}", self.normal_consistency_signed)?;
         match self.iou {

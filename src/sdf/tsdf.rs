@@ -64,6 +64,12 @@ pub struct TsdfOptions {
     pub beta: f64,
     /// Resource budget: N³ must fit `max_sdf_voxels` and `max_alloc`. Default: [`Limits::DEFAULT`].
     pub limits: Limits,
+    /// The field of a *shell* around the surface instead of the solid it
+    /// bounds: every point within this many voxel spacings of a triangle is
+    /// inside, so an open sheet or a wall thinner than a voxel gets an
+    /// interior of twice this thickness. The sign then comes from the
+    /// distance alone (no winding number). Default: `None` (the solid).
+    pub shell_voxels: Option<f64>,
 }
 
 impl TsdfOptions {
@@ -82,6 +88,7 @@ impl TsdfOptions {
         normalization: None,
         beta: WindingNumber::DEFAULT_BETA,
         limits: Limits::DEFAULT,
+        shell_voxels: None,
     };
     /// Sets [`TsdfOptions::resolution`].
     pub const fn with_resolution(mut self, n: usize) -> Self {
@@ -116,6 +123,11 @@ impl TsdfOptions {
     /// Sets [`TsdfOptions::limits`].
     pub const fn with_limits(mut self, limits: Limits) -> Self {
         self.limits = limits;
+        self
+    }
+    /// Sets [`TsdfOptions::shell_voxels`].
+    pub const fn with_shell_voxels(mut self, half_thickness: Option<f64>) -> Self {
+        self.shell_voxels = half_thickness;
         self
     }
 
@@ -153,6 +165,11 @@ impl TsdfOptions {
                 "range",
                 format!("[{lo}, {hi}] is not a finite, non-empty range"),
             ));
+        }
+        if let Some(s) = self.shell_voxels {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(Error::parameter("shell", format!("{s} voxels is not positive and finite")));
+            }
         }
         if self.beta.is_nan() || self.beta <= 0.0 {
             return Err(Error::parameter("beta", format!("{} is not positive", self.beta)));
@@ -229,10 +246,13 @@ pub fn compute_tsdf_with_progress(
     let tris: Vec<[[f64; 3]; 3]> = (0..mesh.triangle_count())
         .map(|i| mesh.corners(i).map(|p| norm.forward(p)))
         .collect();
+    let coord = |i: usize| lo + i as f64 * h;
+    if let Some(s) = options.shell_voxels {
+        return shell_field(tris, n, [lo, hi], trunc, s * h, norm, progress);
+    }
     let band = band_mask(&tris, n, lo, h, trunc);
     let bvh = Bvh::from_triangles(tris);
     let wn = WindingNumber::from_bvh(bvh, options.beta);
-    let coord = |i: usize| lo + i as f64 * h;
     let signs = sign_field(&wn, &band, n, &coord);
 
     let mut values = vec![0f32; n * n * n];
@@ -251,6 +271,45 @@ pub fn compute_tsdf_with_progress(
                     trunc
                 };
                 slab[i] = if signs[g] { -mag as f32 } else { mag as f32 };
+            }
+        }
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress(d, n);
+    });
+    Tsdf::new(n, lo, hi, trunc, norm, values)
+}
+
+/// The TSDF of the shell of half-thickness `half` around the triangles
+/// ([`TsdfOptions::shell_voxels`]): `clamp(d − half, ±trunc)` with `d` the
+/// unsigned distance. Only voxels within `half + trunc` of a triangle can
+/// differ from `trunc`, so the band is that wide.
+#[allow(clippy::too_many_arguments)]
+fn shell_field(
+    tris: Vec<[[f64; 3]; 3]>,
+    n: usize,
+    [lo, hi]: [f64; 2],
+    trunc: f64,
+    half: f64,
+    norm: Normalization,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Tsdf> {
+    let h = (hi - lo) / (n - 1) as f64;
+    let reach = half + trunc;
+    let band = band_mask(&tris, n, lo, h, reach);
+    let bvh = Bvh::from_triangles(tris);
+    let coord = |i: usize| lo + i as f64 * h;
+    let mut values = vec![0f32; n * n * n];
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    values.par_chunks_mut(n * n).enumerate().for_each(|(ix, slab)| {
+        for iy in 0..n {
+            for iz in 0..n {
+                let g = (ix * n + iy) * n + iz;
+                let d = if band[g] {
+                    bvh.nearest_dist2([coord(ix), coord(iy), coord(iz)], reach * reach).sqrt()
+                } else {
+                    reach
+                };
+                slab[iy * n + iz] = (d - half).clamp(-trunc, trunc) as f32;
             }
         }
         let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;

@@ -91,6 +91,12 @@ impl WindingNumber {
         self.beta
     }
 
+    /// Distance from `p` to the nearest triangle, searching only within
+    /// `max` (returned when nothing is nearer); same units as the mesh.
+    pub fn distance_within(&self, p: [f64; 3], max: f64) -> f64 {
+        self.bvh.nearest_dist2(p, max * max).sqrt()
+    }
+
     pub(crate) fn bvh(&self) -> &Bvh {
         &self.bvh
     }

@@ -1,0 +1,240 @@
+//! Stage 3, fit: Marching-Primitives superquadrics on every part's grid, the
+//! parts in parallel (rayon; each part's fit depends only on its grid, so
+//! the result does not depend on the thread count).
+//!
+//! # Parts with no interior
+//! A part thinner than its grid's voxels (an open sheet, one quad, a cloth,
+//! a wall below a voxel even at the resolution cap) has no inside voxel for
+//! the fit to find. Such a part is fitted to a *shell* instead: the field of
+//! the points within h of its surface (`TsdfOptions::shell_voxels`), with h
+//! the larger of half its measured thickness and
+//! [`ImportOptions::shell_voxels`] (1.5) voxels of its grid. The shell's full
+//! thickness 2h is recorded (`import.shells` metadata and
+//! [`super::PartReport::shell`]). The shell grid replaces the part's grid,
+//! so matching, the union refit and the prunes see the same evidence. A flat
+//! quad so becomes one thin cuboid, a disc one thin cylinder.
+//!
+//! Should the fit still find nothing, the part gets one primitive anyway:
+//! its principal-axes bounding box (a cuboid, or a thin cylinder when the
+//! part is a flat disc), at least 2h thick. No part with a positive-area
+//! triangle is dropped.
+
+use super::options::ImportOptions;
+use super::state::{Part, Placed, State};
+use super::Stage;
+use crate::error::Result;
+use crate::fit::{fit, symmetric_eigen, FitReport};
+use crate::model::{euler_from_matrix, PrimType, Primitive};
+use crate::sdf::{compute_tsdf, Tsdf};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// True when `grid` has fewer inside voxels than the fit's smallest region,
+/// and a shell is allowed.
+pub fn needs_shell(grid: &Tsdf, opts: &ImportOptions) -> bool {
+    if opts.shell_voxels.is_none() {
+        return false;
+    }
+    let min = grid.n().div_ceil(opts.effective_fit().min_region_divisor.max(1) as usize).max(1);
+    grid.values().iter().filter(|&&v| v < 0.0).count() < min
+}
+
+/// Voxel spacing of an `n`-point grid over `part`, input units.
+fn spacing(part: &Part, n: usize, opts: &ImportOptions) -> f64 {
+    let (lo, hi) = part.bounds;
+    let longest = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+    let span = opts.tsdf.range[1] - opts.tsdf.range[0];
+    span / (n.max(2) - 1) as f64 * longest / opts.tsdf.longest_edge
+}
+
+/// The shell grid of `part` at `n` points per axis (module docs) and its
+/// half-thickness, input units.
+pub fn shell_grid(part: &Part, n: usize, opts: &ImportOptions) -> Result<(Tsdf, Option<f64>)> {
+    let s = spacing(part, n, opts);
+    let voxels = opts.shell_voxels.unwrap_or(1.5).max(0.5 * part.thickness / s);
+    let grid = compute_tsdf(
+        &part.mesh,
+        &opts.tsdf.with_resolution(n).with_shell_voxels(Some(voxels)),
+    )?;
+    Ok((grid, Some(voxels * s)))
+}
+
+/// The stage: fits every part, sets [`State::primitives`] (sorted by part)
+/// and each part's fit report.
+pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
+    let fit_opts = opts.effective_fit();
+    let total = state.parts.len();
+    let min_half = 0.5
+        * opts.min_thickness
+        * state.mesh.bounds().map_or(0.0, |(lo, hi)| {
+            (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
+        });
+    let done = AtomicUsize::new(0);
+    let progress = state.progress;
+    type PartFit = (Vec<Primitive>, FitReport, Option<(Tsdf, Option<f64>)>, bool);
+    let results: Vec<PartFit> = state
+        .parts
+        .par_iter()
+        .map(|part| {
+            let grid = part.grid()?;
+            if let Some(p) = flat_primitive(part, min_half.max(0.5 * part.thickness), opts)? {
+                progress(Stage::Fit, done.fetch_add(1, Ordering::Relaxed) + 1, total);
+                let report = fit(grid, &fit_opts)?.report;
+                return Ok((vec![p], report, None, true));
+            }
+            let mut fitted = fit(grid, &fit_opts)?;
+            let mut replaced = None;
+            if fitted.primitives.is_empty() && part.shell.is_none() && opts.shell_voxels.is_some() {
+                let (g, h) = shell_grid(part, grid.n(), opts)?;
+                fitted = fit(&g, &fit_opts)?;
+                replaced = Some((g, h));
+            }
+            let mut fallback = false;
+            if fitted.primitives.is_empty() {
+                let half = replaced
+                    .as_ref()
+                    .and_then(|r| r.1)
+                    .or(part.shell)
+                    .unwrap_or_else(|| opts.shell_voxels.unwrap_or(1.5) * spacing(part, grid.n(), opts));
+                fitted.primitives.push(bounding_primitive(part, half, opts.raw)?);
+                fallback = true;
+            }
+            progress(Stage::Fit, done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            Ok((fitted.primitives, fitted.report, replaced, fallback))
+        })
+        .collect::<Result<_>>()?;
+    state.primitives.clear();
+    for (i, (prims, report, replaced, fallback)) in results.into_iter().enumerate() {
+        let part = &mut state.parts[i];
+        part.fit = Some(report);
+        part.fallback = fallback;
+        if let Some((g, h)) = replaced {
+            part.grid = Some(g);
+            part.shell = h;
+        }
+        state.primitives.extend(prims.into_iter().map(|primitive| Placed {
+            primitive,
+            part: i,
+            source_cost: 0.0,
+            candidates: Vec::new(),
+        }));
+    }
+    Ok(())
+}
+
+/// The bounding-box primitive of a flat part ([`ImportOptions::flat_ratio`]),
+/// or `None` for a part that is not flat.
+fn flat_primitive(part: &Part, min_half: f64, opts: &ImportOptions) -> Result<Option<Primitive>> {
+    if is_flat(part, opts) {
+        Ok(Some(bounding_primitive(part, min_half, opts.raw)?))
+    } else {
+        Ok(None)
+    }
+}
+
+/// True when the part's principal-axes box is thinner than
+/// [`ImportOptions::flat_ratio`] of its middle extent.
+pub fn is_flat(part: &Part, opts: &ImportOptions) -> bool {
+    let (mut h, _, _) = principal_box(part);
+    h.sort_by(f64::total_cmp);
+    h[0] < opts.flat_ratio * h[1]
+}
+
+/// The part's principal-axes box: half extents, centre, axes (columns).
+fn principal_box(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3]) {
+    let (half, centre, axes, _) = principal_box_area(part);
+    (half, centre, axes)
+}
+
+/// [`principal_box`] and the part's area.
+fn principal_box_area(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3], f64) {
+    let mesh = &part.mesh;
+    let mut area = 0.0;
+    let mut mean = [0.0; 3];
+    let tris: Vec<([[f64; 3]; 3], f64)> = (0..mesh.triangle_count())
+        .map(|i| {
+            let t = mesh.corners(i);
+            let e1 = [0, 1, 2].map(|k| t[1][k] - t[0][k]);
+            let e2 = [0, 1, 2].map(|k| t[2][k] - t[0][k]);
+            let c = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
+            (t, 0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt())
+        })
+        .collect();
+    for (t, a) in &tris {
+        area += a;
+        for k in 0..3 {
+            mean[k] += a * (t[0][k] + t[1][k] + t[2][k]) / 3.0;
+        }
+    }
+    let area = area.max(f64::MIN_POSITIVE);
+    let mean = mean.map(|v| v / area);
+    // The area-weighted second moment of the triangles (each as its three
+    // corners, an approximation that is exact enough to find the axes).
+    let mut cov = [[0.0; 3]; 3];
+    for (t, a) in &tris {
+        for p in t {
+            let d = [0, 1, 2].map(|k| p[k] - mean[k]);
+            for i in 0..3 {
+                for j in 0..3 {
+                    cov[i][j] += a / 3.0 * d[i] * d[j];
+                }
+            }
+        }
+    }
+    let (axes, _) = symmetric_eigen(cov);
+    // Project onto the axes for the extents.
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in mesh.positions() {
+        let d = [0, 1, 2].map(|k| p[k] as f64 - mean[k]);
+        for j in 0..3 {
+            let x = d[0] * axes[0][j] + d[1] * axes[1][j] + d[2] * axes[2][j];
+            lo[j] = lo[j].min(x);
+            hi[j] = hi[j].max(x);
+        }
+    }
+    let half = [0, 1, 2].map(|j| 0.5 * (hi[j] - lo[j]));
+    let mid = [0, 1, 2].map(|j| 0.5 * (hi[j] + lo[j]));
+    let centre = [0, 1, 2].map(|k| mean[k] + (0..3).map(|j| axes[k][j] * mid[j]).sum::<f64>());
+    (half, centre, axes, area)
+}
+
+/// The part's principal-axes bounding box as one primitive, each semi-axis
+/// at least `min_half` (input units): a cylinder when the part is flat and
+/// fills about π/4 of its box's face (a disc), else a cuboid. With `raw`,
+/// the same shapes as type-0 superquadrics.
+pub fn bounding_primitive(part: &Part, min_half: f64, raw: bool) -> Result<Primitive> {
+    let (half, centre, mut axes, area) = principal_box_area(part);
+    let mut half = half.map(|h| h.max(min_half));
+    // Put the thinnest axis on local z (a cyclic permutation keeps det = +1).
+    let thin = (0..3).min_by(|&a, &b| half[a].total_cmp(&half[b])).unwrap_or(2);
+    for _ in 0..(2 - thin) {
+        half.rotate_right(1);
+        for row in axes.iter_mut() {
+            row.rotate_right(1);
+        }
+    }
+    // A flat part covering ≈ π/4 of its box's face (one side of its
+    // surface is half the area) is a disc.
+    let fill = 0.5 * area / (4.0 * half[0] * half[1]);
+    let flat = half[2] < 0.1 * half[0].min(half[1]);
+    let disc = flat && (0.70..0.88).contains(&fill);
+    let (kind, eps) = match (raw, disc) {
+        (false, true) => (PrimType::SuperellipticCylinder, [0.1, 1.0]),
+        (false, false) => (PrimType::Cuboid, [0.1, 0.1]),
+        (true, true) => (PrimType::Superquadric, [0.1, 1.0]),
+        (true, false) => (PrimType::Superquadric, [0.1, 0.1]),
+    };
+    let r = euler_from_matrix(&axes);
+    Primitive::new(
+        kind,
+        half.map(|v| v as f32),
+        eps,
+        centre.map(|v| v as f32),
+        r.map(|v| v as f32),
+    )
+}

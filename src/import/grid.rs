@@ -1,0 +1,147 @@
+//! Stage 2, grid: one normalized TSDF grid per part, fine enough for the
+//! part's thinnest feature.
+//!
+//! # The resolution rule
+//! A part is normalized like a whole mesh (DESIGN §5: its bounding box
+//! centred, its longest edge L scaled to [`TsdfOptions::longest_edge`] = 1.6
+//! inside [−1, 1]³), so its voxel spacing is `s = 2·L / (1.6·(N − 1))` input
+//! units. With the part's thickness t (the thinnest of its components
+//! carrying ≥ 5 % of its area, each measured as 2·volume / area, `parts.rs`),
+//! the grid has
+//!
+//! `N = clamp(⌈1 + k·2·L / (1.6·t)⌉, N₀, N_max)`
+//!
+//! points per axis, so that t spans k = [`ImportOptions::feature_voxels`]
+//! (3) voxels; N₀ is [`TsdfOptions::resolution`] (100) and N_max
+//! [`ImportOptions::max_resolution`] (160). A compact part keeps N₀ (a
+//! single-part model imports exactly as before parts existed); a plate 2 %
+//! of its extent gets 160 (the cap) where 189 was asked. When the grids together would hold more than
+//! [`ImportOptions::max_total_voxels`], every N is scaled by the same factor.
+//! With `max_resolution` `None` every part uses N₀ (`--resolution N`).
+//!
+//! A flat part keeps N₀: it gets its bounding-box primitive (`fit.rs`).
+//! A part whose grid has no interior region the fit could find (fewer
+//! inside voxels than the fit's smallest region) gets the shell grid of
+//! `fit.rs` instead.
+
+use super::fit::{is_flat, needs_shell, shell_grid};
+use super::options::ImportOptions;
+use super::state::State;
+use super::Stage;
+use crate::error::{Error, Result};
+use crate::sdf::{compute_tsdf, TsdfOptions};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The grid points per axis the rule of the module docs gives a part with
+/// longest edge `longest` and thickness `thickness` (input units).
+pub fn resolution_for(longest: f64, thickness: f64, opts: &ImportOptions) -> usize {
+    let base = opts.tsdf.resolution;
+    let Some(cap) = opts.max_resolution else {
+        return base;
+    };
+    let cap = cap.max(base);
+    let span = opts.tsdf.range[1] - opts.tsdf.range[0];
+    let want = 1.0 + opts.feature_voxels * span * longest / (opts.tsdf.longest_edge * thickness);
+    if want.is_finite() {
+        (want.ceil() as usize).clamp(base, cap)
+    } else {
+        cap
+    }
+}
+
+/// Scales `ns` evenly until Σ N³ ≤ `budget` (no N below 16, nor above what it was).
+fn fit_budget(ns: &mut [usize], budget: u64) {
+    let total = |ns: &[usize]| ns.iter().map(|&n| (n as u64).pow(3)).sum::<u64>();
+    let mut t = total(ns);
+    while t > budget && ns.iter().any(|&n| n > 16) {
+        let f = (budget as f64 / t as f64).cbrt().min(0.97);
+        for n in ns.iter_mut() {
+            *n = ((*n as f64 * f).floor() as usize).max(16).min(*n);
+        }
+        t = total(ns);
+    }
+}
+
+/// The stage: sets every part's grid.
+pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
+    if let Some(cap) = opts.max_resolution {
+        if cap < 2 {
+            return Err(Error::parameter("max_resolution", format!("{cap}: at least 2 points per axis")));
+        }
+    }
+    if !(opts.feature_voxels.is_finite() && opts.feature_voxels > 0.0) {
+        return Err(Error::parameter("feature_voxels", "must be positive and finite"));
+    }
+    let mut ns: Vec<usize> = state
+        .parts
+        .iter()
+        .map(|p| {
+            // A flat part gets its bounding-box primitive (`fit.rs`), which
+            // no finer grid would improve.
+            if is_flat(p, opts) {
+                return opts.tsdf.resolution;
+            }
+            let (lo, hi) = p.bounds;
+            let longest = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+            resolution_for(longest, p.thickness, opts)
+        })
+        .collect();
+    if opts.max_resolution.is_some() {
+        fit_budget(&mut ns, opts.max_total_voxels);
+    }
+    let total = state.parts.len();
+    let done = AtomicUsize::new(0);
+    let progress = state.progress;
+    let grids: Vec<_> = state
+        .parts
+        .par_iter()
+        .zip(&ns)
+        .map(|(part, &n)| {
+            let tsdf: TsdfOptions = opts.tsdf.with_resolution(n);
+            let grid = compute_tsdf(&part.mesh, &tsdf)?;
+            let out = if needs_shell(&grid, opts) && !is_flat(part, opts) {
+                shell_grid(part, n, opts)?
+            } else {
+                (grid, None)
+            };
+            progress(Stage::Tsdf, done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            Ok(out)
+        })
+        .collect::<Result<_>>()?;
+    for (part, (grid, shell)) in state.parts.iter_mut().zip(grids) {
+        part.grid = Some(grid);
+        part.shell = shell;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rule_keeps_compact_parts_and_refines_thin_ones() {
+        let o = ImportOptions::DEFAULT;
+        // A cube of edge 1: thickness 1/3, far above 3 voxels at N = 100.
+        assert_eq!(resolution_for(1.0, 1.0 / 3.0, &o), 100);
+        // A plate 4 % thick: 1 + 3·2/(1.6·0.04) = 94.75, below N₀.
+        assert_eq!(resolution_for(1.0, 0.04, &o), 100);
+        // 3 % thick: 1 + 3·2/(1.6·0.03) = 126.
+        assert_eq!(resolution_for(1.0, 0.03, &o), 126);
+        // Thinner than the cap allows, or no thickness at all: the cap.
+        assert_eq!(resolution_for(1.0, 0.001, &o), 160);
+        assert_eq!(resolution_for(1.0, 0.0, &o), 160);
+        let mut fixed = o.clone();
+        fixed.max_resolution = None;
+        assert_eq!(resolution_for(1.0, 0.0, &fixed), 100);
+    }
+
+    #[test]
+    fn the_budget_scales_every_grid() {
+        let mut ns = vec![256, 256, 100];
+        fit_budget(&mut ns, 2 * 200u64.pow(3));
+        assert!(ns.iter().map(|&n| (n as u64).pow(3)).sum::<u64>() <= 2 * 200u64.pow(3));
+        assert!(ns[0] == ns[1] && ns[2] < 100 && ns[0] > 150, "{ns:?}");
+    }
+}

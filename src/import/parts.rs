@@ -1,0 +1,452 @@
+//! Stage 1, parts: split the input into the parts that get their own grid.
+//!
+//! # How
+//! 1. **Weld**: vertices with bit-identical coordinates are one vertex (a
+//!    glTF or STL seam duplicates its vertices exactly).
+//! 2. **Components**: triangles sharing a welded vertex are one component
+//!    (union-find). Triangles of zero area are kept with their component but
+//!    a component of only such triangles is dropped: it has no surface.
+//! 3. **Touching and interpenetrating components are one part**: two
+//!    components whose bounding boxes come within the touch tolerance
+//!    ([`ImportOptions::touch_tolerance`] of the model's diagonal) are joined
+//!    when a vertex of either lies within that tolerance of the other's
+//!    triangles or inside it (winding number ≥ ½). Up to
+//!    [`PROBES`] vertices of each are tried, evenly spread. So a closed
+//!    object is never split at a seam, and a leg pushed into a seat is
+//!    fitted with the seat: parts do not overlap, which is what lets the
+//!    grid stages run per part (`state.rs`).
+//! 4. **At most [`ImportOptions::max_parts`]**: while there are more, the
+//!    smallest part (by bounding-box diagonal) joins the part whose box is
+//!    nearest to its own. A mesh of more than [`MAX_COMPONENTS`] components
+//!    (a triangle soup) is one part.
+//!
+//! With [`ImportOptions::split_parts`] off the whole mesh is one part. The
+//! parts are ordered by their first triangle, so the result does not depend
+//! on the thread count.
+//!
+//! OBJ objects/groups and glTF nodes are not used as hints: the readers
+//! flatten them, and a component is what they delimit in practice.
+
+use std::collections::HashMap;
+
+use super::options::ImportOptions;
+use super::state::{Part, State};
+use crate::error::{Error, Result};
+use crate::model::TriMesh;
+use crate::sdf::WindingNumber;
+use rayon::prelude::*;
+
+/// Vertices of each component tried against the other in the touch test.
+pub const PROBES: usize = 256;
+/// More components than this are not split (the pairwise tests would cost
+/// more than the parts save).
+pub const MAX_COMPONENTS: usize = 4096;
+
+/// The stage: sets [`State::parts`].
+pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
+    let mesh = state.mesh;
+    if !(0..mesh.triangle_count()).any(|i| area(&mesh.corners(i)) > 0.0) {
+        return Err(Error::parameter(
+            "mesh",
+            "has no triangle of positive area: there is no surface to import",
+        ));
+    }
+    if opts.max_parts == 0 {
+        return Err(Error::parameter("max_parts", "must be at least 1"));
+    }
+    if !(opts.touch_tolerance.is_finite() && opts.touch_tolerance >= 0.0) {
+        return Err(Error::parameter("touch_tolerance", "must be finite and ≥ 0"));
+    }
+    let components = components(mesh);
+    let groups: Vec<Vec<usize>> = if !opts.split_parts || components.len() > MAX_COMPONENTS {
+        vec![(0..components.len()).collect()]
+    } else {
+        let joined = join_touching(mesh, &components, opts.touch_tolerance);
+        cap_parts(mesh, &components, joined, opts.max_parts)
+    };
+    state.parts = groups
+        .into_iter()
+        .map(|g| build_part(mesh, &components, &g))
+        .collect::<Result<_>>()?;
+    Ok(())
+}
+
+fn area(t: &[[f64; 3]; 3]) -> f64 {
+    let e1 = sub(t[1], t[0]);
+    let e2 = sub(t[2], t[0]);
+    0.5 * norm(cross(e1, e2))
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+fn find(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
+}
+
+fn union(parent: &mut [usize], a: usize, b: usize) {
+    let (ra, rb) = (find(parent, a), find(parent, b));
+    // The smaller root survives, so the grouping is independent of the order.
+    if ra != rb {
+        let (lo, hi) = (ra.min(rb), ra.max(rb));
+        parent[hi] = lo;
+    }
+}
+
+/// The connected components of `mesh` after welding, as triangle lists in
+/// order of their first triangle; components with no positive area are left out.
+pub fn components(mesh: &TriMesh) -> Vec<Vec<usize>> {
+    let key = |p: [f32; 3]| p.map(|c| if c == 0.0 { 0u32 } else { c.to_bits() });
+    let mut weld: HashMap<[u32; 3], usize> = HashMap::new();
+    let welded: Vec<usize> = mesh
+        .positions()
+        .iter()
+        .map(|&p| {
+            let next = weld.len();
+            *weld.entry(key(p)).or_insert(next)
+        })
+        .collect();
+    let mut parent: Vec<usize> = (0..weld.len()).collect();
+    for t in mesh.triangles() {
+        let [a, b, c] = t.map(|v| welded[v as usize]);
+        union(&mut parent, a, b);
+        union(&mut parent, a, c);
+    }
+    let mut index: HashMap<usize, usize> = HashMap::new();
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    for (i, t) in mesh.triangles().iter().enumerate() {
+        let root = find(&mut parent, welded[t[0] as usize]);
+        let next = out.len();
+        let k = *index.entry(root).or_insert(next);
+        if k == out.len() {
+            out.push(Vec::new());
+        }
+        out[k].push(i);
+    }
+    out.retain(|tris| tris.iter().any(|&i| area(&mesh.corners(i)) > 0.0));
+    out
+}
+
+fn bounds_of(mesh: &TriMesh, tris: &[usize]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for &i in tris {
+        for p in mesh.corners(i) {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// Gap between two boxes (0 when they overlap), input units.
+fn box_gap(a: &([f64; 3], [f64; 3]), b: &([f64; 3], [f64; 3])) -> f64 {
+    (0..3)
+        .map(|k| (a.0[k] - b.1[k]).max(b.0[k] - a.1[k]).max(0.0).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn diagonal(b: &([f64; 3], [f64; 3])) -> f64 {
+    norm(sub(b.1, b.0))
+}
+
+fn sub_mesh(mesh: &TriMesh, tris: &[usize]) -> Result<TriMesh> {
+    let mut map: HashMap<u32, u32> = HashMap::new();
+    let mut positions = Vec::new();
+    let mut triangles = Vec::with_capacity(tris.len());
+    for &i in tris {
+        let t = mesh.triangles()[i].map(|v| {
+            let next = positions.len() as u32;
+            *map.entry(v).or_insert_with(|| {
+                positions.push(mesh.positions()[v as usize]);
+                next
+            })
+        });
+        triangles.push(t);
+    }
+    TriMesh::new(positions, triangles)
+}
+
+/// Up to [`PROBES`] of the component's vertices, evenly spread.
+fn probes(mesh: &TriMesh, tris: &[usize]) -> Vec<[f64; 3]> {
+    let step = (3 * tris.len()).div_ceil(PROBES).max(1);
+    (0..3 * tris.len())
+        .step_by(step)
+        .map(|k| mesh.corners(tris[k / 3])[k % 3])
+        .collect()
+}
+
+/// Joins touching or interpenetrating components; returns the groups of
+/// component indices, each sorted, in order of their first component.
+fn join_touching(mesh: &TriMesh, comps: &[Vec<usize>], tolerance: f64) -> Vec<Vec<usize>> {
+    let n = comps.len();
+    if n < 2 {
+        return vec![(0..n).collect()];
+    }
+    let boxes: Vec<_> = comps.iter().map(|c| bounds_of(mesh, c)).collect();
+    let whole = boxes.iter().skip(1).fold(boxes[0], |acc, b| {
+        ([0, 1, 2].map(|k| acc.0[k].min(b.0[k])), [0, 1, 2].map(|k| acc.1[k].max(b.1[k])))
+    });
+    let tol = tolerance * diagonal(&whole);
+    let pairs: Vec<(usize, usize)> = (0..n)
+        .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+        .filter(|&(i, j)| box_gap(&boxes[i], &boxes[j]) <= tol)
+        .collect();
+    let mut involved = vec![false; n];
+    for &(i, j) in &pairs {
+        involved[i] = true;
+        involved[j] = true;
+    }
+    // One winding-number hierarchy per component that has a candidate pair.
+    let solids: Vec<Option<(WindingNumber, Vec<[f64; 3]>)>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            if !involved[i] {
+                return Ok(None);
+            }
+            let m = sub_mesh(mesh, &comps[i])?;
+            Ok(Some((WindingNumber::new(&m), probes(mesh, &comps[i]))))
+        })
+        .collect::<Result<_>>()
+        .unwrap_or_else(|_: Error| vec![None; n]);
+    let reaches = |from: usize, to: usize| -> bool {
+        let (Some((_, pts)), Some((wn, _))) = (&solids[from], &solids[to]) else {
+            return false;
+        };
+        pts.iter()
+            .any(|&p| wn.distance_within(p, tol.max(f64::MIN_POSITIVE)) < tol || wn.winding(p).abs() >= 0.5)
+    };
+    let touching: Vec<bool> = pairs
+        .par_iter()
+        .map(|&(i, j)| reaches(i, j) || reaches(j, i))
+        .collect();
+    let mut parent: Vec<usize> = (0..n).collect();
+    for (&(i, j), &t) in pairs.iter().zip(&touching) {
+        if t {
+            union(&mut parent, i, j);
+        }
+    }
+    group_by_root(&mut parent)
+}
+
+fn group_by_root(parent: &mut [usize]) -> Vec<Vec<usize>> {
+    let n = parent.len();
+    let mut index: HashMap<usize, usize> = HashMap::new();
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    for i in 0..n {
+        let r = find(parent, i);
+        let next = out.len();
+        let k = *index.entry(r).or_insert(next);
+        if k == out.len() {
+            out.push(Vec::new());
+        }
+        out[k].push(i);
+    }
+    out
+}
+
+/// Joins the smallest group into its nearest neighbour until at most `max` remain.
+fn cap_parts(mesh: &TriMesh, comps: &[Vec<usize>], mut groups: Vec<Vec<usize>>, max: usize) -> Vec<Vec<usize>> {
+    let merge_box = |a: ([f64; 3], [f64; 3]), b: ([f64; 3], [f64; 3])| {
+        ([0, 1, 2].map(|k| a.0[k].min(b.0[k])), [0, 1, 2].map(|k| a.1[k].max(b.1[k])))
+    };
+    let mut boxes: Vec<_> = groups
+        .iter()
+        .map(|g| {
+            let tris: Vec<usize> = g.iter().flat_map(|&c| comps[c].iter().copied()).collect();
+            bounds_of(mesh, &tris)
+        })
+        .collect();
+    while groups.len() > max.max(1) {
+        let small = (0..groups.len())
+            .min_by(|&a, &b| diagonal(&boxes[a]).total_cmp(&diagonal(&boxes[b])).then(b.cmp(&a)))
+            .unwrap_or(0);
+        let near = (0..groups.len())
+            .filter(|&j| j != small)
+            .min_by(|&a, &b| {
+                box_gap(&boxes[small], &boxes[a])
+                    .total_cmp(&box_gap(&boxes[small], &boxes[b]))
+                    .then(a.cmp(&b))
+            })
+            .unwrap_or(0);
+        let g = groups.remove(small);
+        let b = boxes.remove(small);
+        let near = if near > small { near - 1 } else { near };
+        groups[near].extend(g);
+        groups[near].sort_unstable();
+        boxes[near] = merge_box(boxes[near], b);
+    }
+    groups.sort_by_key(|g| g.first().copied().unwrap_or(usize::MAX));
+    groups
+}
+
+/// Thickness estimate of a component: 2·|volume| / area, the volume taken
+/// about the component's centroid by the divergence theorem. A plate of
+/// thickness t gives t, a rod of radius r gives r, a ball of radius r 2r/3;
+/// an open sheet gives a small, origin-free figure (it encloses little).
+pub fn thickness(mesh: &TriMesh, tris: &[usize]) -> (f64, f64) {
+    let mut c = [0.0; 3];
+    let mut total = 0.0;
+    for &i in tris {
+        let t = mesh.corners(i);
+        let a = area(&t);
+        for k in 0..3 {
+            c[k] += a * (t[0][k] + t[1][k] + t[2][k]) / 3.0;
+        }
+        total += a;
+    }
+    if !(total > 0.0) {
+        return (0.0, 0.0);
+    }
+    let c = c.map(|v| v / total);
+    let volume: f64 = tris
+        .iter()
+        .map(|&i| {
+            let [p, q, r] = mesh.corners(i).map(|p| sub(p, c));
+            let x = cross(q, r);
+            (p[0] * x[0] + p[1] * x[1] + p[2] * x[2]) / 6.0
+        })
+        .sum();
+    (2.0 * volume.abs() / total, total)
+}
+
+fn build_part(mesh: &TriMesh, comps: &[Vec<usize>], group: &[usize]) -> Result<Part> {
+    let mut tris: Vec<usize> = group.iter().flat_map(|&c| comps[c].iter().copied()).collect();
+    tris.sort_unstable();
+    // The thinnest component that carries at least 5 % of the part's area:
+    // a part is as thin as its thinnest real piece, not its mean.
+    let measured: Vec<(f64, f64)> = group.iter().map(|&c| thickness(mesh, &comps[c])).collect();
+    let total: f64 = measured.iter().map(|m| m.1).sum();
+    let thickness = measured
+        .iter()
+        .filter(|m| m.1 >= 0.05 * total)
+        .map(|m| m.0)
+        .fold(f64::INFINITY, f64::min);
+    Ok(Part {
+        mesh: sub_mesh(mesh, &tris)?,
+        components: group.len(),
+        bounds: bounds_of(mesh, &tris),
+        thickness: if thickness.is_finite() { thickness } else { 0.0 },
+        grid: None,
+        shell: None,
+        fit: None,
+        fallback: false,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An axis-aligned box as 8 vertices and 12 outward triangles.
+    pub(crate) fn cube(lo: [f32; 3], hi: [f32; 3]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+        let v = (0..8)
+            .map(|i| {
+                [0, 1, 2].map(|k| if (i >> k) & 1 == 1 { hi[k] } else { lo[k] })
+            })
+            .collect();
+        let t = vec![
+            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+        ];
+        (v, t)
+    }
+
+    fn boxes(list: &[([f32; 3], [f32; 3])]) -> TriMesh {
+        let mut m = TriMesh::default();
+        for &(lo, hi) in list {
+            let (v, t) = cube(lo, hi);
+            m.append(&TriMesh::new(v, t).unwrap()).unwrap();
+        }
+        m
+    }
+
+    fn split(mesh: &TriMesh, opts: &ImportOptions) -> Vec<Part> {
+        let progress = |_: super::super::Stage, _: usize, _: usize| {};
+        let mut state = State::new(mesh, &progress);
+        run(&mut state, opts).unwrap();
+        state.parts
+    }
+
+    #[test]
+    fn separate_boxes_are_parts_and_touching_ones_are_one() {
+        let apart = boxes(&[([0.0; 3], [1.0; 3]), ([2.0, 0.0, 0.0], [3.0, 1.0, 1.0])]);
+        assert_eq!(split(&apart, &ImportOptions::DEFAULT).len(), 2);
+        // Face to face, and one pushed into the other: one part each time.
+        let touching = boxes(&[([0.0; 3], [1.0; 3]), ([1.0, 0.0, 0.0], [2.0, 1.0, 1.0])]);
+        assert_eq!(split(&touching, &ImportOptions::DEFAULT).len(), 1);
+        let inside = boxes(&[([0.0; 3], [1.0; 3]), ([0.4, 0.4, 0.4], [0.6, 0.6, 1.5])]);
+        assert_eq!(split(&inside, &ImportOptions::DEFAULT).len(), 1);
+        let mut off = ImportOptions::DEFAULT;
+        off.split_parts = false;
+        assert_eq!(split(&apart, &off).len(), 1);
+    }
+
+    #[test]
+    fn a_seam_with_duplicated_vertices_is_welded() {
+        // A box whose every triangle has its own three vertices (an STL soup).
+        let (v, t) = cube([0.0; 3], [1.0; 3]);
+        let soup_v: Vec<[f32; 3]> = t.iter().flat_map(|tri| tri.map(|i| v[i as usize])).collect();
+        let soup_t: Vec<[u32; 3]> = (0..t.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+        let mesh = TriMesh::new(soup_v, soup_t).unwrap();
+        assert_eq!(components(&mesh).len(), 1);
+        assert_eq!(split(&mesh, &ImportOptions::DEFAULT).len(), 1);
+    }
+
+    #[test]
+    fn the_part_cap_joins_the_smallest_into_the_nearest() {
+        let mesh = boxes(&[
+            ([0.0; 3], [1.0; 3]),
+            ([3.0, 0.0, 0.0], [4.0, 1.0, 1.0]),
+            ([1.5, 0.0, 0.0], [1.6, 0.1, 0.1]),
+        ]);
+        let mut opts = ImportOptions::DEFAULT;
+        assert_eq!(split(&mesh, &opts).len(), 3);
+        opts.max_parts = 2;
+        let parts = split(&mesh, &opts);
+        assert_eq!(parts.len(), 2);
+        // The small box is nearer the first.
+        assert_eq!(parts[0].components, 2);
+        assert_eq!(parts[0].bounds.1[0], 1.6);
+    }
+
+    #[test]
+    fn thickness_of_a_plate_and_of_a_cube() {
+        let plate = boxes(&[([0.0; 3], [1.0, 1.0, 0.01])]);
+        let all: Vec<usize> = (0..12).collect();
+        let (t, _) = thickness(&plate, &all);
+        assert!((t - 0.01).abs() < 0.001, "{t}");
+        let cube = boxes(&[([0.0; 3], [1.0; 3])]);
+        let (t, a) = thickness(&cube, &all);
+        assert!((t - 1.0 / 3.0).abs() < 1e-9 && (a - 6.0).abs() < 1e-9, "{t} {a}");
+    }
+
+    #[test]
+    fn a_mesh_without_area_is_an_error() {
+        let mesh = TriMesh::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], vec![[0, 1, 2]]).unwrap();
+        let progress = |_: super::super::Stage, _: usize, _: usize| {};
+        let mut state = State::new(&mesh, &progress);
+        let e = run(&mut state, &ImportOptions::DEFAULT).unwrap_err();
+        assert!(e.to_string().contains("positive area"), "{e}");
+    }
+}

@@ -1,0 +1,237 @@
+//! Import that loses no part (issue 15): generated meshes of thin, flat,
+//! slender and many-part shapes each import with recall@0.02 of the visible
+//! surface ≥ 0.95, and every primitive stays within its part's bounding box
+//! enlarged by 10 % (no bloated stand-ins).
+
+use prim::import::{import_mesh, Import, ImportOptions};
+use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalShape};
+use prim::model::{PrimType, Primitive, TriMesh};
+use prim::tess::{tessellate, TessOptions};
+use std::f32::consts::FRAC_PI_2;
+
+fn prim(kind: PrimType, size: [f32; 3], t: [f32; 3], r: [f32; 3]) -> Primitive {
+    let eps = match kind {
+        PrimType::Cuboid => [0.1, 0.1],
+        PrimType::SuperellipticCylinder => [0.1, 1.0],
+        _ => [1.0, 1.0],
+    };
+    Primitive::new(kind, size, eps, t, r).unwrap()
+}
+
+fn cuboid(half: [f32; 3], t: [f32; 3]) -> Primitive {
+    prim(PrimType::Cuboid, half, t, [0.0; 3])
+}
+
+/// A closed mesh of the union of `prims`, each tessellated on its own.
+fn mesh_of(prims: &[Primitive]) -> TriMesh {
+    let mut m = TriMesh::default();
+    for p in prims {
+        m.append(&tessellate(p, &TessOptions::DEFAULT).unwrap()).unwrap();
+    }
+    m
+}
+
+/// A closed solid of revolution about z: the polygon `profile` of (r, z)
+/// points (counter-clockwise in the r-z half plane, ends on the axis or
+/// not) turned through `segments` steps.
+fn revolve(profile: &[(f32, f32)], segments: usize) -> TriMesh {
+    let mut v = Vec::new();
+    let ring = profile.len();
+    for s in 0..segments {
+        let a = s as f32 / segments as f32 * std::f32::consts::TAU;
+        for &(r, z) in profile {
+            v.push([r * a.cos(), r * a.sin(), z]);
+        }
+    }
+    let mut t = Vec::new();
+    for s in 0..segments {
+        let s2 = (s + 1) % segments;
+        for k in 0..ring {
+            let k2 = (k + 1) % ring;
+            let (a, b, c, d) = (s * ring + k, s * ring + k2, s2 * ring + k, s2 * ring + k2);
+            t.push([a as u32, c as u32, b as u32]);
+            t.push([b as u32, c as u32, d as u32]);
+        }
+    }
+    TriMesh::new(v, t).unwrap()
+}
+
+struct Outcome {
+    import: Import,
+    recall: f64,
+    precision: f64,
+}
+
+fn run(mesh: &TriMesh) -> Outcome {
+    let import = import_mesh(mesh, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap();
+    let prims = import.model.primitives();
+    assert!(!prims.is_empty());
+    let candidate = EvalShape::from_primitives(prims, &tess_options_for(prims)).unwrap();
+    let reference = EvalShape::from_mesh(mesh).unwrap();
+    let opts = EvalOptions::DEFAULT.with_points(20_000).with_iou_points(20_000);
+    let report = evaluate(&candidate, &reference, &opts).unwrap();
+    Outcome {
+        recall: report.coverage.recall,
+        precision: report.coverage.precision,
+        import,
+    }
+}
+
+/// The axis-aligned box of a primitive (its local box ±(a, b, c) turned).
+fn aabb(p: &Primitive) -> ([f64; 3], [f64; 3]) {
+    let r = p.pose().r;
+    let s = p.size().map(|v| v as f64);
+    let t = p.translation().map(|v| v as f64);
+    let e: [f64; 3] = [0, 1, 2].map(|k| (0..3).map(|j| (r[k][j] * s[j]).abs()).sum());
+    ([0, 1, 2].map(|k| t[k] - e[k]), [0, 1, 2].map(|k| t[k] + e[k]))
+}
+
+/// Every primitive inside its part's box enlarged by 10 % of the part's diagonal.
+fn assert_within_parts(out: &Outcome, name: &str) {
+    let import = &out.import;
+    for (i, p) in import.model.primitives().iter().enumerate() {
+        let part = &import.parts[import.part_of[i]];
+        let (lo, hi) = part.bounds;
+        let diag = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+        let m = 0.1 * diag;
+        let (plo, phi) = aabb(p);
+        for k in 0..3 {
+            assert!(
+                plo[k] >= lo[k] - m && phi[k] <= hi[k] + m,
+                "{name}: primitive {i} {p:?} leaves its part's box {lo:?}..{hi:?} on axis {k}"
+            );
+        }
+    }
+}
+
+fn check(name: &str, mesh: &TriMesh) -> Outcome {
+    let out = run(mesh);
+    eprintln!(
+        "{name}: {} primitives, {} parts (grids {:?}), recall@0.02 {:.4}, precision@0.01 {:.4}",
+        out.import.model.len(),
+        out.import.parts.len(),
+        out.import.parts.iter().map(|p| p.grid).collect::<Vec<_>>(),
+        out.recall,
+        out.precision
+    );
+    assert!(out.recall >= 0.95, "{name}: recall@0.02 {}", out.recall);
+    assert_within_parts(&out, name);
+    out
+}
+
+#[test]
+fn quadrotor_frame_of_thin_rods_keeps_every_part() {
+    // A body, four rods 2 % of the extent thick and four rotor discs.
+    let mut prims = vec![cuboid([0.12, 0.12, 0.05], [0.0; 3])];
+    for k in 0..4 {
+        let a = FRAC_PI_2 * k as f32 + FRAC_PI_2 / 2.0;
+        let (c, s) = (a.cos(), a.sin());
+        // Rod along its local z, turned to lie in the xy plane at angle a.
+        prims.push(prim(
+            PrimType::SuperellipticCylinder,
+            [0.02, 0.02, 0.3],
+            [0.3 * c, 0.3 * s, 0.0],
+            [0.0, FRAC_PI_2, a],
+        ));
+        prims.push(prim(
+            PrimType::SuperellipticCylinder,
+            [0.2, 0.2, 0.015],
+            [0.6 * c, 0.6 * s, 0.0],
+            [0.0; 3],
+        ));
+    }
+    check("quadrotor", &mesh_of(&prims));
+}
+
+#[test]
+fn lattice_of_forty_slender_rods() {
+    let mut prims = Vec::new();
+    for i in 0..20 {
+        let y = -0.95 + 0.1 * i as f32;
+        prims.push(cuboid([1.0, 0.01, 0.01], [0.0, y, 0.0]));
+        prims.push(cuboid([0.01, 1.0, 0.01], [y, 0.0, 0.0]));
+    }
+    check("lattice", &mesh_of(&prims));
+}
+
+#[test]
+fn a_flat_quad_is_one_thin_cuboid() {
+    let mesh = TriMesh::new(
+        vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+        vec![[0, 1, 2], [0, 2, 3]],
+    )
+    .unwrap();
+    let out = check("quad", &mesh);
+    let prims = out.import.model.primitives();
+    assert_eq!(prims.len(), 1, "{prims:?}");
+    assert_eq!(prims[0].kind(), PrimType::Cuboid);
+    assert!(out.import.parts[0].shell.is_some(), "the quad must be fitted as a shell");
+    let md = out.import.model.metadata();
+    assert!(md.contains_key("import.shells"), "{md:?}");
+}
+
+#[test]
+fn a_flat_disc_is_one_thin_cylinder() {
+    let n = 64;
+    let mut v = vec![[0.0f32; 3]];
+    let mut t = Vec::new();
+    for i in 0..n {
+        let a = i as f32 / n as f32 * std::f32::consts::TAU;
+        v.push([a.cos(), a.sin(), 0.0]);
+        t.push([0, 1 + i as u32, 1 + ((i + 1) % n) as u32]);
+    }
+    let out = check("disc", &TriMesh::new(v, t).unwrap());
+    let prims = out.import.model.primitives();
+    assert_eq!(prims.len(), 1, "{prims:?}");
+    assert_eq!(prims[0].kind(), PrimType::SuperellipticCylinder, "{prims:?}");
+}
+
+#[test]
+fn l_bracket_of_two_one_percent_plates() {
+    let prims = [
+        cuboid([0.5, 0.3, 0.005], [0.5, 0.0, 0.005]),
+        cuboid([0.005, 0.3, 0.5], [0.005, 0.0, 0.5]),
+    ];
+    check("bracket", &mesh_of(&prims));
+}
+
+#[test]
+fn thin_walled_cup() {
+    // Outer radius 0.5, height 1, wall and bottom 1 % of the height.
+    let w = 0.01;
+    let profile = [(0.0, 0.0), (0.5, 0.0), (0.5, 1.0), (0.5 - w, 1.0), (0.5 - w, w), (0.0, w)];
+    check("cup", &revolve(&profile, 96));
+}
+
+#[test]
+fn a_large_box_with_thirty_small_boxes_on_it() {
+    let mut prims = vec![cuboid([1.0, 0.6, 0.2], [0.0; 3])];
+    for i in 0..30 {
+        let (ix, iy) = (i % 6, i / 6);
+        let x = -0.8 + 0.32 * ix as f32;
+        let y = -0.45 + 0.225 * iy as f32;
+        prims.push(cuboid([0.04, 0.04, 0.04], [x, y, 0.24]));
+    }
+    check("assembly", &mesh_of(&prims));
+}
+
+#[test]
+fn separate_parts_get_their_own_grids() {
+    // Two boxes far apart, one 1 % of the other: two parts, and the small
+    // one is not lost.
+    let prims = [cuboid([1.0; 3], [0.0; 3]), cuboid([0.02; 3], [3.0, 0.0, 0.0])];
+    let out = check("two boxes", &mesh_of(&prims));
+    assert_eq!(out.import.parts.len(), 2);
+    let md = out.import.model.metadata();
+    assert_eq!(md.get("import.grids").map(|v| v.split(',').count()), Some(2), "{md:?}");
+}
+
+#[test]
+fn import_is_deterministic_over_parts() {
+    let prims = [cuboid([1.0; 3], [0.0; 3]), cuboid([0.2; 3], [3.0, 0.0, 0.0])];
+    let mesh = mesh_of(&prims);
+    let a = import_mesh(&mesh, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let b = pool.install(|| import_mesh(&mesh, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap());
+    assert_eq!(a.model.primitives(), b.model.primitives());
+}
