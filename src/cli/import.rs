@@ -12,7 +12,6 @@ use prim::import::{describe_counts, fidelity, import_mesh, ImportOptions, Stage}
 use prim::io::{read_mesh, read_mesh_bytes, write_model, MeshReadOptions, WriteOptions};
 use prim::metrics::EvalOptions;
 use prim::model::{Model, RecordStorage};
-use prim::sdf::TsdfOptions;
 use sha2::Digest;
 
 /// Arguments of `prim import`.
@@ -23,9 +22,17 @@ pub struct Args {
     /// Output `.prim` (or `.prim.json`); `-` writes a binary `.prim` to stdout.
     #[arg(short, long)]
     output: PathBuf,
-    /// TSDF grid points per axis.
-    #[arg(long, default_value_t = TsdfOptions::DEFAULT_RESOLUTION)]
-    resolution: usize,
+    /// TSDF grid points per axis, the same for every part (by default each
+    /// part's grid starts at 100 and is refined for thin parts, up to
+    /// `--max-resolution`).
+    #[arg(long, value_name = "N")]
+    resolution: Option<usize>,
+    /// Cap of the resolution that adapts to each part's thickness.
+    #[arg(long, value_name = "N", default_value_t = ImportOptions::DEFAULT.max_resolution.unwrap_or(160), conflicts_with = "resolution")]
+    max_resolution: usize,
+    /// Fit the whole mesh on one grid instead of splitting it into parts.
+    #[arg(long)]
+    no_parts: bool,
     /// Fit mode: `default` (measured best) or `mp` (Marching-Primitives as published).
     #[arg(long, value_enum, default_value_t = ModeArg::Default)]
     mode: ModeArg,
@@ -121,7 +128,14 @@ pub fn report(summary: &Summary, json: bool) -> anyhow::Result<()> {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     common::check_output("-o", &args.output, OutputKind::Prim, true)?;
     let mut options = ImportOptions::DEFAULT;
-    options.tsdf = options.tsdf.with_resolution(args.resolution);
+    match args.resolution {
+        Some(n) => {
+            options.tsdf = options.tsdf.with_resolution(n);
+            options.max_resolution = None;
+        }
+        None => options.max_resolution = Some(args.max_resolution),
+    }
+    options.split_parts = !args.no_parts;
     options.fit = match args.mode {
         ModeArg::Default => FitOptions::DEFAULT,
         ModeArg::Mp => FitOptions::MP,
@@ -173,6 +187,7 @@ pub struct Summary {
     pub(crate) bytes: u64,
     seconds: std::collections::BTreeMap<String, f64>,
     fidelity: std::collections::BTreeMap<String, String>,
+    parts: Vec<prim::import::PartReport>,
     matching: Vec<prim::import::MatchRecord>,
 }
 
@@ -290,6 +305,7 @@ pub fn import_file(
         bytes: written,
         seconds,
         fidelity: figures,
+        parts: import.parts,
         matching: import.matching,
     };
     Ok((import.model, summary))
@@ -335,6 +351,14 @@ fn summary_text(s: &Summary) -> String {
         .filter_map(|k| s.seconds.get(*k).map(|v| format!("{k} {v:.3}")))
         .collect();
     text += &format!("\nseconds: {}", secs.join(", "));
+    let grids: Vec<String> = s.parts.iter().map(|p| p.grid.to_string()).collect();
+    let shells = s.parts.iter().filter(|p| p.shell.is_some()).count();
+    text += &format!(
+        "\nparts: {} (grids {}){}",
+        s.parts.len(),
+        grids.join(", "),
+        if shells > 0 { format!(", {shells} fitted as a shell") } else { String::new() }
+    );
     if !s.fidelity.is_empty() {
         let tau = s.fidelity.get("fidelity.f1_tau").map(String::as_str).unwrap_or("?");
         let f: Vec<String> = s
