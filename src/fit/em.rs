@@ -2,7 +2,7 @@
 //! occupancy counts used to accept or reject (DESIGN §6, MP `fitSuperquadricTSDF`).
 
 use super::lm::{self, Bounds, Data, LmSettings};
-use super::options::{Distance, FitOptions, Init, Sigma2Init};
+use super::options::{Distance, FitOptions, Init, ScaleLimit, Sigma2Init};
 use super::region::{Region, Roi};
 use super::sq::{circshift_cols, matmul, rot_z, Sq, LANES, NPARAM};
 use rayon::prelude::*;
@@ -243,9 +243,12 @@ fn roi_corners(view: &GridView, roi: &Roi) -> ([f64; 3], [f64; 3]) {
     (lo, hi)
 }
 
-/// MP's per-axis scale limit: the mean |Rᵀ(corner − t)| over the 8 ROI corners.
-fn scale_limit(sq: &Sq, lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
+/// The per-axis scale limit: with [`ScaleLimit::Mp`] the mean
+/// |Rᵀ(corner − t)| over the 8 ROI corners, with [`ScaleLimit::Reach`] the
+/// largest (how far the ROI reaches along each axis from the centre).
+fn scale_limit(sq: &Sq, lo: [f64; 3], hi: [f64; 3], kind: ScaleLimit) -> [f64; 3] {
     let mut acc = [0.0; 3];
+    let mut reach = [0.0f64; 3];
     for c in 0..8 {
         let p = [
             if c & 4 != 0 { hi[0] } else { lo[0] },
@@ -255,9 +258,13 @@ fn scale_limit(sq: &Sq, lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
         let x = sq.to_local(p);
         for k in 0..3 {
             acc[k] += x[k].abs() / 8.0;
+            reach[k] = reach[k].max(x[k].abs());
         }
     }
-    acc
+    match kind {
+        ScaleLimit::Mp => acc,
+        ScaleLimit::Reach => reach,
+    }
 }
 
 /// MP's validity test: the six axis end points t ± aᵢ·Rᵢ stay inside the ROI
@@ -462,7 +469,7 @@ fn e_step(view: &GridView, roi: &Roi, sq: &Sq, sigma2: f64, opts: &FitOptions, t
 }
 
 fn bounds_for(sq: &Sq, lo: [f64; 3], hi: [f64; 3], trunc: f64, opts: &FitOptions) -> Bounds {
-    let lim = scale_limit(sq, lo, hi);
+    let lim = scale_limit(sq, lo, hi, opts.scale_limit);
     let mut b = Bounds {
         lo: [f64::NEG_INFINITY; NPARAM],
         hi: [f64::INFINITY; NPARAM],

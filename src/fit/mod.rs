@@ -49,7 +49,7 @@ mod region;
 mod report;
 pub(crate) mod sq;
 
-pub use options::{Distance, FitMode, FitOptions, Init, Sigma2Init};
+pub use options::{Distance, FitMode, FitOptions, Init, ScaleLimit, Sigma2Init};
 pub use report::{FitReport, RegionReport, RoundReport};
 
 use crate::error::{Error, Result};

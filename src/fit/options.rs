@@ -57,6 +57,25 @@ pub enum Init {
     Moments,
 }
 
+/// The upper bound on each semi-axis during a region's fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum ScaleLimit {
+    /// MP: the mean of |Rᵀ(corner − t)| along the axis over the ROI's 8
+    /// corners. For a part turned off the grid axes that mean is below the
+    /// part's own semi-axis (an ellipsoid 0.6 × 0.35 × 0.25 at Euler angles
+    /// (−0.2, 0.8, 0.1): 0.80 against 1.03 in grid units), so the long axis
+    /// stops at the bound, inside the ROI: the ROI never grows, and the fit
+    /// makes up for the short axis with a boxy ε1, leaving the poles to later
+    /// rounds.
+    Mp,
+    /// The largest of those |Rᵀ(corner − t)|: how far the ROI reaches along
+    /// the axis. A primitive may then leave the ROI, which grows (MP's own
+    /// rule for a fit that does not fit its ROI).
+    Reach,
+}
+
 /// The distance the residuals compare with the TSDF.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -120,6 +139,8 @@ pub struct FitOptions {
     /// residuals than a large part's tens of thousands of band voxels; the
     /// acceptance and the masks still see every voxel.
     pub max_active: Option<usize>,
+    /// The upper bound on the semi-axes during a region's fit (MP: [`ScaleLimit::Mp`]).
+    pub scale_limit: ScaleLimit,
     /// Lower bound on ε1, ε2. MP uses 0, which overflows 2/ε; default 0.01.
     pub eps_min: f64,
     /// Upper bound on ε1, ε2. Default 2 (up to 4 reaches the star classes).
@@ -192,6 +213,7 @@ impl FitOptions {
         single_precision: false,
         max_roi_growths: None,
         max_active: None,
+        scale_limit: ScaleLimit::Mp,
         eps_min: 0.01,
         eps_max: 2.0,
         max_em_iterations: 15,
@@ -254,6 +276,9 @@ impl FitOptions {
         // 13 DESIGN §8 meshes (plane CD-L2 0.210 → 0.096 ×10⁻³, ketchup 3.9 → 1.1 s).
         max_roi_growths: Some(2),
         max_active: Some(6000),
+        // MP's mean-corner bound is why a turned ellipsoid came back as
+        // three primitives (see `ScaleLimit::Mp`; tests/parsimony.rs).
+        scale_limit: ScaleLimit::Reach,
         // Kept at MP's values although the small leftover regions they let
         // through cost most of the fit's time on simple meshes (ketchup: 3 of
         // 3.5 s): regions of ≥ ceil(N/5) voxels lost a cabinet part (CD-L2
