@@ -47,6 +47,13 @@ pub struct Args {
     /// Turn the evidence prune off.
     #[arg(long)]
     no_evidence_prune: bool,
+    /// Merge touching primitives into one while the union's misfit to the
+    /// TSDF rises by at most this share of it (off by default).
+    #[arg(long, value_name = "SHARE")]
+    merge_tolerance: Option<f64>,
+    /// Keep primitives that cover empty space (no stray rule).
+    #[arg(long)]
+    no_strays: bool,
     /// Skip the refit of the matched primitives against the whole union's
     /// misfit to the TSDF.
     #[arg(long)]
@@ -126,6 +133,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("--evidence-tolerance must be ≥ 0, got {}", args.evidence_tolerance);
     }
     options.prune_by_evidence = (!args.no_evidence_prune).then_some(args.evidence_tolerance);
+    if let Some(t) = args.merge_tolerance {
+        if !(t.is_finite() && t >= 0.0) {
+            anyhow::bail!("--merge-tolerance must be ≥ 0, got {t}");
+        }
+        options.merge_tolerance = Some(t);
+    }
+    if args.no_strays {
+        options.strays = None;
+    }
     options.refine_union = !args.no_union_refit;
     options.prune_in_fit = args.prune_in_fit;
     let settings = ImportSettings {
@@ -154,6 +170,8 @@ pub struct Summary {
     seconds: std::collections::BTreeMap<String, f64>,
     fidelity: std::collections::BTreeMap<String, String>,
     matching: Vec<prim::import::MatchRecord>,
+    merge: prim::import::merge::MergeReport,
+    strays: Vec<prim::import::StrayRecord>,
 }
 
 /// Reads `mesh` and imports it; writes `output` atomically when given; shows
@@ -252,6 +270,8 @@ pub fn import_file(
         seconds,
         fidelity: figures,
         matching: import.matching,
+        merge: import.merge,
+        strays: import.strays.clone(),
     };
     Ok((import.model, summary))
 }

@@ -45,7 +45,7 @@ mod em;
 mod lm;
 mod options;
 pub(crate) mod prune;
-mod region;
+pub(crate) mod region;
 mod report;
 pub(crate) mod sq;
 

@@ -398,39 +398,7 @@ pub(crate) fn prune_by_evidence<S: Signed>(items: &[S], grid: &Tsdf, tolerance: 
         return Vec::new();
     }
     let trunc = grid.truncation();
-    // (voxel, primitive, clipped distance) for every distance below τ.
-    let mut entries: Vec<(usize, u16, f32)> = (0..k)
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let s = &items[i];
-            let (lo, hi) = s.dilated_box(trunc);
-            let [bx, by, bz] = grid.index_box(lo, hi);
-            let mut out = Vec::new();
-            let (mut points, mut index, mut d) = (Vec::new(), Vec::new(), Vec::new());
-            for ix in bx.0..=bx.1 {
-                for iy in by.0..=by.1 {
-                    // One row at a time, so a solid can evaluate it as a block.
-                    points.clear();
-                    index.clear();
-                    for iz in bz.0..=bz.1 {
-                        if grid.get(ix, iy, iz).is_finite() {
-                            points.push(grid.point(ix, iy, iz));
-                            index.push(grid.index(ix, iy, iz));
-                        }
-                    }
-                    d.resize(points.len(), 0.0);
-                    s.distances(&points, &mut d);
-                    for (&v, &d) in index.iter().zip(&d) {
-                        if d < trunc {
-                            out.push((v, i as u16, d.max(-trunc) as f32));
-                        }
-                    }
-                }
-            }
-            out
-        })
-        .collect();
-    entries.sort_unstable_by_key(|e| (e.0, e.1));
+    let entries = near_entries(items, grid);
     // Group boundaries: one group per voxel.
     let mut starts = vec![0usize];
     for j in 1..entries.len() {
@@ -485,6 +453,66 @@ pub(crate) fn prune_by_evidence<S: Signed>(items: &[S], grid: &Tsdf, tolerance: 
         }
     }
     removed
+}
+
+/// (voxel, primitive, distance clipped below at −τ) for every grid voxel
+/// and primitive whose distance there is below the truncation τ, sorted by
+/// voxel then primitive. Each primitive visits only its box dilated by τ.
+fn near_entries<S: Signed>(items: &[S], grid: &Tsdf) -> Vec<(usize, u16, f32)> {
+    let trunc = grid.truncation();
+    let k = items.len();
+    let mut entries: Vec<(usize, u16, f32)> = (0..k)
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let s = &items[i];
+            let (lo, hi) = s.dilated_box(trunc);
+            let [bx, by, bz] = grid.index_box(lo, hi);
+            let mut out = Vec::new();
+            let (mut points, mut index, mut d) = (Vec::new(), Vec::new(), Vec::new());
+            for ix in bx.0..=bx.1 {
+                for iy in by.0..=by.1 {
+                    // One row at a time, so a solid can evaluate it as a block.
+                    points.clear();
+                    index.clear();
+                    for iz in bz.0..=bz.1 {
+                        if grid.get(ix, iy, iz).is_finite() {
+                            points.push(grid.point(ix, iy, iz));
+                            index.push(grid.index(ix, iy, iz));
+                        }
+                    }
+                    d.resize(points.len(), 0.0);
+                    s.distances(&points, &mut d);
+                    for (&v, &d) in index.iter().zip(&d) {
+                        if d < trunc {
+                            out.push((v, i as u16, d.max(-trunc) as f32));
+                        }
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+    entries.sort_unstable_by_key(|e| (e.0, e.1));
+    entries
+}
+
+/// The union's misfit to the TSDF, Σ (clip(d∪, ±τ) − clip(TSDF, ±τ))² over
+/// the voxels where some primitive is within τ ([`prune_by_evidence`]'s
+/// measure before any removal); 0 for more than 65 535 primitives.
+pub(crate) fn union_misfit<S: Signed>(items: &[S], grid: &Tsdf) -> f64 {
+    if items.len() > u16::MAX as usize {
+        return 0.0;
+    }
+    let trunc = grid.truncation();
+    let entries = near_entries(items, grid);
+    let values = grid.values();
+    let mut total = 0.0;
+    for group in entries.chunk_by(|a, b| a.0 == b.0) {
+        let best = group.iter().fold(trunc, |m, e| m.min(e.2 as f64));
+        let s = (values[group[0].0] as f64).clamp(-trunc, trunc);
+        total += (best - s) * (best - s);
+    }
+    total
 }
 
 /// Removes the entries at `removed` (indices into `items`) in place, keeping order.

@@ -211,11 +211,12 @@ impl Data {
 /// A primitive under refit: centre, rotation, sizes, exponents.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct State {
-    kind: PrimType,
-    size: [f64; 3],
-    eps: [f64; 2],
-    r: [[f64; 3]; 3],
-    t: [f64; 3],
+    pub(super) kind: PrimType,
+    pub(super) size: [f64; 3],
+    pub(super) eps: [f64; 2],
+    /// Columns: the local axes in world coordinates (q = Rᵀ(p − t)).
+    pub(super) r: [[f64; 3]; 3],
+    pub(super) t: [f64; 3],
 }
 
 /// The derivatives of [`State::distance`] at one point: w.r.t. the local
@@ -253,7 +254,7 @@ impl State {
         }
     }
 
-    fn to_primitive(self) -> Result<Primitive> {
+    pub(super) fn to_primitive(self) -> Result<Primitive> {
         let e = euler_from_matrix(&self.r);
         Primitive::new(
             self.kind,
@@ -325,7 +326,13 @@ impl State {
 
     /// Calls `f(i, d)` with the distance at every point, in order, evaluated
     /// block by block ([`State::distance_block`]).
-    fn for_distances(&self, gauge: &Gauge, points: &[[f64; 3]], first_order: bool, mut f: impl FnMut(usize, f64)) {
+    pub(super) fn for_distances(
+        &self,
+        gauge: &Gauge,
+        points: &[[f64; 3]],
+        first_order: bool,
+        mut f: impl FnMut(usize, f64),
+    ) {
         let mut out = [(0.0, DGrad::default()); LANES];
         for (bi, block) in points.chunks(LANES).enumerate() {
             self.distance_block::<false>(gauge, block, first_order, &mut out);
@@ -864,16 +871,16 @@ fn residuals_with_rows(st: &State, param: &Param, data: &Data, r: &mut [f64], ja
 
 /// The samples of [`shell`]: positions, TSDF values, `src`'s distances there
 /// and the world box they were drawn from.
-struct Shell {
-    points: Vec<[f64; 3]>,
-    sdf: Vec<f64>,
+pub(super) struct Shell {
+    pub(super) points: Vec<[f64; 3]>,
+    pub(super) sdf: Vec<f64>,
     distance: Vec<f64>,
     region: WorldBox,
 }
 
 /// Grid voxels within the band of `src`'s surface, evenly thinned to at
 /// most `max_samples` in index order.
-fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
+pub(super) fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
     let band = opts.band * grid.truncation();
     let gauge = src.gauge();
     // World AABB of the source's oriented box, dilated by the band.
@@ -966,11 +973,7 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
 pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Vec<Primitive>> {
     let trunc = grid.truncation();
     let margin = opts.band * trunc;
-    let mut states: Vec<State> = prims.iter().map(State::from_primitive).collect();
-    // Each state's gauge and its box dilated by τ (beyond it the distance
-    // reads +τ and cannot change the union); updated with the state.
-    let mut gauges: Vec<Gauge> = states.iter().map(State::gauge).collect();
-    let mut boxes: Vec<WorldBox> = states.iter().map(|s| s.dilated_box(trunc)).collect();
+    let mut union = Union::new(prims, trunc);
     let mut out = prims.to_vec();
     // Largest first, so that small parts refit against the final state of
     // the parts they sit on; ties in index order.
@@ -978,41 +981,14 @@ pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Re
     let volumes: Vec<f64> = prims.iter().map(Primitive::volume).collect();
     order.sort_by(|&a, &b| volumes[b].total_cmp(&volumes[a]).then(a.cmp(&b)));
     for i in order {
-        let src = states[i];
+        let src = union.states[i];
         let Shell {
             points, sdf, region, ..
         } = shell(&src, grid, opts);
         if points.is_empty() {
             continue;
         }
-        // The others' union distance, clipped to ±τ: per chunk of samples,
-        // each other primitive evaluates the samples inside its box as blocks.
-        let mut others = vec![0.0; points.len()];
-        points
-            .par_chunks(LANES * 8)
-            .zip(others.par_chunks_mut(LANES * 8))
-            .for_each(|(pts, out)| {
-                out.fill(trunc);
-                let mut idx = Vec::with_capacity(pts.len());
-                let mut sel = Vec::with_capacity(pts.len());
-                for j in (0..states.len()).filter(|&j| j != i) {
-                    idx.clear();
-                    sel.clear();
-                    for (k, p) in pts.iter().enumerate() {
-                        if (0..3).all(|a| p[a] >= boxes[j].0[a] && p[a] <= boxes[j].1[a]) {
-                            idx.push(k);
-                            sel.push(*p);
-                        }
-                    }
-                    states[j].for_distances(&gauges[j], &sel, opts.first_order, |m, d| {
-                        let o = &mut out[idx[m]];
-                        *o = o.min(d);
-                    });
-                }
-                for o in out.iter_mut() {
-                    *o = o.max(-trunc);
-                }
-            });
+        let others = union.others_distance(&points, &[i], opts.first_order);
         let data = Data {
             sqrt_w: vec![1.0; points.len()],
             points,
@@ -1028,12 +1004,112 @@ pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Re
         // interior (a thin part thinned further) is refused.
         if c < before && s.within(&data.region, margin) && s.sample_iou(&data) >= src.sample_iou(&data) {
             out[i] = s.to_primitive()?;
-            states[i] = State::from_primitive(&out[i]);
-            gauges[i] = states[i].gauge();
-            boxes[i] = states[i].dilated_box(trunc);
+            union.set(i, State::from_primitive(&out[i]));
         }
     }
     Ok(out)
+}
+
+/// The primitives of a union under refit: each state, its gauge and its box
+/// dilated by the truncation τ (beyond it the distance reads +τ and cannot
+/// change the union), kept together as states change.
+pub(super) struct Union {
+    pub(super) states: Vec<State>,
+    gauges: Vec<Gauge>,
+    boxes: Vec<WorldBox>,
+    trunc: f64,
+}
+
+impl Union {
+    pub(super) fn new(prims: &[Primitive], trunc: f64) -> Union {
+        let states: Vec<State> = prims.iter().map(State::from_primitive).collect();
+        Union {
+            gauges: states.iter().map(State::gauge).collect(),
+            boxes: states.iter().map(|s| s.dilated_box(trunc)).collect(),
+            states,
+            trunc,
+        }
+    }
+
+    /// Replaces primitive `i`'s state.
+    pub(super) fn set(&mut self, i: usize, state: State) {
+        self.gauges[i] = state.gauge();
+        self.boxes[i] = state.dilated_box(self.trunc);
+        self.states[i] = state;
+    }
+
+    /// The union distance of every primitive but those in `skip` at
+    /// `points`, clipped to ±τ: per chunk of points, each primitive
+    /// evaluates the points inside its box as blocks.
+    pub(super) fn others_distance(&self, points: &[[f64; 3]], skip: &[usize], first_order: bool) -> Vec<f64> {
+        let trunc = self.trunc;
+        let mut others = vec![0.0; points.len()];
+        points
+            .par_chunks(LANES * 8)
+            .zip(others.par_chunks_mut(LANES * 8))
+            .for_each(|(pts, out)| {
+                out.fill(trunc);
+                let mut idx = Vec::with_capacity(pts.len());
+                let mut sel = Vec::with_capacity(pts.len());
+                for j in (0..self.states.len()).filter(|j| !skip.contains(j)) {
+                    idx.clear();
+                    sel.clear();
+                    let b = &self.boxes[j];
+                    for (k, p) in pts.iter().enumerate() {
+                        if (0..3).all(|a| p[a] >= b.0[a] && p[a] <= b.1[a]) {
+                            idx.push(k);
+                            sel.push(*p);
+                        }
+                    }
+                    self.states[j].for_distances(&self.gauges[j], &sel, first_order, |m, d| {
+                        let o = &mut out[idx[m]];
+                        *o = o.min(d);
+                    });
+                }
+                for o in out.iter_mut() {
+                    *o = o.max(-trunc);
+                }
+            });
+        others
+    }
+}
+
+/// Refits `start` (its type kept) so that the union of it with primitives
+/// whose clipped union distance at `points` is `others` meets the TSDF
+/// values `sdf` there; `outside_weight` weighs the samples outside the
+/// shape (TSDF > 0), 1 the rest. Returns the refit, its cost, and its and
+/// the start's sample IoU; `None` when the refit left the samples' box
+/// (grown by the band), where nothing constrains it.
+pub(super) fn refit_in_union(
+    start: State,
+    points: &[[f64; 3]],
+    sdf: &[f64],
+    others: &[f64],
+    trunc: f64,
+    outside_weight: f64,
+    iterations: u32,
+    opts: &MatchOptions,
+) -> Option<(State, f64)> {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let w = outside_weight.sqrt();
+    let data = Data {
+        sqrt_w: sdf.iter().map(|&s| if s > 0.0 { w } else { 1.0 }).collect(),
+        points: points.to_vec(),
+        sdf: sdf.to_vec(),
+        truncation: trunc,
+        first_order: opts.first_order,
+        others: Some(others.to_vec()),
+        region: (lo, hi),
+    };
+    let (s, c) = refit(start, &data, opts, iterations);
+    s.within(&data.region, opts.band * trunc).then_some((s, c))
 }
 
 fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Matched> {

@@ -5,9 +5,10 @@
 //! against its source so an archive knows what it kept.
 
 pub mod matching;
+pub mod merge;
 mod pipeline;
 mod prune;
 
 pub use matching::refine_union;
 pub use pipeline::{describe_counts, fidelity, import_mesh, Import, ImportOptions, MatchRecord, Stage, StageSeconds};
-pub use prune::prune_redundant;
+pub use prune::{prune_redundant, Stray, StrayBound, StrayRecord};

@@ -1,8 +1,9 @@
 //! The whole import: read → TSDF → fit → match → back to the input's
 //! coordinates → (optional) evaluation → [`Model`].
 
-use super::matching::{match_primitives, refine_union, Candidate, MatchOptions};
-use super::prune::{prune_by_evidence, prune_redundant};
+use super::matching::{match_primitives, refine_union, Candidate, MatchOptions, Matched};
+use super::merge::{merge, MergeReport};
+use super::prune::{fix_strays, prune_by_evidence, prune_redundant, StrayBound, StrayRecord};
 use crate::error::{Error, Result};
 use crate::fit::prune::remove_indices;
 use crate::fit::{fit, FitOptions, FitReport};
@@ -63,6 +64,18 @@ pub struct ImportOptions {
     /// (table_medium, 4 primitives: CD-L2 0.748 → 0.026), at a median import
     /// time of 4.3 s against 3.9 s.
     pub prune_in_fit: bool,
+    /// After the union refit, merge pairs of touching or overlapping
+    /// primitives into one refitted primitive of any type while the union's
+    /// misfit to the TSDF rises by at most this share of it (`import::merge`);
+    /// `None` turns it off. Default: `None`, off: the stage is new and not
+    /// yet measured on the corpus (docs/bench-parsimony.md); `Some(0.02)`
+    /// is the value its tests use.
+    pub merge_tolerance: Option<f64>,
+    /// Then refit, shrink or drop the primitives that cover empty space
+    /// beyond this bound (`import::prune`, issue 16 §3); `None` turns it
+    /// off. Default: more than 10 % of a primitive's volume, or its surface
+    /// more than one voxel, outside the shape (docs/bench-parsimony.md).
+    pub strays: Option<StrayBound>,
 }
 
 impl ImportOptions {
@@ -91,6 +104,11 @@ impl ImportOptions {
         prune_by_evidence: Some(0.0),
         refine_union: true,
         prune_in_fit: false,
+        merge_tolerance: None,
+        strays: Some(StrayBound {
+            outside_share: 0.1,
+            depth: 1.0,
+        }),
     };
 }
 
@@ -149,6 +167,10 @@ pub struct Import {
     pub matching: Vec<MatchRecord>,
     /// Seconds per stage.
     pub seconds: StageSeconds,
+    /// What the merge stage did (zeros when it is off or nothing matched).
+    pub merge: MergeReport,
+    /// The primitives the stray rule refitted, shrank or dropped.
+    pub strays: Vec<StrayRecord>,
 }
 
 /// Maps a primitive between frames with a uniform scale + translation:
@@ -193,6 +215,8 @@ pub fn import_mesh(
     let norm = grid.normalization();
     let mut primitives = fitted.primitives.clone();
     let mut records = Vec::new();
+    let mut merge_report = MergeReport::default();
+    let mut strays = Vec::new();
     if !opts.raw && !primitives.is_empty() {
         progress(Stage::Match, 0, primitives.len());
         let in_grid: Vec<Primitive> = primitives
@@ -212,6 +236,18 @@ pub fn import_mesh(
             for (m, p) in matched.iter_mut().zip(refined) {
                 m.primitive = p;
             }
+        }
+        if let Some(tolerance) = opts.merge_tolerance {
+            let chosen: Vec<Primitive> = matched.iter().map(|m| m.primitive).collect();
+            let (kept, report) = merge(&chosen, &grid, &opts.matching, tolerance)?;
+            matched = reindex(&matched, kept);
+            merge_report = report;
+        }
+        if let Some(bound) = opts.strays {
+            let chosen: Vec<Primitive> = matched.iter().map(|m| m.primitive).collect();
+            let (kept, records) = fix_strays(&chosen, &grid, &opts.matching, bound)?;
+            matched = reindex(&matched, kept);
+            strays = records;
         }
         if let Some(tolerance) = opts.prune_by_evidence {
             let chosen: Vec<Primitive> = matched.iter().map(|m| m.primitive).collect();
@@ -274,7 +310,19 @@ pub fn import_mesh(
             fit: (t2 - t1).as_secs_f64(),
             matching: (t3 - t2).as_secs_f64(),
         },
+        merge: merge_report,
+        strays,
     })
+}
+
+/// The matched records of `kept` (input index, new primitive), in order.
+fn reindex(matched: &[Matched], kept: Vec<(usize, Primitive)>) -> Vec<Matched> {
+    kept.into_iter()
+        .map(|(i, p)| Matched {
+            primitive: p,
+            ..matched[i].clone()
+        })
+        .collect()
 }
 
 /// The fit and import settings as `fit.*` / `import.*` metadata (spec §7.2).
@@ -319,6 +367,18 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
         out.push((
             "import.prune_by_evidence".to_string(),
             opts.prune_by_evidence.map_or("off".to_string(), |t| t.to_string()),
+        ));
+    }
+    // Issue 16 §2: a merge records its tolerance.
+    if let Some(t) = opts.merge_tolerance {
+        out.push(("import.merge_tolerance".to_string(), t.to_string()));
+    }
+    if opts.strays != ImportOptions::DEFAULT.strays {
+        out.push((
+            "import.strays".to_string(),
+            opts.strays.map_or("off".to_string(), |b| {
+                format!("outside_share {} depth {}", b.outside_share, b.depth)
+            }),
         ));
     }
     if opts.prune_after_match != ImportOptions::DEFAULT.prune_after_match {

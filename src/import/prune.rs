@@ -9,8 +9,9 @@
 //! Then, after the union refit, [`prune_by_evidence`] drops primitives whose
 //! removal does not worsen the union's misfit to the TSDF.
 
-use super::matching::State;
-use crate::fit::prune::{prune_by_evidence as evidence, prune_unique, Signed};
+use super::matching::{refit_in_union, shell, MatchOptions, State, Union};
+use crate::error::Result;
+use crate::fit::prune::{prune_by_evidence as evidence, prune_unique, union_misfit as misfit, Signed};
 use crate::model::{Gauge, Primitive};
 use crate::sdf::Tsdf;
 
@@ -28,7 +29,17 @@ pub fn prune_redundant(prims: &[Primitive], threshold: f64) -> Vec<usize> {
 /// rise by more than `tolerance` (a share of the misfit before pruning).
 /// Returns the removed indices in removal order.
 pub(crate) fn prune_by_evidence(prims: &[Primitive], grid: &Tsdf, first_order: bool, tolerance: f64) -> Vec<usize> {
-    let items: Vec<MatchedDistance> = prims
+    evidence(&matched_distances(prims, first_order), grid, tolerance)
+}
+
+/// The union's misfit to the TSDF under the matching's distance, as the
+/// evidence prune measures it before any removal.
+pub(crate) fn union_misfit(prims: &[Primitive], grid: &Tsdf, first_order: bool) -> f64 {
+    misfit(&matched_distances(prims, first_order), grid)
+}
+
+fn matched_distances(prims: &[Primitive], first_order: bool) -> Vec<MatchedDistance> {
+    prims
         .iter()
         .map(|p| {
             let state = State::from_primitive(p);
@@ -38,8 +49,225 @@ pub(crate) fn prune_by_evidence(prims: &[Primitive], grid: &Tsdf, first_order: b
                 first_order,
             }
         })
+        .collect()
+}
+
+/// How much of a primitive covers empty space (issue 16 §3), measured on
+/// the TSDF it was fitted to.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Stray {
+    /// The share of the primitive's volume outside the shape: of a 16³
+    /// lattice over its local box, the points inside it where the
+    /// trilinearly interpolated TSDF is positive.
+    pub outside_share: f64,
+    /// How far its surface reaches outside the shape, in voxels: the largest
+    /// interpolated TSDF over the lattice points projected radially onto
+    /// its surface (at most the truncation, which the TSDF cannot see past).
+    pub depth: f64,
+}
+
+/// The bound of [`fix_strays`]: a primitive breaks it when more than
+/// `outside_share` of its volume, or its surface deeper than `depth`
+/// voxels, lies outside the shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StrayBound {
+    /// Largest share of a primitive's volume outside the shape, in [0, 1].
+    pub outside_share: f64,
+    /// Deepest reach of its surface outside the shape, in voxels (≥ 0;
+    /// at or above the truncation the depth never breaks it).
+    pub depth: f64,
+}
+
+impl StrayBound {
+    fn allows(&self, m: &Stray) -> bool {
+        m.outside_share <= self.outside_share && m.depth <= self.depth
+    }
+}
+
+/// The grid's TSDF at a world point, trilinear between the eight voxels
+/// around it; +τ outside the grid or beside a non-finite value.
+fn tsdf_at(grid: &Tsdf, p: [f64; 3]) -> f64 {
+    let trunc = grid.truncation();
+    let n = grid.n();
+    let mut base = [0usize; 3];
+    let mut frac = [0.0; 3];
+    for k in 0..3 {
+        let x = (p[k] - grid.lo()) / grid.spacing();
+        if !(x >= 0.0 && x <= (n - 1) as f64) {
+            return trunc;
+        }
+        let i = (x.floor() as usize).min(n.saturating_sub(2));
+        base[k] = i;
+        frac[k] = x - i as f64;
+    }
+    let mut v = 0.0;
+    for c in 0..8 {
+        let o = [c & 1, (c >> 1) & 1, (c >> 2) & 1];
+        let idx = [0, 1, 2].map(|k| (base[k] + o[k]).min(n - 1));
+        let w: f64 = (0..3)
+            .map(|k| if o[k] == 1 { frac[k] } else { 1.0 - frac[k] })
+            .product();
+        let s = grid.get(idx[0], idx[1], idx[2]) as f64;
+        if !s.is_finite() {
+            return trunc;
+        }
+        v += w * s;
+    }
+    v
+}
+
+/// Lattice points per axis of [`measure_stray`].
+const STRAY_LATTICE: usize = 16;
+
+/// [`Stray`] of one primitive (grid frame) on `grid`.
+pub(crate) fn measure_stray(p: &Primitive, grid: &Tsdf) -> Stray {
+    let pose = p.pose();
+    let s = p.size().map(f64::from);
+    let world = |q: [f64; 3]| [0, 1, 2].map(|i| pose.t[i] + (0..3).map(|j| pose.r[i][j] * q[j]).sum::<f64>());
+    let f = |j: usize| -1.0 + (2 * j + 1) as f64 / STRAY_LATTICE as f64;
+    let (mut inside, mut outside) = (0usize, 0usize);
+    let mut depth = f64::NEG_INFINITY;
+    for a in 0..STRAY_LATTICE {
+        for b in 0..STRAY_LATTICE {
+            for c in 0..STRAY_LATTICE {
+                let q = [f(a) * s[0], f(b) * s[1], f(c) * s[2]];
+                let g = p.gauge_local(q);
+                if !(g.is_finite() && g > 0.0) {
+                    continue;
+                }
+                if g < 1.0 {
+                    inside += 1;
+                    outside += (tsdf_at(grid, world(q)) > 0.0) as usize;
+                }
+                // The surface point on the ray through q (spec §5.6).
+                depth = depth.max(tsdf_at(grid, world(q.map(|v| v / g))));
+            }
+        }
+    }
+    Stray {
+        outside_share: if inside > 0 {
+            outside as f64 / inside as f64
+        } else {
+            0.0
+        },
+        depth: depth.max(0.0) / grid.spacing(),
+    }
+}
+
+/// What [`fix_strays`] did to one primitive that broke the bound.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StrayRecord {
+    /// Its index in the input.
+    pub index: usize,
+    /// Its measure before.
+    pub before: Stray,
+    /// Its measure after, `None` when it was dropped.
+    pub after: Option<Stray>,
+    /// `refit`, `shrunk` or `dropped`.
+    pub action: &'static str,
+}
+
+/// Outside samples weigh this many times the others in a stray's refit.
+const STRAY_OUTSIDE_WEIGHT: f64 = 16.0;
+
+/// Brings every primitive (grid frame) within `bound` (issue 16 §3): one
+/// that breaks it is refitted against the union of the others with the
+/// samples outside the shape weighted [`STRAY_OUTSIDE_WEIGHT`] times; if
+/// the refit still breaks it, the primitive is shrunk about its centre by
+/// the largest factor in [0.5, 1] (bisection) that keeps it within; if
+/// none does, it is dropped. In index order, each against the others'
+/// latest state. Returns the primitives kept with their input index, and
+/// what was done.
+pub(crate) fn fix_strays(
+    prims: &[Primitive],
+    grid: &Tsdf,
+    opts: &MatchOptions,
+    bound: StrayBound,
+) -> Result<(Vec<(usize, Primitive)>, Vec<StrayRecord>)> {
+    let trunc = grid.truncation();
+    let mut out: Vec<Option<Primitive>> = prims.iter().map(|p| Some(*p)).collect();
+    let mut union = Union::new(prims, trunc);
+    let mut records = Vec::new();
+    for i in 0..prims.len() {
+        let before = measure_stray(&prims[i], grid);
+        if bound.allows(&before) {
+            continue;
+        }
+        let dropped: Vec<usize> = (0..prims.len()).filter(|&j| j == i || out[j].is_none()).collect();
+        let src = union.states[i];
+        let samples = shell(&src, grid, opts);
+        let mut fixed = None;
+        if !samples.points.is_empty() {
+            let others = union.others_distance(&samples.points, &dropped, opts.first_order);
+            if let Some((s, _)) = refit_in_union(
+                src,
+                &samples.points,
+                &samples.sdf,
+                &others,
+                trunc,
+                STRAY_OUTSIDE_WEIGHT,
+                opts.max_iterations,
+                opts,
+            ) {
+                let p = s.to_primitive()?;
+                let m = measure_stray(&p, grid);
+                if bound.allows(&m) {
+                    fixed = Some((p, m, "refit"));
+                }
+            }
+        }
+        if fixed.is_none() {
+            let scaled = |f: f64| {
+                let mut st = src;
+                st.size = st.size.map(|v| v * f);
+                st.to_primitive()
+            };
+            let low = scaled(0.5)?;
+            let m_low = measure_stray(&low, grid);
+            if bound.allows(&m_low) {
+                let (mut lo, mut hi, mut best) = (0.5, 1.0, (low, m_low));
+                for _ in 0..6 {
+                    let mid = 0.5 * (lo + hi);
+                    let p = scaled(mid)?;
+                    let m = measure_stray(&p, grid);
+                    if bound.allows(&m) {
+                        lo = mid;
+                        best = (p, m);
+                    } else {
+                        hi = mid;
+                    }
+                }
+                fixed = Some((best.0, best.1, "shrunk"));
+            }
+        }
+        match fixed {
+            Some((p, m, action)) => {
+                union.set(i, State::from_primitive(&p));
+                out[i] = Some(p);
+                records.push(StrayRecord {
+                    index: i,
+                    before,
+                    after: Some(m),
+                    action,
+                });
+            }
+            None => {
+                out[i] = None;
+                records.push(StrayRecord {
+                    index: i,
+                    before,
+                    after: None,
+                    action: "dropped",
+                });
+            }
+        }
+    }
+    let kept = out
+        .into_iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.map(|p| (i, p)))
         .collect();
-    evidence(&items, grid, tolerance)
+    Ok((kept, records))
 }
 
 /// A matched primitive under the matching's distance.
