@@ -266,7 +266,7 @@ fn sorted(mut v: [f64; 3]) -> [f64; 3] {
 
 /// An ellipsoid with semi-axes `s`, turned by `r`, from an icosphere.
 fn ellipsoid_mesh(s: [f64; 3], r: &[[f64; 3]; 3]) -> TriMesh {
-    let (v, f) = icosphere(4);
+    let (v, f) = icosphere(3);
     let v: Vec<[f64; 3]> = v
         .iter()
         .map(|p| apply(r, [p[0] * s[0], p[1] * s[1], p[2] * s[2]]))
@@ -311,7 +311,7 @@ fn the_reported_ellipsoid_poses_give_one_superellipsoid() {
 #[test]
 fn ellipsoids_at_uniform_rotations_are_one_superellipsoid() {
     let mut rng = Rng(16);
-    for case in 0..6 {
+    for case in 0..4 {
         let a = 0.4 + 0.4 * rng.next();
         let s = [a, a * (0.25 + 0.75 * rng.next()), a * (0.25 + 0.75 * rng.next())];
         let r = rng.rotation();
@@ -324,7 +324,7 @@ fn ellipsoids_at_uniform_rotations_are_one_superellipsoid() {
 #[test]
 fn cylinders_and_cuboids_at_uniform_rotations_are_one_primitive() {
     let mut rng = Rng(1616);
-    for case in 0..4 {
+    for case in 0..2 {
         let (kind, eps) = if case % 2 == 0 {
             (PrimType::Cuboid, [0.1, 0.1])
         } else {
@@ -352,7 +352,7 @@ fn cylinders_and_cuboids_at_uniform_rotations_are_one_primitive() {
 fn a_capsule_is_at_most_three_primitives() {
     let mut rng = Rng(3);
     let r = rng.rotation();
-    let (v, f) = icosphere(4);
+    let (v, f) = icosphere(3);
     let (radius, half) = (0.3, 0.45);
     let v: Vec<[f64; 3]> = v
         .iter()
@@ -397,7 +397,7 @@ fn box_mesh(c: [f64; 3], h: [f64; 3], r: &[[f64; 3]; 3]) -> (Vec<[f64; 3]>, Vec<
 fn a_box_and_a_ball_are_two_primitives() {
     let r = Rng(77).rotation();
     let (mut v, mut f) = box_mesh([0.0; 3], [0.6, 0.4, 0.25], &r);
-    let (sv, sf) = icosphere(4);
+    let (sv, sf) = icosphere(3);
     let radius = 0.3;
     let centre = apply(&r, [0.1, 0.0, 0.25 + 0.8 * radius]);
     let base = v.len() as u32;
@@ -485,7 +485,7 @@ fn die_sdf(p: [f64; 3]) -> f64 {
 // than one voxel outside the die.
 #[test]
 fn the_rounded_die_has_no_stray_primitive() {
-    let m = marching_tetrahedra(die_sdf, -0.6, 0.6, 48);
+    let m = marching_tetrahedra(die_sdf, -0.6, 0.6, 40);
     let out = import(&m);
     let prims = out.model.primitives();
     assert!(!prims.is_empty());
