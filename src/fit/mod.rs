@@ -45,11 +45,11 @@ mod em;
 mod lm;
 mod options;
 pub(crate) mod prune;
-mod region;
+pub(crate) mod region;
 mod report;
 pub(crate) mod sq;
 
-pub use options::{Distance, FitMode, FitOptions, Init, Sigma2Init};
+pub use options::{Distance, FitMode, FitOptions, Init, ScaleLimit, Sigma2Init};
 pub use report::{FitReport, RegionReport, RoundReport};
 pub(crate) use region::symmetric_eigen;
 

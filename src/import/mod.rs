@@ -6,13 +6,14 @@
 //! `grid.rs` (a grid per part, its resolution adapted to the part's
 //! thickness), `fit.rs` (Marching-Primitives per part, shells for parts with
 //! no interior), [`matching`] (the nine-type classification and exact-gauge
-//! refits), `prune.rs` (volume and evidence prunes), `refine.rs` (the union
-//! refit). [`fidelity`] measures a result against its source so an archive
+//! refits), `prune.rs` (volume and evidence prunes, and the stray rule),
+//! `refine.rs` (the union refit), `merge.rs` (merging touching primitives). [`fidelity`] measures a result against its source so an archive
 //! knows what it kept.
 
 mod fit;
 mod grid;
 pub mod matching;
+pub mod merge;
 mod options;
 mod parts;
 mod pipeline;
@@ -26,5 +27,5 @@ pub use matching::refine_union;
 pub use options::{Import, ImportOptions, MatchRecord, PartReport, Stage, StageSeconds};
 pub use parts::components;
 pub use pipeline::import_mesh;
-pub use prune::prune_redundant;
+pub use prune::{prune_redundant, Stray, StrayBound, StrayRecord};
 pub use report::{describe_counts, fidelity, settings_metadata};

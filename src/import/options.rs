@@ -1,5 +1,7 @@
 //! The import's options and outcome.
 
+use super::merge::MergeReport;
+use super::prune::{StrayBound, StrayRecord};
 use super::matching::{Candidate, MatchOptions};
 use crate::fit::{FitOptions, FitReport};
 use crate::model::Model;
@@ -97,6 +99,18 @@ pub struct ImportOptions {
     /// Least full thickness of a flat part's primitive, as a share of the
     /// model's bounding-box diagonal. Default: 0.005.
     pub min_thickness: f64,
+    /// After the union refit, merge pairs of touching or overlapping
+    /// primitives into one refitted primitive of any type while the union's
+    /// misfit to the TSDF rises by at most this share of it (`import::merge`,
+    /// per part); `None` turns it off. Default: `None`, off: the stage is new
+    /// and not yet measured on the corpus (docs/bench-parsimony.md);
+    /// `Some(0.02)` is the value its tests use.
+    pub merge_tolerance: Option<f64>,
+    /// Then refit, shrink or drop the primitives that cover empty space
+    /// beyond this bound (`import::prune`, issue 16 §3, per part); `None`
+    /// turns it off. Default: more than 10 % of a primitive's volume, or its
+    /// surface more than one voxel, outside the shape (docs/bench-parsimony.md).
+    pub strays: Option<StrayBound>,
 }
 
 impl ImportOptions {
@@ -134,6 +148,11 @@ impl ImportOptions {
         shell_voxels: Some(1.5),
         flat_ratio: 0.02,
         min_thickness: 0.005,
+        merge_tolerance: None,
+        strays: Some(StrayBound {
+            outside_share: 0.1,
+            depth: 1.0,
+        }),
     };
 }
 
@@ -199,6 +218,11 @@ pub struct Import {
     pub matching: Vec<MatchRecord>,
     /// Seconds per stage.
     pub seconds: StageSeconds,
+    /// What the merge stage did (zeros when it is off or nothing matched).
+    pub merge: MergeReport,
+    /// The primitives the stray rule refitted, shrank or dropped (indices
+    /// into the primitives as the stage found them).
+    pub strays: Vec<StrayRecord>,
 }
 
 /// One part of an import ([`super::parts`]) and the grid it was fitted on.

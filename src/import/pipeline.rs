@@ -7,7 +7,7 @@ use std::time::Instant;
 use super::options::{Import, ImportOptions, MatchRecord, StageSeconds};
 use super::report::{parts_metadata, settings_metadata};
 use super::state::State;
-use super::{fit, grid, matching, parts, prune, refine, Stage};
+use super::{fit, grid, matching, merge, parts, prune, refine, Stage};
 use crate::error::{Error, Result};
 use crate::model::Model;
 
@@ -19,13 +19,15 @@ type Run = fn(&mut State, &ImportOptions) -> Result<()>;
 /// here, not tested for inside another stage.
 fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
     let matched = !opts.raw;
-    let all: [(&'static str, Run, bool); 8] = [
+    let all: [(&'static str, Run, bool); 10] = [
         ("parts", parts::run, true),
         ("grid", grid::run, true),
         ("fit", fit::run, true),
         ("match", matching::run, matched),
         ("prune_redundant", prune::redundant, matched && opts.prune_after_match > 0.0),
         ("refine_union", refine::run, matched && opts.refine_union),
+        ("merge", merge::run, matched && opts.merge_tolerance.is_some()),
+        ("strays", prune::strays, matched && opts.strays.is_some()),
         ("prune_evidence", prune::by_evidence, matched && opts.prune_by_evidence.is_some()),
         ("max_primitives", prune::keep_largest, opts.max_primitives.is_some()),
     ];
@@ -108,6 +110,8 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
     let part = state.parts.swap_remove(largest);
     let grid = part.grid.ok_or_else(|| Error::internal("a part without grid"))?;
     let fit = part.fit.ok_or_else(|| Error::internal("a part without fit"))?;
+    let merge = std::mem::take(&mut state.merge);
+    let strays = std::mem::take(&mut state.strays);
     Ok(Import {
         model,
         grid,
@@ -117,5 +121,7 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
         parts,
         part_of,
         stages: state.timings,
+        merge,
+        strays,
     })
 }

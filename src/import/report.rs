@@ -66,6 +66,18 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
             opts.prune_after_match.to_string(),
         ));
     }
+    // Issue 16 §2: a merge records its tolerance.
+    if let Some(t) = opts.merge_tolerance {
+        out.push(("import.merge_tolerance".to_string(), t.to_string()));
+    }
+    if opts.strays != ImportOptions::DEFAULT.strays {
+        out.push((
+            "import.strays".to_string(),
+            opts.strays.map_or("off".to_string(), |b| {
+                format!("outside_share {} depth {}", b.outside_share, b.depth)
+            }),
+        ));
+    }
     out
 }
 

@@ -91,6 +91,10 @@ pub struct State<'a> {
     pub timings: Vec<(&'static str, f64)>,
     /// Metadata entries a stage adds (`import.*`), written after the settings.
     pub metadata: Vec<(String, String)>,
+    /// What the merge stage did, summed over the parts.
+    pub merge: super::merge::MergeReport,
+    /// What the stray rule did, indices into the primitives it found.
+    pub strays: Vec<super::prune::StrayRecord>,
 }
 
 impl<'a> State<'a> {
@@ -103,6 +107,8 @@ impl<'a> State<'a> {
             primitives: Vec::new(),
             timings: Vec::new(),
             metadata: Vec::new(),
+            merge: Default::default(),
+            strays: Vec::new(),
         }
     }
 
@@ -135,6 +141,55 @@ impl<'a> State<'a> {
     /// Maps `prim` from part `part`'s grid frame to the input's coordinates.
     pub fn from_grid(&self, part: usize, prim: &Primitive) -> Result<Primitive> {
         map_primitive(prim, &self.parts[part].grid()?.normalization(), false)
+    }
+
+    /// Runs `f` on every part with primitives and a grid (not the
+    /// bounding-box fallbacks), the parts in parallel, on the part's
+    /// primitives in its grid's frame; `f` returns the primitives to keep as
+    /// (index in the part's list, new primitive in the grid frame). The
+    /// state's primitives become those, mapped back, each keeping its
+    /// matching record. Returns what `f` gave besides, per part.
+    pub fn replace_per_part<T: Send>(
+        &mut self,
+        f: impl Fn(usize, &[Primitive], &Tsdf) -> Result<(Vec<(usize, Primitive)>, T)> + Sync,
+    ) -> Result<Vec<T>> {
+        use rayon::prelude::*;
+        let ranges = self.part_ranges();
+        let st = &*self;
+        let results: Vec<Option<(Vec<Placed>, T)>> = ranges
+            .par_iter()
+            .enumerate()
+            .map(|(part, r)| {
+                if r.is_empty() || st.parts[part].fallback {
+                    return Ok(None);
+                }
+                let in_grid = st.to_grid(part, r.clone())?;
+                let (kept, extra) = f(part, &in_grid, st.parts[part].grid()?)?;
+                let placed = kept
+                    .into_iter()
+                    .map(|(i, p)| {
+                        Ok(Placed {
+                            primitive: st.from_grid(part, &p)?,
+                            ..st.primitives[r.start + i].clone()
+                        })
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                Ok(Some((placed, extra)))
+            })
+            .collect::<Result<_>>()?;
+        let mut out = Vec::with_capacity(self.primitives.len());
+        let mut extras = Vec::new();
+        for (r, res) in ranges.iter().zip(results) {
+            match res {
+                Some((placed, extra)) => {
+                    out.extend(placed);
+                    extras.push(extra);
+                }
+                None => out.extend(self.primitives[r.clone()].iter().cloned()),
+            }
+        }
+        self.primitives = out;
+        Ok(extras)
     }
 
     /// Keeps the primitives for which `keep(index)` is true, in order.
