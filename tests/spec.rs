@@ -222,6 +222,91 @@ fn s8_18_well_known_values() {
     }
 }
 
+// spec §8.19: "The `SUBT` chunk MUST hold exactly `primitive_count` bytes, and each byte MUST be 0 (positive) or 1 (negative)."
+#[test]
+fn s8_19_subtraction_roles() {
+    rule("§8.19");
+}
+
+// spec §8.20: "A file with a `SUBT` chunk MUST declare version 1.1 or later (`minor` ≥ 1); in the JSON form, a primitive with `"subtract": true` likewise needs `"version"` 1.1 or later."
+#[test]
+fn s8_20_subtraction_version() {
+    rule("§8.20");
+    let d = gen::invalid_json()
+        .into_iter()
+        .find(|d| d.section == "§8.20")
+        .expect("a JSON file for §8.20");
+    let e = format::json::from_slice(d.text.as_bytes(), &ReadOptions::DEFAULT).unwrap_err();
+    assert_eq!(e.kind_name(), "validation", "{e}");
+    assert!(e.to_string().contains("§8.20"), "{e}");
+}
+
+// spec §7.5: "The chunk holds `primitive_count` bytes, one *role* byte per record"; §7.5.2:
+// "`SUBT` is *required*" and "The reference writer writes the chunk only when some primitive
+// is negative, and then version 1.1".
+#[test]
+fn s7_5_subtraction_chunk() {
+    let bowl = gen::bowl();
+    let b = format::to_vec(&bowl, &WriteOptions::DEFAULT).unwrap();
+    assert_eq!(u16::from_le_bytes([b[10], b[11]]), 1, "a file with negatives is 1.1");
+    let n = u16::from_le_bytes([b[18], b[19]]) as usize;
+    let last = 40 + 28 * (n - 1);
+    assert_eq!(&b[last..last + 4], b"SUBT");
+    assert_eq!(
+        u32::from_le_bytes(b[last + 4..last + 8].try_into().unwrap()),
+        1,
+        "required"
+    );
+    assert_eq!(&b[b.len() - 3..], &[0, 1, 1], "one role byte per record, last chunk");
+    // What a v1.0 reader sees: a newer minor (§8.4) and, past that, a required
+    // chunk it does not know (§8.9). Both refuse the file.
+    let mut as_unknown = b.clone();
+    as_unknown[last..last + 4].copy_from_slice(b"QZZZ");
+    gen::fix_crcs(&mut as_unknown);
+    let e = format::from_bytes(&as_unknown, &ReadOptions::DEFAULT).unwrap_err();
+    assert_eq!(
+        (e.kind_name(), e.position().unwrap().byte),
+        ("unsupported", Some(last as u64))
+    );
+    // The same primitives, all positive: no SUBT, version 1.0.
+    let mut all_positive = bowl.clone();
+    for i in 0..all_positive.len() {
+        all_positive.set_negative(i, false).unwrap();
+    }
+    let b0 = format::to_vec(&all_positive, &WriteOptions::DEFAULT).unwrap();
+    assert_eq!(u16::from_le_bytes([b0[10], b0[11]]), 0);
+    assert_eq!(b0.len(), b.len() - 28 - 3);
+    // Every storage carries it alike (§7.5.2).
+    for storage in prim::model::RecordStorage::ALL {
+        let mut m = bowl.clone();
+        m.set_storage(storage);
+        let bytes = format::to_vec(&m, &WriteOptions::DEFAULT).unwrap();
+        let back = format::from_bytes(&bytes, &ReadOptions::DEFAULT).unwrap();
+        assert_eq!(
+            back.negatives().collect::<Vec<_>>(),
+            vec![false, true, true],
+            "{storage:?}"
+        );
+    }
+}
+
+// spec §9.1: "A writer writes the lowest version that can express its content; the reference
+// writer writes 1.0, or 1.1 when a primitive is negative (§7.5)."
+#[test]
+fn s9_1_lowest_version() {
+    for d in gen::valid() {
+        let b = format::to_vec(&d.model, &WriteOptions::DEFAULT).unwrap();
+        let minor = u16::from_le_bytes([b[10], b[11]]);
+        assert_eq!(minor, u16::from(d.model.has_negatives()), "{}", d.stem);
+        let text = format::json::to_string(&d.model);
+        assert!(text.contains(&format!("\"version\": \"1.{minor}\"")), "{}", d.stem);
+    }
+    // A 1.1 reader reads a 1.0 file with the 1.1 minor's chunk absent unchanged.
+    let b = format::to_vec(&gen::two_primitives(), &WriteOptions::DEFAULT).unwrap();
+    assert_eq!(&b[10..12], &[0, 0]);
+    assert!(!format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap().has_negatives());
+}
+
 // spec §9.2: "A v1.0 file MAY have `record_size` > 45; a v1.0 reader ignores the extra bytes."
 #[test]
 fn s9_2_longer_records_are_skipped() {

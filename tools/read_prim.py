@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""An independent reader for `.prim` v1.0 files, written from spec/prim-format.md alone.
+"""An independent reader for `.prim` v1.0 and v1.1 files, written from spec/prim-format.md alone.
 
 Standard library only (struct, zlib, json). It decodes a file, checks every rule of spec §8,
 and prints the same summary as `prim info --json` (without the path):
@@ -20,7 +20,7 @@ MAGIC = bytes([0x89, 0x50, 0x52, 0x49, 0x4D, 0x0D, 0x0A, 0x1A])  # §2.1
 HEADER_SIZE = 40  # §2
 ENTRY_SIZE = 28  # §3
 RECORD_SIZE = 45  # §4.1
-KNOWN_MINOR = 0  # §8.4
+KNOWN_MINOR = 1  # §8.4: this reader knows 1.0 and 1.1
 MAX_RECORD_SIZE = 1024  # §10
 MAX_CHUNKS = 64  # §10
 MAX_PRIMITIVES = 1_000_000  # §10: this reader's limit
@@ -29,7 +29,7 @@ TYPE_NAMES = [  # §4.2
     "superquadric", "cuboid", "superelliptic_cylinder", "star_prism", "rectangular_dome",
     "superellipsoid", "round_star", "pinched_rectangle", "pinched_ellipse", "star",
 ]
-REQUIRED = {b"RECS": True, b"RECZ": True, b"RECH": True, b"META": False, b"NAME": False}  # §3.2
+REQUIRED = {b"RECS": True, b"RECZ": True, b"RECH": True, b"META": False, b"NAME": False, b"SUBT": True}  # §3.2
 RECORDS = {b"RECS": "plain", b"RECZ": "deflate", b"RECH": "f16"}  # §3.2, §11
 HALF_RECORD_SIZE = 23  # §7.4
 KEY_RE = re.compile(rb"^[A-Za-z0-9._-]{1,255}$")  # §7.2
@@ -161,6 +161,7 @@ def read(data):
         if zlib.crc32(data[offset : offset + length]) != crc:
             findings.append(Invalid("§8.8", offset, f"chunk {tag!r} crc mismatch"))
     records, metadata, names, storage = [], {}, [None] * count, None
+    roles = [0] * count  # §7.5: without SUBT every primitive is positive
     for at, tag, required, offset, length, crc in chunks:
         body = data[offset : offset + length]
         if tag in RECORDS:
@@ -198,6 +199,8 @@ def read(data):
             metadata = read_meta(body, offset, findings)
         elif tag == b"NAME":
             names = read_names(body, offset, count, findings) or names
+        elif tag == b"SUBT":
+            roles = read_roles(body, at, offset, minor, count, findings) or roles
     if findings:
         raise findings[0]
 
@@ -217,8 +220,23 @@ def read(data):
         "counts": counts,
         "bounding_box": {"min": lo, "max": hi} if records else None,
         "named": sum(1 for x in names if x),
+        "negative": sum(roles),
         "metadata": metadata,
     }
+
+
+def read_roles(body, at, base, minor, count, findings):
+    """§7.5 and rules §8.20 (the file declares 1.1), §8.19 (one role byte 0 or 1 per record)."""
+    start = len(findings)
+    if minor < 1:
+        findings.append(Invalid("§8.20", 10, "SUBT in a file that declares version 1.0"))
+    if len(body) != count:
+        findings.append(Invalid("§8.19", at + 16, "SUBT length != primitive_count"))
+        return None
+    for i, b in enumerate(body):
+        if b > 1:
+            findings.append(Invalid("§8.19", base + i, f"role byte {b} of primitive {i} is not 0 or 1"))
+    return None if len(findings) > start else list(body)
 
 
 def read_meta(body, base, findings):

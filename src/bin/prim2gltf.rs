@@ -54,7 +54,7 @@ fn main() -> ExitCode {
         }
     };
     let output = cli.output.clone().unwrap_or_else(|| default_output(&cli.input));
-    match export::export_file(&cli.input, &output, &cli.mesh.options(), cli.json) {
+    match export::export_file(&cli.input, &output, &cli.mesh.options(), cli.mesh.solid, cli.json) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");

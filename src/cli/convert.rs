@@ -6,7 +6,7 @@
 
 use super::import::{import_file, report, ImportSettings};
 use super::EXIT_ERROR;
-use prim::io::{export_primitives, read_model, write_model, ExportOptions, FileFormat, Storage, WriteOptions};
+use prim::io::{export_model, read_model, write_model, ExportOptions, FileFormat, Storage, WriteOptions};
 use prim::model::RecordStorage;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -74,7 +74,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(t)) if t.is_mesh() => {
             let model = read_model(&args.input)?;
-            export_primitives(&args.output, model.primitives(), &ExportOptions::DEFAULT)?;
+            export_model(&args.output, &model, &ExportOptions::DEFAULT, false)?;
             Ok(ExitCode::SUCCESS)
         }
         (Some(f), Some(t)) if f.is_mesh() && (t.is_prim() || t.is_mesh()) => {
@@ -86,7 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let (model, mut summary) =
                 import_file(&args.input, to_prim.then_some(args.output.as_path()), &settings, true)?;
             if !to_prim {
-                export_primitives(&args.output, model.primitives(), &ExportOptions::DEFAULT)?;
+                export_model(&args.output, &model, &ExportOptions::DEFAULT, false)?;
                 summary.output = args.output.display().to_string();
             }
             report(&summary, false)?;

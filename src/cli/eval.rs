@@ -71,7 +71,7 @@ fn load(path: &Path) -> anyhow::Result<EvalShape<'static>> {
     match FileFormat::from_path(path) {
         Some(f) if f.is_prim() => {
             let model = prim::io::read_model(path).with_context(|| format!("reading {}", path.display()))?;
-            EvalShape::from_primitives(model.primitives(), &tess_options_for(model.primitives()))
+            EvalShape::from_solid(model.solid(), &tess_options_for(model.primitives()))
                 .with_context(|| format!("evaluating {}", path.display()))
         }
         _ => {

@@ -3,7 +3,7 @@
 //! which includes this file as a module (so it refers to nothing in `super`).
 
 use anyhow::Context;
-use prim::io::{export_primitives, read_model, ExportOptions};
+use prim::io::{export_model, read_model, ExportOptions};
 use prim::tess::TessOptions;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -22,6 +22,11 @@ pub struct MeshArgs {
     /// One object / node for all primitives instead of one per primitive.
     #[arg(long)]
     pub merge: bool,
+    /// One watertight mesh of the solid's boundary (positives united,
+    /// negatives subtracted, spec §7.5) instead of one per primitive; the
+    /// default for a file with negative primitives.
+    #[arg(long, conflicts_with = "merge")]
+    pub solid: bool,
 }
 
 impl MeshArgs {
@@ -68,10 +73,16 @@ pub struct Args {
 }
 
 /// Reads `input`, writes `output`, prints a one-line summary (or JSON).
-pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: bool) -> anyhow::Result<ExitCode> {
+pub fn export_file(
+    input: &Path,
+    output: &Path,
+    options: &ExportOptions,
+    solid: bool,
+    json: bool,
+) -> anyhow::Result<ExitCode> {
     let model = read_model(input).with_context(|| format!("reading {}", input.display()))?;
-    let summary = export_primitives(output, model.primitives(), options)
-        .with_context(|| format!("writing {}", output.display()))?;
+    let summary =
+        export_model(output, &model, options, solid).with_context(|| format!("writing {}", output.display()))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
@@ -100,5 +111,5 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let options = args.mesh.options().with_ascii(args.ascii);
-    export_file(&args.input, &args.output, &options, args.json)
+    export_file(&args.input, &args.output, &options, args.mesh.solid, args.json)
 }

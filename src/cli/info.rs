@@ -29,12 +29,13 @@ pub fn summary(model: &Model, bytes: u64) -> serde_json::Value {
         .map(|(lo, hi)| serde_json::json!({ "min": lo, "max": hi }));
     serde_json::json!({
         "bytes": bytes,
-        "version": format!("{}.{}", prim::format::VERSION_MAJOR, prim::format::VERSION_MINOR),
+        "version": format!("{}.{}", prim::format::VERSION_MAJOR, prim::format::minor_for(model)),
         "records": model.storage().name(),
         "primitive_count": model.len(),
         "counts": counts,
         "bounding_box": bbox,
         "named": model.names().filter(Option::is_some).count(),
+        "negative": model.negatives().filter(|&n| n).count(),
         "metadata": model.metadata(),
     })
 }
@@ -59,7 +60,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "{}: {bytes} bytes, {kind} {}.{}, records {}",
         args.file.display(),
         prim::format::VERSION_MAJOR,
-        prim::format::VERSION_MINOR,
+        prim::format::minor_for(&model),
         match model.storage() {
             RecordStorage::Plain => "plain (RECS)",
             RecordStorage::Deflate => "deflate-compressed (RECZ)",
@@ -77,6 +78,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None => println!("bounding box: none (no primitive)"),
     }
     println!("named primitives: {}", model.names().filter(Option::is_some).count());
+    if model.has_negatives() {
+        let n = model.negatives().filter(|&n| n).count();
+        println!("subtracted primitives (spec §7.5): {n} of {}", model.len());
+    }
     if model.metadata().is_empty() {
         println!("metadata: none");
     } else {

@@ -31,6 +31,9 @@ pub const TAG_META: [u8; 4] = *b"META";
 /// §7.3: tag of the per-primitive names chunk (optional).
 pub const TAG_NAME: [u8; 4] = *b"NAME";
 
+/// §7.5: tag of the subtraction chunk (required; version 1.1).
+pub const TAG_SUBT: [u8; 4] = *b"SUBT";
+
 /// §3.2: the chunk kinds this reader knows, and `Unknown` for any other tag.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ChunkKind {
@@ -44,6 +47,8 @@ pub enum ChunkKind {
     Metadata,
     /// `NAME`: per-primitive names (§7.3).
     Names,
+    /// `SUBT`: which primitives are subtracted (§7.5, version 1.1).
+    Subtraction,
     /// Any other tag.
     Unknown([u8; 4]),
 }
@@ -57,6 +62,7 @@ impl ChunkKind {
             b"RECH" => ChunkKind::HalfRecords,
             b"META" => ChunkKind::Metadata,
             b"NAME" => ChunkKind::Names,
+            b"SUBT" => ChunkKind::Subtraction,
             _ => ChunkKind::Unknown(tag),
         }
     }
@@ -68,6 +74,7 @@ impl ChunkKind {
             ChunkKind::HalfRecords => TAG_RECH,
             ChunkKind::Metadata => TAG_META,
             ChunkKind::Names => TAG_NAME,
+            ChunkKind::Subtraction => TAG_SUBT,
             ChunkKind::Unknown(t) => t,
         }
     }
@@ -81,7 +88,9 @@ impl ChunkKind {
     /// Whether spec §3.2 defines the kind as required; `None` for unknown tags.
     pub fn defined_required(self) -> Option<bool> {
         match self {
-            ChunkKind::Records | ChunkKind::CompressedRecords | ChunkKind::HalfRecords => Some(true),
+            ChunkKind::Records | ChunkKind::CompressedRecords | ChunkKind::HalfRecords | ChunkKind::Subtraction => {
+                Some(true)
+            }
             ChunkKind::Metadata | ChunkKind::Names => Some(false),
             ChunkKind::Unknown(_) => None,
         }

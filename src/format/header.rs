@@ -4,8 +4,8 @@
 //! offset size field
 //!      0    8 magic            89 50 52 49 4D 0D 0A 1A ("\x89PRIM\r\n\x1a")
 //!      8    2 major            u16, 1
-//!     10    2 minor            u16, 0
-//!     12    4 flags            u32, 0 (no flag is defined in v1.0)
+//!     10    2 minor            u16, 0 or 1 (1 when the file needs 1.1, §9.1)
+//!     12    4 flags            u32, 0 (no flag is defined)
 //!     16    2 record_size      u16, bytes per primitive record, >= 45
 //!     18    2 chunk_count      u16, entries in the chunk table, 1..=64
 //!     20    4 reserved         u32, 0
@@ -22,8 +22,11 @@ use crate::error::{Error, Position, Result};
 pub const MAGIC: [u8; 8] = [0x89, b'P', b'R', b'I', b'M', b'\r', b'\n', 0x1a];
 /// §2.2: the major version this crate reads and writes.
 pub const VERSION_MAJOR: u16 = 1;
-/// §2.2: the highest minor version this crate reads, and the one it writes.
-pub const VERSION_MINOR: u16 = 0;
+/// §2.2: the highest minor version this crate reads. It writes the lowest
+/// minor that can express a model ([`minor_for`], §9.1).
+pub const VERSION_MINOR: u16 = 1;
+/// §7.5: the first minor version with the `SUBT` chunk.
+pub const MINOR_SUBTRACTION: u16 = 1;
 /// §2: size of the header in bytes.
 pub const HEADER_SIZE: usize = 40;
 /// §4.1: size of a v1.0 primitive record in bytes.
@@ -202,6 +205,16 @@ pub fn check_version(major: u16, minor: u16, position: Position) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// §9.1: the lowest minor version that can express `model`: 1 when a
+/// primitive is subtracted (the `SUBT` chunk, §7.5), else 0.
+pub fn minor_for(model: &crate::model::Model) -> u16 {
+    if model.has_negatives() {
+        MINOR_SUBTRACTION
+    } else {
+        0
+    }
 }
 
 /// A §8.2 error: a structure at `start` needs `need` bytes but the file has `have`.

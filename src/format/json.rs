@@ -16,9 +16,11 @@
 //!
 //! Numbers are written as the shortest decimal that reads back as the same
 //! f32 and are read with correct rounding, so binary → JSON → binary is
-//! byte-identical. `metadata` and `name` are omitted when empty.
+//! byte-identical. `metadata` and `name` are omitted when empty;
+//! `"subtract": true` marks a negative primitive (§7.5) and is omitted for
+//! positive ones, and the version is the lowest that expresses the model.
 
-use super::header::check_version;
+use super::header::{check_version, minor_for, MINOR_SUBTRACTION};
 use super::{read_bounded, ReadOptions};
 use crate::error::{Error, Position, Report, Result};
 use crate::limits::Limits;
@@ -54,6 +56,9 @@ struct Prim {
     rotation: [f32; 3],
     #[serde(default)]
     name: Option<String>,
+    // spec §11, §7.5: absent or false = positive.
+    #[serde(default)]
+    subtract: bool,
 }
 
 /// A JSON object as a map, refusing repeated keys (§11: keys are unique).
@@ -99,12 +104,7 @@ pub fn to_string(model: &Model) -> String {
     let mut o = String::new();
     o.push_str("{\n");
     let _ = writeln!(o, "  \"format\": \"{FORMAT_NAME}\",");
-    let _ = writeln!(
-        o,
-        "  \"version\": \"{}.{}\",",
-        super::VERSION_MAJOR,
-        super::VERSION_MINOR
-    );
+    let _ = writeln!(o, "  \"version\": \"{}.{}\",", super::VERSION_MAJOR, minor_for(model));
     let _ = writeln!(o, "  \"records\": \"{}\",", model.storage().name());
     if !model.metadata().is_empty() {
         o.push_str("  \"metadata\": {\n");
@@ -129,6 +129,9 @@ pub fn to_string(model: &Model) -> String {
         num(&mut o, &p.rotation());
         if let Some(name) = model.name(i) {
             let _ = write!(o, ", \"name\": {}", string(name));
+        }
+        if model.is_negative(i) {
+            o.push_str(", \"subtract\": true");
         }
         o.push('}');
     }
@@ -205,8 +208,17 @@ pub fn from_slice(bytes: &[u8], opts: &ReadOptions) -> Result<Model> {
     }
     let mut primitives = Vec::new();
     let mut names = Vec::new();
+    let mut negative = Vec::new();
     for (i, p) in doc.primitives.iter().enumerate() {
         let at = Position::record(i as u64, None);
+        if p.subtract && minor < MINOR_SUBTRACTION {
+            report.push(
+                at.clone(),
+                "§8.20",
+                format!("\"subtract\" needs version 1.{MINOR_SUBTRACTION}, the document says {major}.{minor}"),
+            );
+        }
+        negative.push(p.subtract);
         let name = p.name.clone().filter(|n| !n.is_empty());
         if let Some(msg) = name.as_deref().and_then(name_problem) {
             report.push(at.clone(), "§8.17", msg);
@@ -234,5 +246,5 @@ pub fn from_slice(bytes: &[u8], opts: &ReadOptions) -> Result<Model> {
     if !report.is_empty() {
         return Err(report.into());
     }
-    Model::from_parts(primitives, names, doc.metadata, storage)
+    Model::from_parts(primitives, names, doc.metadata, storage)?.with_negatives(negative)
 }

@@ -1,7 +1,7 @@
 //! The `.prim` codec: bytes ↔ [`Model`], exactly as `spec/prim-format.md`
 //! defines them. One file per spec section: [`header`] (§2), [`chunk`] (§3),
 //! [`record`] (§4), [`compressed`] (§7.1), [`metadata`] (§7.2), [`names`]
-//! (§7.3), [`half`] (§7.4), [`json`] (§11).
+//! (§7.3), [`half`] (§7.4), [`subtract`] (§7.5), [`json`] (§11).
 //!
 //! Reading: [`from_bytes`] and [`from_reader`] share one code path
 //! (`from_reader` reads the input, bounded by [`Limits::max_alloc`], and
@@ -38,6 +38,7 @@ pub mod json;
 pub mod metadata;
 pub mod names;
 pub mod record;
+pub mod subtract;
 
 use crate::error::{Error, ErrorKind, Finding, Position, Report, Result};
 use crate::limits::Limits;
@@ -47,12 +48,12 @@ use header::{Header, RECORD_SIZE};
 use record::RECORD_LEN;
 use std::io::{Read, Write};
 
-pub use header::{MAGIC, VERSION_MAJOR, VERSION_MINOR};
+pub use header::{minor_for, MAGIC, MINOR_SUBTRACTION, VERSION_MAJOR, VERSION_MINOR};
 
 /// Every rule of spec §8, in order (used to name the section of a finding).
-pub const RULES: [&str; 18] = [
+pub const RULES: [&str; 20] = [
     "§8.1", "§8.2", "§8.3", "§8.4", "§8.5", "§8.6", "§8.7", "§8.8", "§8.9", "§8.10", "§8.11", "§8.12", "§8.13",
-    "§8.14", "§8.15", "§8.16", "§8.17", "§8.18",
+    "§8.14", "§8.15", "§8.16", "§8.17", "§8.18", "§8.19", "§8.20",
 ];
 
 /// How to read a `.prim` file.
@@ -128,7 +129,7 @@ impl Default for WriteOptions {
 /// Decodes a `.prim` file held in memory. Fatal problems (header, chunk
 /// table: §8.1–§8.7, §8.9) give a [`ErrorKind::Format`], [`ErrorKind::Limits`]
 /// or [`ErrorKind::Unsupported`] error at the offending byte; problems inside
-/// chunks (§8.8, §8.10–§8.18) are all collected into one
+/// chunks (§8.8, §8.10–§8.20) are all collected into one
 /// [`ErrorKind::Validation`] report.
 pub fn from_bytes(bytes: &[u8], opts: &ReadOptions) -> Result<Model> {
     let (model, report) = decode(bytes, opts)?;
@@ -230,6 +231,7 @@ fn decode(bytes: &[u8], opts: &ReadOptions) -> Result<(Option<Model>, Report)> {
     let mut storage = RecordStorage::Plain;
     let mut metadata = Default::default();
     let mut names = None;
+    let mut negative = None;
     for e in &entries {
         let data = chunk_data(bytes, e);
         match e.kind() {
@@ -243,6 +245,7 @@ fn decode(bytes: &[u8], opts: &ReadOptions) -> Result<(Option<Model>, Report)> {
             }
             ChunkKind::Metadata => metadata = metadata::decode(data, e.offset, &mut report),
             ChunkKind::Names => names = names::decode(data, e.offset, header.primitive_count, &mut report),
+            ChunkKind::Subtraction => negative = subtract::decode(data, e, &header, &mut report),
             // §3.2: unknown optional chunks are skipped.
             ChunkKind::Unknown(_) => {}
         }
@@ -251,7 +254,10 @@ fn decode(bytes: &[u8], opts: &ReadOptions) -> Result<(Option<Model>, Report)> {
         return Ok((None, report));
     }
     let names = names.unwrap_or_else(|| vec![None; primitives.len()]);
-    let model = Model::from_parts(primitives, names, metadata, storage)?;
+    let mut model = Model::from_parts(primitives, names, metadata, storage)?;
+    if let Some(negative) = negative {
+        model = model.with_negatives(negative)?;
+    }
     Ok((Some(model), report))
 }
 
@@ -366,6 +372,10 @@ pub fn to_vec(model: &Model, opts: &WriteOptions) -> Result<Vec<u8>> {
     if model.has_names() {
         chunks.push((ChunkKind::Names, names::encode(model.names())));
     }
+    // spec §7.5, §9.3: only a model with a negative carries SUBT (and is 1.1).
+    if model.has_negatives() {
+        chunks.push((ChunkKind::Subtraction, subtract::encode(model.negatives())));
+    }
     let mut table = Vec::new();
     let mut offset = chunk::data_start(chunks.len());
     for (kind, data) in &chunks {
@@ -374,7 +384,7 @@ pub fn to_vec(model: &Model, opts: &WriteOptions) -> Result<Vec<u8>> {
     }
     let header = Header {
         major: VERSION_MAJOR,
-        minor: VERSION_MINOR,
+        minor: minor_for(model),
         flags: 0,
         record_size: RECORD_SIZE,
         chunk_count: chunks.len() as u16,

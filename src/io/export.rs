@@ -6,8 +6,8 @@ use super::obj::ObjWriter;
 use super::stl::StlWriter;
 use super::{atomic_write, FileFormat};
 use crate::error::{Error, Position, Result};
-use crate::model::{PrimType, Primitive};
-use crate::tess::{MeshSink, TessOptions, Tessellator};
+use crate::model::{Model, PrimType, Primitive, Solid};
+use crate::tess::{solid_mesh, MeshSink, TessOptions, Tessellator};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -101,6 +101,19 @@ struct Counting<'a, S: MeshSink + ?Sized> {
     open: Option<PrimitiveSummary>,
 }
 
+impl<'a, S: MeshSink + ?Sized> Counting<'a, S> {
+    fn new(inner: &'a mut S) -> Self {
+        Counting {
+            inner,
+            first: 0,
+            seq: Vec::new(),
+            map: HashMap::new(),
+            done: Vec::new(),
+            open: None,
+        }
+    }
+}
+
 impl<S: MeshSink + ?Sized> MeshSink for Counting<'_, S> {
     fn begin_primitive(&mut self, name: &str, kind: PrimType) -> Result<()> {
         self.seq.clear();
@@ -163,14 +176,7 @@ fn run<S: MeshSink + ?Sized>(
     options: &ExportOptions,
     sink: &mut S,
 ) -> Result<Vec<PrimitiveSummary>> {
-    let mut counting = Counting {
-        inner: sink,
-        first: 0,
-        seq: Vec::new(),
-        map: HashMap::new(),
-        done: Vec::new(),
-        open: None,
-    };
+    let mut counting = Counting::new(sink);
     Tessellator::new().tessellate_all(primitives, &options.tess, &mut counting)?;
     let mut done = counting.done;
     for (d, p) in done.iter_mut().zip(primitives) {
@@ -216,6 +222,85 @@ pub fn export_primitives_as(
     options: &ExportOptions,
 ) -> Result<ExportSummary> {
     options.tess.validate()?;
+    write_as(path, format, options, primitives.len(), &mut |sink| {
+        run(primitives, options, sink)
+    })
+}
+
+/// Writes the boundary of `solid` (spec §7.5: the positives united, the
+/// negatives subtracted, [`crate::tess::solid_mesh`]) to `path` as one
+/// watertight, outward mesh named `solid`, in the format its extension names.
+/// [`ExportOptions::merge`] does not apply: there is one object either way.
+/// The summary has one [`PrimitiveSummary`] (kind `solid`) whose `volume` is
+/// its mesh's, since a difference has no closed form.
+///
+/// ```
+/// use prim::io::{export_solid, ExportOptions};
+/// use prim::model::{Model, PrimType, Primitive};
+/// # fn main() -> Result<(), prim::Error> {
+/// let cube = |s: f32, z: f32| Primitive::new(PrimType::Cuboid, [s; 3], [0.1, 0.1], [0.0, 0.0, z], [0.0; 3]);
+/// let mut pocket = Model::new(vec![cube(1.0, 0.0)?]);
+/// pocket.push_negative(cube(0.5, 1.0)?);
+/// let dir = tempfile::tempdir()?;
+/// let summary = export_solid(&dir.path().join("pocket.stl"), pocket.solid(), &ExportOptions::DEFAULT)?;
+/// assert_eq!(summary.per_primitive.len(), 1);
+/// assert!((summary.per_primitive[0].mesh_volume - (8.0 - 0.25)).abs() < 1e-5);
+/// # Ok(())
+/// # }
+/// ```
+pub fn export_solid(path: &Path, solid: Solid<'_>, options: &ExportOptions) -> Result<ExportSummary> {
+    let format = FileFormat::from_path(path).ok_or_else(|| {
+        Error::unsupported(
+            Position::default().with_path(path),
+            "output extension: expected .obj, .stl, .gltf or .glb",
+        )
+    })?;
+    let mesh = solid_mesh(solid, &options.tess)?;
+    let mut summary = write_as(path, format, options, solid.primitives().len(), &mut |sink| {
+        let mut counting = Counting::new(sink);
+        counting.begin_primitive(SOLID_NAME, PrimType::Superquadric)?;
+        let mut ids = Vec::new();
+        for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
+            ids.push(counting.add_vertex(*p, *n)?);
+        }
+        for t in &mesh.triangles {
+            counting.add_triangle(t.map(|v| ids[v as usize]))?;
+        }
+        counting.end_primitive()?;
+        Ok(counting.done)
+    })?;
+    // No closed form for a difference: the one entry's `volume` is its mesh's.
+    for d in &mut summary.per_primitive {
+        d.kind = SOLID_NAME;
+        d.volume = d.mesh_volume;
+    }
+    Ok(summary)
+}
+
+/// Writes a model as a mesh file: [`export_solid`] when `solid` is set or the
+/// model has a negative primitive (one node per primitive would draw the
+/// negatives as solids, spec §7.5), else [`export_primitives`].
+pub fn export_model(path: &Path, model: &Model, options: &ExportOptions, solid: bool) -> Result<ExportSummary> {
+    if solid || model.has_negatives() {
+        export_solid(path, model.solid(), options)
+    } else {
+        export_primitives(path, model.primitives(), options)
+    }
+}
+
+/// The object / node name of [`export_solid`]'s one mesh.
+pub const SOLID_NAME: &str = "solid";
+
+/// Opens the writer `format` names at `path`, lets `emit` fill it, and
+/// finishes the file(s) through [`atomic_write`]; `primitives` is the count
+/// the summary reports.
+fn write_as(
+    path: &Path,
+    format: FileFormat,
+    options: &ExportOptions,
+    primitives: usize,
+    emit: &mut dyn FnMut(&mut dyn MeshSink) -> Result<Vec<PrimitiveSummary>>,
+) -> Result<ExportSummary> {
     let mut counts = Vec::new();
     let mut files = vec![path.to_path_buf()];
     match format {
@@ -225,7 +310,7 @@ pub fn export_primitives_as(
             } else {
                 ObjWriter::new(w)
             };
-            counts = run(primitives, options, &mut sink)?;
+            counts = emit(&mut sink)?;
             sink.finish().map(|_| ())
         })?,
         FileFormat::Stl => atomic_write(path, |w| {
@@ -234,7 +319,7 @@ pub fn export_primitives_as(
             } else {
                 StlWriter::binary(w)
             };
-            counts = run(primitives, options, &mut sink)?;
+            counts = emit(&mut sink)?;
             sink.finish().map(|_| ())
         })?,
         FileFormat::Glb | FileFormat::Gltf => {
@@ -243,7 +328,7 @@ pub fn export_primitives_as(
             } else {
                 GltfWriter::new()
             };
-            counts = run(primitives, options, &mut sink)?;
+            counts = emit(&mut sink)?;
             if format == FileFormat::Glb {
                 atomic_write(path, |w| sink.finish_glb(w))?;
             } else {
@@ -270,7 +355,7 @@ pub fn export_primitives_as(
         }
     }
     Ok(ExportSummary {
-        primitives: primitives.len(),
+        primitives,
         vertices: counts.iter().map(|c| c.vertices).sum(),
         triangles: counts.iter().map(|c| c.triangles).sum(),
         files,

@@ -23,7 +23,10 @@ pub use prim::{read_model, read_model_with, write_model};
 pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
 
 pub use crate::format::{ReadOptions, Storage, WriteOptions};
-pub use export::{export_primitives, export_primitives_as, ExportOptions, ExportSummary, PrimitiveSummary};
+pub use export::{
+    export_model, export_primitives, export_primitives_as, export_solid, ExportOptions, ExportSummary,
+    PrimitiveSummary, SOLID_NAME,
+};
 
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 
 use super::shape::{EvalPart, EvalShape, Inside};
 use crate::error::Result;
-use crate::model::{Primitive, TriMesh};
+use crate::model::{Primitive, Solid, TriMesh};
 use crate::sdf::WindingNumber;
 use crate::tess::{tessellate, TessOptions};
 use std::borrow::Cow;
@@ -30,6 +30,10 @@ impl Inside for WindingInside {
 pub const MESH_OCCUPANCY: &str = "|generalized winding number| >= 0.5 (mesh)";
 /// The description of the primitive inside test in a report's conventions.
 pub const PRIMITIVE_OCCUPANCY: &str = "exact gauge test g < 1, union of the primitives (.prim)";
+
+/// The description of the inside test of primitives with negatives (spec §7.5).
+pub const PRIMITIVE_DIFFERENCE_OCCUPANCY: &str =
+    "exact gauge test: g < 1 for some positive primitive and not g < 1 for any negative one (.prim, spec §7.5)";
 
 /// Chordal tolerance of [`tess_options_for`], as a share of the primitives' extent.
 pub const PRIMITIVE_TOLERANCE: f64 = 1e-4;
@@ -87,23 +91,43 @@ impl<'a> EvalShape<'a> {
     /// # }
     /// ```
     pub fn from_primitives(primitives: &[Primitive], tess: &TessOptions) -> Result<EvalShape<'static>> {
-        if primitives.is_empty() {
+        EvalShape::from_solid(Solid::union(primitives), tess)
+    }
+
+    /// The solid of primitives with roles (spec §7.5): one part per primitive,
+    /// negative primitives as negative parts, so the inside test is
+    /// [`Solid::contains`] and the sampled surface the boundary of the
+    /// difference. Fails with [`ErrorKind::Parameter`](crate::ErrorKind::Parameter)
+    /// when there is no primitive.
+    pub fn from_solid(solid: Solid<'_>, tess: &TessOptions) -> Result<EvalShape<'static>> {
+        if solid.primitives().is_empty() {
             return Err(crate::Error::parameter(
                 "primitives",
                 "there is no primitive to evaluate",
             ));
         }
-        let parts = primitives
+        let parts = solid
+            .primitives()
             .iter()
-            .map(|p| Ok(EvalPart::new(tessellate(p, tess)?, *p)))
+            .enumerate()
+            .map(|(i, p)| {
+                let mesh = tessellate(p, tess)?;
+                Ok(if solid.is_negative(i) {
+                    EvalPart::negative(mesh, *p)
+                } else {
+                    EvalPart::new(mesh, *p)
+                })
+            })
             .collect::<Result<Vec<_>>>()?;
         let surface = match tess.tolerance {
             Some(t) => format!("chordal tolerance {t:.3e} model units"),
             None => format!("{} segments", tess.segments),
         };
-        EvalShape::new(
-            parts,
-            format!("{PRIMITIVE_OCCUPANCY}; surface tessellated with {surface}"),
-        )
+        let occupancy = if solid.has_negatives() {
+            PRIMITIVE_DIFFERENCE_OCCUPANCY
+        } else {
+            PRIMITIVE_OCCUPANCY
+        };
+        EvalShape::new(parts, format!("{occupancy}; surface tessellated with {surface}"))
     }
 }

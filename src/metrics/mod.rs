@@ -65,7 +65,10 @@ mod sample;
 mod shape;
 mod surface;
 
-pub use adapt::{tess_options_for, WindingInside, MESH_OCCUPANCY, PRIMITIVE_OCCUPANCY, PRIMITIVE_TOLERANCE};
+pub use adapt::{
+    tess_options_for, WindingInside, MESH_OCCUPANCY, PRIMITIVE_DIFFERENCE_OCCUPANCY, PRIMITIVE_OCCUPANCY,
+    PRIMITIVE_TOLERANCE,
+};
 pub use nn::NearestTree;
 pub use options::EvalOptions;
 pub use report::{Conventions, EvalReport, SampleCounts};

@@ -94,7 +94,10 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// With `outer_only`, a sample of part i that lies inside another part j ≠ i is
 /// dropped and further draws are made until `n` samples survive (or
 /// 64·`n` draws were made): the samples are then uniform on the outer surface of
-/// the union. Degenerate (zero-area) triangles are never drawn.
+/// the union. With negative parts (spec §7.5) the samples are uniform on the
+/// boundary of the difference: a positive part's sample is also dropped inside
+/// a negative part, and a negative part's sample is kept only inside some
+/// positive part and outside the other negative parts, with its normal flipped. Degenerate (zero-area) triangles are never drawn.
 pub fn sample_surface(
     shape: &EvalShape,
     frame: &Frame,
@@ -117,10 +120,13 @@ pub fn sample_surface(
             }
             total += 0.5 * len;
             cumulative.push(total);
+            // A negative part's surface bounds the solid from outside its own
+            // solid, so the shape's outward normal is its inward one (spec §7.5).
+            let sign = if p.is_negative() { -1.0 } else { 1.0 };
             faces.push(Face {
                 part,
                 corners,
-                normal: c.map(|x| x / len),
+                normal: c.map(|x| sign * x / len),
             });
         }
     }
@@ -140,7 +146,7 @@ pub fn sample_surface(
             let [a, b, c] = f.corners;
             let (wa, wb, wc) = (1.0 - r1, r1 * (1.0 - r2), r1 * r2);
             let p = [0, 1, 2].map(|k| wa * a[k] + wb * b[k] + wc * c[k]);
-            if outer_only && !single_part && shape.contains_except(p, f.part) {
+            if outer_only && !single_part && shape.hides(p, f.part) {
                 continue;
             }
             out.push((d, frame.to_frame(p), f.normal));

@@ -26,10 +26,12 @@ impl Inside for Primitive {
 }
 
 /// One part of an [`EvalShape`]: a triangle surface to sample and an inside test
-/// for its solid. Both are in the same (model) coordinates.
+/// for its solid. Both are in the same (model) coordinates. A *negative* part
+/// (spec §7.5) is subtracted from the shape instead of added to it.
 pub struct EvalPart<'a> {
     surface: Cow<'a, TriMesh>,
     inside: Box<dyn Inside + 'a>,
+    negative: bool,
 }
 
 impl<'a> EvalPart<'a> {
@@ -38,7 +40,21 @@ impl<'a> EvalPart<'a> {
         EvalPart {
             surface: surface.into(),
             inside: Box::new(inside),
+            negative: false,
         }
+    }
+    /// A negative part: its solid is carved out of the positive parts' union.
+    /// Its surface is wound outward from its own solid, as a positive part's;
+    /// the sampler flips its normals, which face into the shape's solid.
+    pub fn negative(surface: impl Into<Cow<'a, TriMesh>>, inside: impl Inside + 'a) -> EvalPart<'a> {
+        EvalPart {
+            negative: true,
+            ..EvalPart::new(surface, inside)
+        }
+    }
+    /// Whether the part is subtracted.
+    pub fn is_negative(&self) -> bool {
+        self.negative
     }
     /// The part's surface.
     pub fn surface(&self) -> &TriMesh {
@@ -71,8 +87,9 @@ impl std::fmt::Debug for EvalPart<'_> {
     }
 }
 
-/// A shape to evaluate: one or more parts whose solid is the union of the parts'
-/// inside tests, plus a one-line description of that inside test for the report's
+/// A shape to evaluate: one or more parts whose solid is the union of the
+/// positive parts' inside tests minus the union of the negative parts' (spec
+/// §7.5), plus a one-line description of that inside test for the report's
 /// conventions (for example `"exact gauge test g < 1, union of primitives"`).
 ///
 /// A mesh is one part whose inside test is |winding number| ≥ 0.5; a `.prim` is
@@ -103,16 +120,32 @@ impl<'a> EvalShape<'a> {
     pub fn occupancy(&self) -> &str {
         &self.occupancy
     }
-    /// True when `p` (model coordinates) is inside some part.
+    /// True when `p` (model coordinates) is inside some positive part and
+    /// inside no negative part.
     pub fn contains(&self, p: [f64; 3]) -> bool {
-        self.parts.iter().any(|part| part.contains(p))
+        let inside = |negative: bool| self.parts.iter().any(|q| q.negative == negative && q.contains(p));
+        inside(false) && !inside(true)
     }
-    /// True when `p` is inside some part other than `skip`.
-    pub(crate) fn contains_except(&self, p: [f64; 3], skip: usize) -> bool {
-        self.parts
-            .iter()
-            .enumerate()
-            .any(|(j, part)| j != skip && part.contains(p))
+    /// True when `p`, a point on the surface of part `on`, is not on the
+    /// boundary of the shape's solid: for a positive part, when another
+    /// positive part or a negative part holds it; for a negative part, when no
+    /// positive part holds it or another negative part does.
+    pub(crate) fn hides(&self, p: [f64; 3], on: usize) -> bool {
+        let others = |negative: bool| {
+            self.parts
+                .iter()
+                .enumerate()
+                .any(|(j, part)| j != on && part.negative == negative && part.contains(p))
+        };
+        if self.parts[on].negative {
+            !others(false) || others(true)
+        } else {
+            others(false) || others(true)
+        }
+    }
+    /// True when some part is negative.
+    pub fn has_negatives(&self) -> bool {
+        self.parts.iter().any(|p| p.negative)
     }
     /// Bounding box (min, max) of every part's surface vertices.
     pub fn bounds(&self) -> Option<([f64; 3], [f64; 3])> {

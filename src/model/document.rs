@@ -178,6 +178,8 @@ pub struct Model {
     primitives: Vec<Primitive>,
     // Same length as `primitives`; `None` = no name (stored as an empty name, §7.3).
     names: Vec<Option<String>>,
+    // Same length as `primitives`; `true` = subtracted (spec §7.5).
+    negative: Vec<bool>,
     metadata: BTreeMap<String, String>,
     storage: RecordStorage,
 }
@@ -187,9 +189,11 @@ impl Model {
     /// plain ([`RecordStorage::Plain`]).
     pub fn new(primitives: Vec<Primitive>) -> Model {
         let names = vec![None; primitives.len()];
+        let negative = vec![false; primitives.len()];
         Model {
             primitives,
             names,
+            negative,
             metadata: BTreeMap::new(),
             storage: RecordStorage::Plain,
         }
@@ -206,10 +210,50 @@ impl Model {
     pub fn is_empty(&self) -> bool {
         self.primitives.is_empty()
     }
-    /// Appends a primitive without a name.
+    /// Appends a positive primitive without a name.
     pub fn push(&mut self, primitive: Primitive) {
         self.primitives.push(primitive);
         self.names.push(None);
+        self.negative.push(false);
+    }
+    /// Appends a negative (subtracted) primitive without a name (spec §7.5).
+    pub fn push_negative(&mut self, primitive: Primitive) {
+        self.push(primitive);
+        if let Some(last) = self.negative.last_mut() {
+            *last = true;
+        }
+    }
+    /// Whether primitive `index` is subtracted from the solid (spec §7.5);
+    /// `false` out of range.
+    pub fn is_negative(&self, index: usize) -> bool {
+        self.negative.get(index).copied().unwrap_or(false)
+    }
+    /// Marks primitive `index` as subtracted (`true`) or added (spec §7.5).
+    /// Fails with [`crate::ErrorKind::Parameter`] when `index` is out of range.
+    pub fn set_negative(&mut self, index: usize, negative: bool) -> Result<()> {
+        *per_primitive(&mut self.negative, index)? = negative;
+        Ok(())
+    }
+    /// True when at least one primitive is subtracted (then a writer emits
+    /// the `SUBT` chunk and version 1.1, spec §7.5, §9.1).
+    pub fn has_negatives(&self) -> bool {
+        self.negative.iter().any(|&n| n)
+    }
+    /// Whether each primitive is subtracted, in primitive order.
+    pub fn negatives(&self) -> impl ExactSizeIterator<Item = bool> + '_ {
+        self.negative.iter().copied()
+    }
+    /// The roles as a slice, `None` when no primitive is subtracted.
+    pub(crate) fn negative_slice(&self) -> Option<&[bool]> {
+        self.has_negatives().then_some(self.negative.as_slice())
+    }
+    /// Sets every primitive's role at once (the readers' `SUBT` chunk).
+    pub(crate) fn with_negatives(mut self, negative: Vec<bool>) -> Result<Model> {
+        if negative.len() != self.primitives.len() {
+            return Err(Error::internal("roles and primitives differ in length"));
+        }
+        self.negative = negative;
+        Ok(self)
     }
     /// The name of primitive `index`, if it has one (spec §7.3).
     pub fn name(&self, index: usize) -> Option<&str> {
@@ -223,12 +267,7 @@ impl Model {
         if let Some(why) = name_problem(&name) {
             return Err(Error::parameter("name", why));
         }
-        let n = self.primitives.len();
-        let slot = self
-            .names
-            .get_mut(index)
-            .ok_or_else(|| Error::parameter("index", format!("primitive {index} does not exist (model has {n})")))?;
-        *slot = (!name.is_empty()).then_some(name);
+        *per_primitive(&mut self.names, index)? = (!name.is_empty()).then_some(name);
         Ok(())
     }
     /// True when at least one primitive has a name (then a writer emits the
@@ -306,9 +345,11 @@ impl Model {
         if names.len() != primitives.len() {
             return Err(Error::internal("names and primitives differ in length"));
         }
+        let negative = vec![false; primitives.len()];
         Ok(Model {
             primitives,
             names,
+            negative,
             metadata,
             storage,
         })
@@ -338,6 +379,14 @@ impl Primitive {
         }
         (lo, hi)
     }
+}
+
+/// The entry of primitive `index` in a per-primitive vector, or a
+/// [`crate::ErrorKind::Parameter`] error naming the model's size.
+fn per_primitive<T>(v: &mut [T], index: usize) -> Result<&mut T> {
+    let n = v.len();
+    v.get_mut(index)
+        .ok_or_else(|| Error::parameter("index", format!("primitive {index} does not exist (model has {n})")))
 }
 
 /// The type names in code order, handy for per-type reports.

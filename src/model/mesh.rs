@@ -91,6 +91,17 @@ impl TriMesh {
             .extend(other.triangles.iter().map(|t| t.map(|v| v + base)));
         Ok(())
     }
+    /// Twice the area times the unit normal of triangle `i`: (b − a) × (c − a),
+    /// in f64 over the f32 corners (zero for a degenerate triangle).
+    pub fn area_normal(&self, i: usize) -> [f64; 3] {
+        let [a, b, c] = self.corners(i);
+        let (u, v) = ([0, 1, 2].map(|k| b[k] - a[k]), [0, 1, 2].map(|k| c[k] - a[k]));
+        [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ]
+    }
     /// Signed volume by the divergence theorem (positive for an outward-oriented closed mesh).
     pub fn signed_volume(&self) -> f64 {
         (0..self.triangles.len())

@@ -11,6 +11,7 @@ mod mesh;
 mod pose;
 mod primitive;
 mod shape;
+mod solid;
 
 pub use analytic::{beta, meridian_integral, superellipse_area};
 pub(crate) use analytic::{sign, GaugeLevel, ProfileLevel};
@@ -22,3 +23,4 @@ pub use primitive::{
     RESERVED_SUPERTOROID,
 };
 pub use shape::{superellipse, Combine, Gauge};
+pub use solid::Solid;

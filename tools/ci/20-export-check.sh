@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Export check: every .prim in corpus/valid/ plus generated fixtures (several posed primitives
 # of every type, written by `tests/export.rs::export_check_fixtures`) is exported with
-# `prim export` to GLB, glTF (+.bin), merged GLB, OBJ, binary and ASCII STL. Then
+# `prim export` to GLB, glTF (+.bin), merged GLB, OBJ, binary and ASCII STL, and with `--solid`
+# (one boundary mesh of the solid, spec §7.5) to GLB; files with negative primitives
+# (corpus/valid/subtract-*.prim and `tests/subtract.rs::subtract_export_fixtures`, 30 primitives
+# of which 10 negative) are exported as solids by default. Then
 #  - the Khronos glTF validator (npm gltf-validator) must report 0 errors and 0 warnings on
 #    every .glb / .gltf (tools/export-check/validate-gltf.js);
 #  - trimesh must load every OBJ, STL and GLB and find each primitive watertight after
@@ -17,6 +20,8 @@ mkdir -p "$OUT/fixtures" "$OUT/out"
 
 (cd "$ROOT" && PRIM_EXPORT_CHECK_DIR="$OUT/fixtures" cargo test --release --quiet --test export \
   -- --ignored --exact export_check_fixtures >/dev/null)
+(cd "$ROOT" && PRIM_EXPORT_CHECK_DIR="$OUT/fixtures" cargo test --release --quiet --test subtract \
+  -- --ignored --exact subtract_export_fixtures >/dev/null)
 
 inputs=("$OUT"/fixtures/*.prim "$ROOT"/corpus/valid/*.prim)
 [ "${#inputs[@]}" -ge 15 ] || { echo "too few inputs: ${#inputs[@]}"; exit 1; }
@@ -35,10 +40,11 @@ for in in "${inputs[@]}"; do
   export_one "$base.obj"
   export_one "$base.stl"
   export_one "$base-ascii.stl" --ascii
-  gltf_files+=("$base.glb" "$base.gltf" "$base-merged.glb")
+  export_one "$base-solid.glb" --solid
+  gltf_files+=("$base.glb" "$base.gltf" "$base-merged.glb" "$base-solid.glb")
   # trimesh cannot load a file without triangles: check only non-empty models.
   if ! grep -q '"triangles": 0,' "$base.glb.json"; then
-    for f in "$base.glb" "$base-merged.glb" "$base.obj" "$base.stl" "$base-ascii.stl"; do
+    for f in "$base.glb" "$base-merged.glb" "$base.obj" "$base.stl" "$base-ascii.stl" "$base-solid.glb"; do
       mesh_pairs+=("$f" "$f.json")
     done
   fi

@@ -93,6 +93,57 @@ pub fn all_types() -> Model {
     m
 }
 
+/// A hemispherical bowl in three primitives (spec §7.5): a ball minus a
+/// smaller ball minus a box that cuts away the upper half.
+pub fn bowl() -> Model {
+    let mut m = Model::new(vec![p(
+        PrimType::Superellipsoid,
+        [1.0, 1.0, 1.0],
+        [1.0, 1.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    )]);
+    m.push_negative(p(
+        PrimType::Superellipsoid,
+        [0.875, 0.875, 0.875],
+        [1.0, 1.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ));
+    m.push_negative(p(
+        PrimType::Cuboid,
+        [1.25, 1.25, 0.625],
+        [0.1, 0.1],
+        [0.0, 0.0, 0.625],
+        [0.0, 0.0, 0.0],
+    ));
+    for (i, n) in ["shell", "cavity", "cut"].into_iter().enumerate() {
+        m.set_name(i, n).unwrap();
+    }
+    m
+}
+
+/// A tube (spec §7.5): a cylinder minus a longer, thinner one, the negative
+/// first to show that record order does not matter.
+pub fn tube() -> Model {
+    let mut m = Model::default();
+    m.push_negative(p(
+        PrimType::SuperellipticCylinder,
+        [0.375, 0.375, 1.5],
+        [0.1, 1.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ));
+    m.push(p(
+        PrimType::SuperellipticCylinder,
+        [0.5, 0.5, 1.0],
+        [0.1, 1.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ));
+    m
+}
+
 fn with_metadata(mut m: Model) -> Model {
     m.set_metadata("units", "m").unwrap();
     m.set_metadata("source.file", "chair.obj").unwrap();
@@ -135,6 +186,9 @@ pub fn halved(m: Model) -> Model {
     );
     for (i, n) in m.names().enumerate() {
         out.set_name(i, n.unwrap_or("")).unwrap();
+    }
+    for (i, neg) in m.negatives().enumerate() {
+        out.set_negative(i, neg).unwrap();
     }
     for (k, v) in m.metadata() {
         out.set_metadata(k.as_str(), v.as_str()).unwrap();
@@ -181,6 +235,18 @@ pub fn valid() -> Vec<Valid> {
         Valid {
             stem: "metadata-f16",
             model: halved(with_metadata(two_primitives())),
+        },
+        Valid {
+            stem: "subtract-bowl",
+            model: bowl(),
+        },
+        Valid {
+            stem: "subtract-tube-compressed",
+            model: compressed(tube()),
+        },
+        Valid {
+            stem: "subtract-bowl-metadata-f16",
+            model: halved(with_metadata(bowl())),
         },
     ]
 }
@@ -394,7 +460,7 @@ pub fn invalid() -> Vec<Invalid> {
         8,
     );
     let mut h = Head::v1(2);
-    h.minor = 1;
+    h.minor = 2;
     push(
         "s8_4-minor-newer.prim",
         build(h, &[recs(two_records())]),
@@ -711,6 +777,55 @@ pub fn invalid() -> Vec<Invalid> {
         "§8.18",
         meta_at + 4 + 2 + 12,
     );
+    // spec §7.5: the SUBT chunk after the records of a 1.1 file.
+    let v11 = Head {
+        minor: 1,
+        ..Head::v1(2)
+    };
+    let subt = |data: Vec<u8>| Chunk {
+        tag: *b"SUBT",
+        flags: 1,
+        data,
+    };
+    let subt_at = REC0 + 28 + 90;
+    push(
+        "s8_19-subt-short.prim",
+        build(v11, &[recs(two_records()), subt(vec![0])]),
+        "validation",
+        "§8.19",
+        40 + 28 + 16,
+    );
+    push(
+        "s8_19-subt-role-2.prim",
+        build(v11, &[recs(two_records()), subt(vec![0, 2])]),
+        "validation",
+        "§8.19",
+        subt_at + 1,
+    );
+    push(
+        "s8_20-subt-in-1-0.prim",
+        build(Head::v1(2), &[recs(two_records()), subt(vec![0, 1])]),
+        "validation",
+        "§8.20",
+        10,
+    );
+    push(
+        "s8_9-subt-optional.prim",
+        build(
+            v11,
+            &[
+                recs(two_records()),
+                Chunk {
+                    tag: *b"SUBT",
+                    flags: 0,
+                    data: vec![0, 1],
+                },
+            ],
+        ),
+        "format",
+        "§8.9",
+        40 + 28 + 4,
+    );
     v
 }
 
@@ -781,6 +896,17 @@ pub fn invalid_json() -> Vec<InvalidJson> {
             "§8.4",
             None,
             None,
+        ),
+        j(
+            "s8_20-subtract-in-1-0.prim.json",
+            edit(
+                "\"rotation\": [0.0, 0.0, 0.0]}",
+                "\"rotation\": [0.0, 0.0, 0.0], \"subtract\": true}",
+            ),
+            "validation",
+            "§8.20",
+            None,
+            Some(0),
         ),
         j(
             "s8_11-negative-size.prim.json",

@@ -1,0 +1,276 @@
+//! The boundary of a solid as one mesh (spec §7.5): every primitive is
+//! tessellated, then the positives are united and the negatives subtracted
+//! with mesh booleans.
+//!
+//! The booleans are those of the `boolmesh` crate, a pure-Rust
+//! implementation of the Manifold library's algorithm (symbolic perturbation,
+//! so coplanar and touching inputs give a manifold result). An exact
+//! construction of our own (intersection curves of two gauges, trimmed polar
+//! grids) would keep the surfaces analytic, but every pair of the nine types
+//! meets along a different curve; the tessellations are already closed
+//! 2-manifolds within a chordal tolerance, which is what a boolean on meshes
+//! needs, and the result is within the same tolerance of the exact solid.
+//!
+//! No `boolmesh` type appears in the API: the input is a [`Solid`], the output
+//! a [`TriMesh`] (welded, closed, outward) or a [`SolidMesh`] with normals.
+
+use super::{tessellate, TessOptions};
+use crate::error::{Error, Result};
+use crate::model::{Solid, TriMesh};
+use boolmesh::prelude::{compute_boolean, Manifold, OpType};
+
+/// Normals of faces that meet at a vertex at more than this angle are not
+/// averaged: the vertex is split there (a sharp edge of the solid, such as a
+/// bowl's rim or where a bore meets a face).
+pub const CREASE_ANGLE_DEGREES: f64 = 40.0;
+
+/// A solid's boundary with per-vertex normals, ready for a [`super::MeshSink`]:
+/// vertices are shared where the surface is smooth and split along creases.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SolidMesh {
+    /// Vertex positions.
+    pub positions: Vec<[f32; 3]>,
+    /// Unit normals, one per position.
+    pub normals: Vec<[f32; 3]>,
+    /// Counter-clockwise (outward) triangles.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// The boundary of `solid`, (∪ positives) − (∪ negatives), as one welded,
+/// closed, outward-oriented mesh. Each primitive is tessellated with
+/// `options`; an empty solid gives an empty mesh. Fails with
+/// [`crate::ErrorKind::Internal`] when the boolean fails.
+///
+/// ```
+/// use prim::model::{Model, PrimType, Primitive};
+/// use prim::tess::{solid_boundary, TessOptions};
+/// # fn main() -> Result<(), prim::Error> {
+/// let cyl = |r: f32, h: f32| Primitive::new(PrimType::SuperellipticCylinder, [r, r, h], [0.1, 1.0], [0.0; 3], [0.0; 3]);
+/// let mut tube = Model::new(vec![cyl(1.0, 1.0)?]);
+/// tube.push_negative(cyl(0.5, 2.0)?);
+/// let mesh = solid_boundary(tube.solid(), &TessOptions::DEFAULT)?;
+/// let exact = std::f64::consts::PI * (1.0 - 0.25) * 2.0;
+/// assert!((mesh.signed_volume() - exact).abs() < 0.01 * exact);
+/// # Ok(())
+/// # }
+/// ```
+pub fn solid_boundary(solid: Solid<'_>, options: &TessOptions) -> Result<TriMesh> {
+    options.validate()?;
+    let mut positives = Vec::new();
+    let mut negatives = Vec::new();
+    for (i, p) in solid.primitives().iter().enumerate() {
+        let mesh = tessellate(p, options)?;
+        let Some(bounds) = mesh.bounds() else { continue };
+        let part = (manifold(&mesh)?, bounds);
+        if solid.is_negative(i) {
+            negatives.push(part);
+        } else {
+            positives.push(part);
+        }
+    }
+    // Booleans cost in proportion to the meshes they see, and disjoint solids
+    // need none: positives are grouped by overlapping boxes, each group gets
+    // only the negatives that reach it, and the groups are concatenated.
+    let mut out = TriMesh::new(Vec::new(), Vec::new())?;
+    for group in groups(&positives) {
+        let bounds = group
+            .iter()
+            .map(|&i| positives[i].1)
+            .reduce(merge)
+            .ok_or_else(|| Error::internal("empty group of positives"))?;
+        let Some(mut result) = union(group.iter().map(|&i| &positives[i].0).collect())? else {
+            continue;
+        };
+        let cuts: Vec<&Manifold> = negatives
+            .iter()
+            .filter(|(_, b)| overlap(*b, bounds))
+            .map(|(m, _)| m)
+            .collect();
+        if let Some(cut) = union(cuts)? {
+            result = boolean(&result, &cut, OpType::Subtract)?;
+        }
+        out.append(&to_trimesh(&result)?)?;
+    }
+    Ok(out)
+}
+
+type Bounds = ([f64; 3], [f64; 3]);
+
+fn overlap(a: Bounds, b: Bounds) -> bool {
+    (0..3).all(|k| a.0[k] <= b.1[k] && b.0[k] <= a.1[k])
+}
+
+fn merge(a: Bounds, b: Bounds) -> Bounds {
+    (
+        [0, 1, 2].map(|k| a.0[k].min(b.0[k])),
+        [0, 1, 2].map(|k| a.1[k].max(b.1[k])),
+    )
+}
+
+/// The connected groups of parts whose boxes overlap (indices, each group
+/// in order of its first member).
+fn groups(parts: &[(Manifold, Bounds)]) -> Vec<Vec<usize>> {
+    let mut root: Vec<usize> = (0..parts.len()).collect();
+    fn find(root: &mut [usize], mut i: usize) -> usize {
+        while root[i] != i {
+            root[i] = root[root[i]];
+            i = root[i];
+        }
+        i
+    }
+    for i in 0..parts.len() {
+        for j in i + 1..parts.len() {
+            if overlap(parts[i].1, parts[j].1) {
+                let (a, b) = (find(&mut root, i), find(&mut root, j));
+                root[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    let mut slot = vec![usize::MAX; parts.len()];
+    for i in 0..parts.len() {
+        let r = find(&mut root, i);
+        if slot[r] == usize::MAX {
+            slot[r] = out.len();
+            out.push(Vec::new());
+        }
+        out[slot[r]].push(i);
+    }
+    out
+}
+
+/// [`solid_boundary`] with normals: the area-weighted average of the faces
+/// around each vertex, split where faces meet at more than
+/// [`CREASE_ANGLE_DEGREES`].
+pub fn solid_mesh(solid: Solid<'_>, options: &TessOptions) -> Result<SolidMesh> {
+    Ok(with_normals(&solid_boundary(solid, options)?))
+}
+
+/// The boolmesh form of a welded, closed tessellation.
+fn manifold(mesh: &TriMesh) -> Result<Manifold> {
+    let pos: Vec<f64> = mesh.positions().iter().flat_map(|p| p.map(f64::from)).collect();
+    let idx: Vec<usize> = mesh.triangles().iter().flat_map(|t| t.map(|v| v as usize)).collect();
+    guarded(|| Manifold::new(&pos, &idx))
+}
+
+/// `a op b`, with a panic inside the library turned into an error.
+fn boolean(a: &Manifold, b: &Manifold, op: OpType) -> Result<Manifold> {
+    guarded(|| compute_boolean(a, b, op))
+}
+
+/// Runs a boolmesh call; its `Err` and any panic become an internal error.
+fn guarded<T>(f: impl FnOnce() -> std::result::Result<T, String>) -> Result<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(Error::internal(format!("mesh boolean failed: {e}"))),
+        Err(_) => Err(Error::internal("mesh boolean panicked")),
+    }
+}
+
+/// Unites meshes pairwise (a balanced tree, so each boolean sees meshes of
+/// similar size); `None` for none.
+fn union(meshes: Vec<&Manifold>) -> Result<Option<Manifold>> {
+    let mut level: Vec<Manifold> = Vec::new();
+    let mut it = meshes.into_iter();
+    while let Some(a) = it.next() {
+        level.push(match it.next() {
+            Some(b) => boolean(a, b, OpType::Add)?,
+            None => a.clone(),
+        });
+    }
+    while level.len() > 1 {
+        let mut next = Vec::new();
+        let mut it = level.into_iter();
+        while let Some(a) = it.next() {
+            match it.next() {
+                Some(b) => next.push(boolean(&a, &b, OpType::Add)?),
+                None => next.push(a),
+            }
+        }
+        level = next;
+    }
+    Ok(level.pop())
+}
+
+/// The result as a [`TriMesh`]: positions rounded to f32 and welded again
+/// (vertices closer than f32 resolution become one), triangles that this
+/// collapses dropped.
+fn to_trimesh(m: &Manifold) -> Result<TriMesh> {
+    let mut id: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::new();
+    let mut positions: Vec<[f32; 3]> = Vec::new();
+    let map: Vec<u32> =
+        m.ps.iter()
+            .map(|p| {
+                let q = [p.x as f32, p.y as f32, p.z as f32];
+                *id.entry(q.map(|c| if c == 0.0 { 0 } else { c.to_bits() }))
+                    .or_insert_with(|| {
+                        positions.push(q);
+                        positions.len() as u32 - 1
+                    })
+            })
+            .collect();
+    let mut triangles = Vec::new();
+    for h in m.hs.chunks_exact(3) {
+        let t = [h[0].tail, h[1].tail, h[2].tail];
+        let Some(t) = t.iter().map(|&v| map.get(v).copied()).collect::<Option<Vec<u32>>>() else {
+            return Err(Error::internal("mesh boolean returned a face with an unknown vertex"));
+        };
+        if t[0] != t[1] && t[1] != t[2] && t[2] != t[0] {
+            triangles.push([t[0], t[1], t[2]]);
+        }
+    }
+    TriMesh::new(positions, triangles)
+}
+
+fn unit(v: [f64; 3]) -> Option<[f64; 3]> {
+    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    (n > 0.0 && n.is_finite()).then(|| v.map(|c| c / n))
+}
+
+/// Splits each vertex into one copy per group of incident faces whose unit
+/// normals lie within the crease angle of the group's first face, each copy
+/// with the area-weighted normal of its group.
+fn with_normals(mesh: &TriMesh) -> SolidMesh {
+    let cos_crease = CREASE_ANGLE_DEGREES.to_radians().cos();
+    let tris = mesh.triangles();
+    // Area-weighted (unnormalized) and unit normal of each face.
+    let face: Vec<([f64; 3], [f64; 3])> = (0..tris.len())
+        .map(|t| {
+            let n = mesh.area_normal(t);
+            (n, unit(n).unwrap_or([0.0, 0.0, 1.0]))
+        })
+        .collect();
+    let mut incident: Vec<Vec<(usize, usize)>> = vec![Vec::new(); mesh.positions().len()];
+    for (t, tri) in tris.iter().enumerate() {
+        for (k, &v) in tri.iter().enumerate() {
+            incident[v as usize].push((t, k));
+        }
+    }
+    let mut out = SolidMesh {
+        triangles: tris.to_vec(),
+        ..SolidMesh::default()
+    };
+    for (v, faces) in incident.iter().enumerate() {
+        let mut groups: Vec<([f64; 3], [f64; 3], Vec<(usize, usize)>)> = Vec::new();
+        for &(t, k) in faces {
+            let (area_n, n) = face[t];
+            let dot = |a: [f64; 3]| a[0] * n[0] + a[1] * n[1] + a[2] * n[2];
+            match groups.iter_mut().find(|g| dot(g.0) >= cos_crease) {
+                Some(g) => {
+                    g.1 = [0, 1, 2].map(|i| g.1[i] + area_n[i]);
+                    g.2.push((t, k));
+                }
+                None => groups.push((n, area_n, vec![(t, k)])),
+            }
+        }
+        for (seed, sum, corners) in groups {
+            let id = out.positions.len() as u32;
+            out.positions.push(mesh.positions()[v]);
+            out.normals.push(unit(sum).unwrap_or(seed).map(|c| c as f32));
+            for (t, k) in corners {
+                out.triangles[t][k] = id;
+            }
+        }
+    }
+    out
+}
