@@ -19,9 +19,11 @@
 //! - **NC**: mean |cos| between each sample's normal and its nearest neighbour's,
 //!   both directions averaged; the signed variant too.
 //! - **IoU** on [`EvalOptions::iou_points`] (100,000) uniform points in
-//!   [−0.55, 0.55]³; a shape's inside is the union of its parts' inside tests.
+//!   [−0.55, 0.55]³; a shape's inside is the union of its parts' inside tests
+//!   (minus the union of its negative parts', spec §7.5).
 //! - **Candidate surface**: the outer surface of the union (a sample of one part
-//!   inside another part is dropped and redrawn), or with
+//!   inside another part is dropped and redrawn; with negative parts, the
+//!   boundary of the difference, see [`sample_surface`]), or with
 //!   [`EvalOptions::concatenated`] every part's whole surface.
 //!
 //! This module reads no file. Its input is an [`EvalShape`]: surface parts
@@ -175,7 +177,9 @@ fn conventions(candidate: &EvalShape, reference: &EvalShape, frame: &Frame, opts
             "concatenated: every part's whole surface is sampled"
         } else {
             "outer surface of the union: a sample of part i inside another part j != i is dropped and redrawn \
-             (applies to both shapes)"
+             (applies to both shapes); with negative parts (spec 7.5) the boundary of the difference: a sample \
+             of a negative part is kept inside a positive part and outside the other negative parts, normal \
+             flipped"
         },
         candidate_occupancy: candidate.occupancy().to_string(),
         reference_occupancy: reference.occupancy().to_string(),
@@ -187,7 +191,8 @@ fn conventions(candidate: &EvalShape, reference: &EvalShape, frame: &Frame, opts
         taus: opts.taus().to_vec(),
         normal_consistency: "mean |cos| between each sample's face normal and its nearest neighbour's, both \
                              directions averaged; nc_signed the same with signed cos",
-        iou: "uniform points in [-0.55, 0.55]^3 (frame units); inside = union of the parts' inside tests; \
+        iou: "uniform points in [-0.55, 0.55]^3 (frame units); inside = union of the parts' inside tests \
+              (minus the negative parts' union, spec 7.5); \
               IoU = |C and R| / |C or R|, null when no point is inside either",
         iou_half_extent: IOU_HALF_EXTENT,
     }
