@@ -4,7 +4,6 @@
 //! solid export through the real binary, and `prim eval` on a difference.
 
 #[path = "../tools/corpus/gen.rs"]
-#[allow(dead_code)]
 mod gen;
 
 use prim::format::{self, json, ReadOptions, WriteOptions};

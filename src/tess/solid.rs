@@ -227,6 +227,14 @@ fn unit(v: [f64; 3]) -> Option<[f64; 3]> {
     (n > 0.0 && n.is_finite()).then(|| v.map(|c| c / n))
 }
 
+/// Faces around a vertex that share one normal: the first face's unit
+/// normal, the area-weighted sum, and the (triangle, corner) pairs.
+struct Group {
+    seed: [f64; 3],
+    sum: [f64; 3],
+    corners: Vec<(usize, usize)>,
+}
+
 /// Splits each vertex into one copy per group of incident faces whose unit
 /// normals lie within the crease angle of the group's first face, each copy
 /// with the area-weighted normal of its group.
@@ -251,19 +259,23 @@ fn with_normals(mesh: &TriMesh) -> SolidMesh {
         ..SolidMesh::default()
     };
     for (v, faces) in incident.iter().enumerate() {
-        let mut groups: Vec<([f64; 3], [f64; 3], Vec<(usize, usize)>)> = Vec::new();
+        let mut groups: Vec<Group> = Vec::new();
         for &(t, k) in faces {
             let (area_n, n) = face[t];
             let dot = |a: [f64; 3]| a[0] * n[0] + a[1] * n[1] + a[2] * n[2];
-            match groups.iter_mut().find(|g| dot(g.0) >= cos_crease) {
+            match groups.iter_mut().find(|g| dot(g.seed) >= cos_crease) {
                 Some(g) => {
-                    g.1 = [0, 1, 2].map(|i| g.1[i] + area_n[i]);
-                    g.2.push((t, k));
+                    g.sum = [0, 1, 2].map(|i| g.sum[i] + area_n[i]);
+                    g.corners.push((t, k));
                 }
-                None => groups.push((n, area_n, vec![(t, k)])),
+                None => groups.push(Group {
+                    seed: n,
+                    sum: area_n,
+                    corners: vec![(t, k)],
+                }),
             }
         }
-        for (seed, sum, corners) in groups {
+        for Group { seed, sum, corners } in groups {
             let id = out.positions.len() as u32;
             out.positions.push(mesh.positions()[v]);
             out.normals.push(unit(sum).unwrap_or(seed).map(|c| c as f32));
