@@ -7,7 +7,7 @@
 use super::common;
 use super::import::{import_file, report, ImportSettings};
 use super::EXIT_ERROR;
-use prim::io::{export_primitives, read_model, write_model, ExportOptions, FileFormat, Storage, WriteOptions};
+use prim::io::{export_model, read_model, write_model, ExportOptions, FileFormat, Storage, WriteOptions};
 use prim::model::RecordStorage;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -87,7 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(t)) if t.is_mesh() => {
             let model = read_model(&args.input)?;
-            export_primitives(&output, model.primitives(), &ExportOptions::DEFAULT)?;
+            common::context(export_model(&output, &model, &ExportOptions::DEFAULT, false), "writing", &output)?;
             Ok(ExitCode::SUCCESS)
         }
         (Some(f), Some(t)) if f.is_mesh() && (t.is_prim() || t.is_mesh()) => {
@@ -98,11 +98,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let to_prim = t.is_prim();
             let (model, mut summary) = import_file(&args.input, to_prim.then_some(output.as_path()), &settings, true)?;
             if !to_prim {
-                common::context(
-                    export_primitives(&output, model.primitives(), &ExportOptions::DEFAULT),
-                    "writing",
-                    &output,
-                )?;
+                common::context(export_model(&output, &model, &ExportOptions::DEFAULT, false), "writing", &output)?;
                 summary.output = output.display().to_string();
                 summary.bytes = common::file_size(&output);
             }

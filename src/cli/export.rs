@@ -3,7 +3,7 @@
 //! which includes this file as a module (so it refers to nothing in `super`).
 
 use anyhow::Context;
-use prim::io::{export_primitives, read_model, ExportOptions};
+use prim::io::{export_model, read_model, ExportOptions};
 use prim::tess::TessOptions;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -22,6 +22,11 @@ pub struct MeshArgs {
     /// One object / node for all primitives instead of one per primitive.
     #[arg(long)]
     pub merge: bool,
+    /// One watertight mesh of the solid's boundary (positives united,
+    /// negatives subtracted, spec §7.5) instead of one per primitive; the
+    /// default for a file with negative primitives.
+    #[arg(long, conflicts_with = "merge")]
+    pub solid: bool,
 }
 
 impl MeshArgs {
@@ -91,15 +96,21 @@ pub struct Args {
 /// Reads `input`, writes `output`, prints a one-line summary (or JSON).
 // Used by the prim2gltf binary, which includes this file.
 #[allow(dead_code)]
-pub fn export_file(input: &Path, output: &Path, options: &ExportOptions, json: bool) -> anyhow::Result<ExitCode> {
+pub fn export_file(
+    input: &Path,
+    output: &Path,
+    options: &ExportOptions,
+    solid: bool,
+    json: bool,
+) -> anyhow::Result<ExitCode> {
     if let Some(format) = prim::io::FileFormat::from_path(output) {
         let files = prim::io::export_files(output, format)?;
         let files: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
         prim::io::check_outputs_distinct(&[input], &files)?;
     }
     let model = read_model(input).with_context(|| format!("reading {}", input.display()))?;
-    let summary = export_primitives(output, model.primitives(), options)
-        .with_context(|| format!("writing {}", output.display()))?;
+    let summary =
+        export_model(output, &model, options, solid).with_context(|| format!("writing {}", output.display()))?;
     print_summary(output, &summary, json)
 }
 
@@ -165,6 +176,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .with_max_output_bytes(args.max_output_bytes);
     let options = args.mesh.options().with_ascii(args.ascii).with_limits(limits);
     if stream {
+        if args.mesh.solid || model.has_negatives() {
+            anyhow::bail!("the boundary of a solid (--solid, or a file with negative primitives) is written to a file, not to stdout");
+        }
         let format = match args.to {
             Some(StreamFormat::Obj) => prim::io::FileFormat::Obj,
             Some(StreamFormat::Stl) => prim::io::FileFormat::Stl,
@@ -178,11 +192,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let files = prim::io::export_files(&args.output, prim::io::FileFormat::from_path(&args.output).unwrap_or(prim::io::FileFormat::Glb))?;
+    let format = prim::io::FileFormat::from_path(&args.output).unwrap_or(prim::io::FileFormat::Glb);
+    let files = prim::io::export_files(&args.output, format)?;
     let files: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
     prim::io::check_outputs_distinct(&[&args.input], &files)?;
     let summary = super::common::context(
-        export_primitives(&args.output, model.primitives(), &options),
+        export_model(&args.output, &model, &options, args.mesh.solid),
         "writing",
         &args.output,
     )?;

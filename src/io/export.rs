@@ -19,8 +19,8 @@ use super::stl::StlWriter;
 use super::{atomic_write, atomic_write_pair, FileFormat};
 use crate::error::{Error, Position, Result};
 use crate::limits::Limits;
-use crate::model::{PrimType, Primitive};
-use crate::tess::{MeshSink, TessOptions, Tessellator};
+use crate::model::{Model, PrimType, Primitive, Solid};
+use crate::tess::{solid_mesh, MeshSink, TessOptions, Tessellator};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -121,6 +121,19 @@ struct Counting<'a, S: MeshSink + ?Sized> {
     map: HashMap<u32, [f32; 3]>,
     done: Vec<PrimitiveSummary>,
     open: Option<PrimitiveSummary>,
+}
+
+impl<'a, S: MeshSink + ?Sized> Counting<'a, S> {
+    fn new(inner: &'a mut S) -> Self {
+        Counting {
+            inner,
+            first: 0,
+            seq: Vec::new(),
+            map: HashMap::new(),
+            done: Vec::new(),
+            open: None,
+        }
+    }
 }
 
 impl<S: MeshSink + ?Sized> MeshSink for Counting<'_, S> {
@@ -287,14 +300,7 @@ fn run<S: MeshSink + ?Sized>(
     options: &ExportOptions,
     sink: &mut S,
 ) -> Result<Vec<PrimitiveSummary>> {
-    let mut counting = Counting {
-        inner: sink,
-        first: 0,
-        seq: Vec::new(),
-        map: HashMap::new(),
-        done: Vec::new(),
-        open: None,
-    };
+    let mut counting = Counting::new(sink);
     Tessellator::new().tessellate_all(primitives, &options.tess, &mut counting)?;
     let mut done = counting.done;
     for (d, p) in done.iter_mut().zip(primitives) {
@@ -349,36 +355,8 @@ pub fn export_primitives_as(
         ));
     }
     let plan = plan(primitives, options, format)?;
-    let mut counts = Vec::new();
-    let files = export_files(path, format)?;
-    if format == FileFormat::Gltf {
-        let mut sink = if options.merge {
-            GltfWriter::merged()
-        } else {
-            GltfWriter::new()
-        };
-        counts = run(primitives, options, &mut sink)?;
-        let bin = &files[1];
-        let uri = bin
-            .file_name()
-            .and_then(|n| n.to_str())
-            .ok_or_else(|| Error::parameter("path", format!("{} has no usable file name", path.display())))?
-            .to_string();
-        // Both files or neither: a document must never point at a missing buffer.
-        atomic_write_pair(path, bin, |json, data| sink.finish_gltf(json, data, &uri))?;
-    } else {
-        atomic_write(path, |w| {
-            counts = write_stream(w, format, primitives, options, plan.triangles)?;
-            Ok(())
-        })
-        .map_err(|e| e.with_path(path))?;
-    }
-    Ok(ExportSummary {
-        primitives: primitives.len(),
-        vertices: counts.iter().map(|c| c.vertices).sum(),
-        triangles: counts.iter().map(|c| c.triangles).sum(),
-        files,
-        per_primitive: counts,
+    write_as(path, format, options, primitives.len(), plan.triangles, &mut |sink| {
+        run(primitives, options, sink)
     })
 }
 
@@ -394,7 +372,7 @@ pub fn export_primitives_to(
 ) -> Result<ExportSummary> {
     options.tess.validate()?;
     let plan = plan(primitives, options, format)?;
-    let counts = write_stream(w, format, primitives, options, plan.triangles)?;
+    let counts = write_stream(w, format, options, plan.triangles, &mut |sink| run(primitives, options, sink))?;
     Ok(ExportSummary {
         primitives: primitives.len(),
         vertices: counts.iter().map(|c| c.vertices).sum(),
@@ -403,6 +381,79 @@ pub fn export_primitives_to(
         per_primitive: counts,
     })
 }
+
+/// Writes the boundary of `solid` (spec §7.5: the positives united, the
+/// negatives subtracted, [`crate::tess::solid_mesh`]) to `path` as one
+/// watertight, outward mesh named `solid`, in the format its extension names.
+/// [`ExportOptions::merge`] does not apply: there is one object either way.
+/// The summary has one [`PrimitiveSummary`] (kind `solid`) whose `volume` is
+/// its mesh's, since a difference has no closed form.
+///
+/// ```
+/// use prim::io::{export_solid, ExportOptions};
+/// use prim::model::{Model, PrimType, Primitive};
+/// # fn main() -> Result<(), prim::Error> {
+/// let cube = |s: f32, z: f32| Primitive::new(PrimType::Cuboid, [s; 3], [0.1, 0.1], [0.0, 0.0, z], [0.0; 3]);
+/// let mut pocket = Model::new(vec![cube(1.0, 0.0)?]);
+/// pocket.push_negative(cube(0.5, 1.0)?);
+/// let dir = tempfile::tempdir()?;
+/// let summary = export_solid(&dir.path().join("pocket.stl"), pocket.solid(), &ExportOptions::DEFAULT)?;
+/// assert_eq!(summary.per_primitive.len(), 1);
+/// assert!((summary.per_primitive[0].mesh_volume - (8.0 - 0.25)).abs() < 1e-5);
+/// # Ok(())
+/// # }
+/// ```
+pub fn export_solid(path: &Path, solid: Solid<'_>, options: &ExportOptions) -> Result<ExportSummary> {
+    let format = FileFormat::from_path(path).ok_or_else(|| {
+        Error::unsupported(
+            Position::default().with_path(path),
+            "output extension: expected .obj, .stl, .gltf or .glb",
+        )
+    })?;
+    options.tess.validate()?;
+    let mesh = solid_mesh(solid, &options.tess)?;
+    let triangles = mesh.triangles.len() as u64;
+    Limits::check(Position::default().with_path(path), "output triangles", triangles, options.limits.max_triangles)?;
+    Limits::check(
+        Position::default().with_path(path),
+        "output vertices",
+        mesh.positions.len() as u64,
+        options.limits.max_vertices,
+    )?;
+    let mut summary = write_as(path, format, options, solid.primitives().len(), triangles, &mut |sink| {
+        let mut counting = Counting::new(sink);
+        counting.begin_primitive(SOLID_NAME, PrimType::Superquadric)?;
+        let mut ids = Vec::new();
+        for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
+            ids.push(counting.add_vertex(*p, *n)?);
+        }
+        for t in &mesh.triangles {
+            counting.add_triangle(t.map(|v| ids[v as usize]))?;
+        }
+        counting.end_primitive()?;
+        Ok(counting.done)
+    })?;
+    // No closed form for a difference: the one entry's `volume` is its mesh's.
+    for d in &mut summary.per_primitive {
+        d.kind = SOLID_NAME;
+        d.volume = d.mesh_volume;
+    }
+    Ok(summary)
+}
+
+/// Writes a model as a mesh file: [`export_solid`] when `solid` is set or the
+/// model has a negative primitive (one node per primitive would draw the
+/// negatives as solids, spec §7.5), else [`export_primitives`].
+pub fn export_model(path: &Path, model: &Model, options: &ExportOptions, solid: bool) -> Result<ExportSummary> {
+    if solid || model.has_negatives() {
+        export_solid(path, model.solid(), options)
+    } else {
+        export_primitives(path, model.primitives(), options)
+    }
+}
+
+/// The object / node name of [`export_solid`]'s one mesh.
+pub const SOLID_NAME: &str = "solid";
 
 /// Counts what `primitives` tessellate to and checks it against the limits.
 fn plan<'a>(primitives: &[Primitive], options: &'a ExportOptions, format: FileFormat) -> Result<Plan<'a>> {
@@ -419,15 +470,60 @@ fn plan<'a>(primitives: &[Primitive], options: &'a ExportOptions, format: FileFo
     Ok(plan)
 }
 
+/// Opens the writer `format` names at `path`, lets `emit` fill it, and
+/// finishes the file(s) atomically (`.gltf` and its `.bin` as a pair);
+/// `primitives` is the count the summary reports, `triangles` the planned
+/// total (binary STL writes it in its header before streaming).
+fn write_as(
+    path: &Path,
+    format: FileFormat,
+    options: &ExportOptions,
+    primitives: usize,
+    triangles: u64,
+    emit: &mut dyn FnMut(&mut dyn MeshSink) -> Result<Vec<PrimitiveSummary>>,
+) -> Result<ExportSummary> {
+    let mut counts = Vec::new();
+    let files = export_files(path, format)?;
+    if format == FileFormat::Gltf {
+        let mut sink = if options.merge {
+            GltfWriter::merged()
+        } else {
+            GltfWriter::new()
+        };
+        counts = emit(&mut sink)?;
+        let bin = &files[1];
+        let uri = bin
+            .file_name()
+            .and_then(|n| n.to_str())
+            .ok_or_else(|| Error::parameter("path", format!("{} has no usable file name", path.display())))?
+            .to_string();
+        // Both files or neither: a document must never point at a missing buffer.
+        atomic_write_pair(path, bin, |json, data| sink.finish_gltf(json, data, &uri))?;
+    } else {
+        atomic_write(path, |w| {
+            counts = write_stream(w, format, options, triangles, emit)?;
+            Ok(())
+        })
+        .map_err(|e| e.with_path(path))?;
+    }
+    Ok(ExportSummary {
+        primitives,
+        vertices: counts.iter().map(|c| c.vertices).sum(),
+        triangles: counts.iter().map(|c| c.triangles).sum(),
+        files,
+        per_primitive: counts,
+    })
+}
+
 /// The single-stream formats' writer (OBJ, STL, GLB), shared by files and
-/// streams: OBJ and STL are streamed as tessellated, every byte counted
-/// against [`Limits::max_output_bytes`].
+/// streams: OBJ and STL are streamed as `emit` produces them, every byte
+/// counted against [`Limits::max_output_bytes`].
 fn write_stream(
     w: &mut dyn std::io::Write,
     format: FileFormat,
-    primitives: &[Primitive],
     options: &ExportOptions,
     triangles: u64,
+    emit: &mut dyn FnMut(&mut dyn MeshSink) -> Result<Vec<PrimitiveSummary>>,
 ) -> Result<Vec<PrimitiveSummary>> {
     let exceeded = std::cell::Cell::new(false);
     let limit = options.limits.max_output_bytes;
@@ -444,7 +540,7 @@ fn write_stream(
             } else {
                 ObjWriter::new(&mut capped)
             };
-            run(primitives, options, &mut sink).and_then(|c| sink.finish().map(|_| c))
+            emit(&mut sink).and_then(|c| sink.finish().map(|_| c))
         }
         FileFormat::Stl => {
             let sink = if options.ascii {
@@ -454,7 +550,7 @@ fn write_stream(
                     .map_err(|_| Error::limits(Position::default(), "STL triangles", triangles, u32::MAX as u64))
                     .and_then(|n| StlWriter::binary_streaming(&mut capped, n))
             };
-            sink.and_then(|mut sink| run(primitives, options, &mut sink).and_then(|c| sink.finish().map(|_| c)))
+            sink.and_then(|mut sink| emit(&mut sink).and_then(|c| sink.finish().map(|_| c)))
         }
         FileFormat::Glb => {
             let mut sink = if options.merge {
@@ -462,7 +558,7 @@ fn write_stream(
             } else {
                 GltfWriter::new()
             };
-            run(primitives, options, &mut sink).and_then(|c| sink.finish_glb(&mut capped).map(|_| c))
+            emit(&mut sink).and_then(|c| sink.finish_glb(&mut capped).map(|_| c))
         }
         other => Err(Error::unsupported(
             Position::default(),

@@ -26,8 +26,8 @@ pub use read::{
 
 pub use crate::format::{ReadOptions, Storage, WriteOptions};
 pub use export::{
-    export_files, export_primitives, export_primitives_as, export_primitives_to, ExportOptions, ExportSummary,
-    PrimitiveSummary,
+    export_files, export_model, export_primitives, export_primitives_as, export_primitives_to, export_solid,
+    ExportOptions, ExportSummary, PrimitiveSummary, SOLID_NAME,
 };
 
 use std::path::Path;
