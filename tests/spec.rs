@@ -369,3 +369,127 @@ fn every_rule_has_a_test_named_after_it() {
     }
     assert_eq!(SPEC.matches("\n- **§8.").count(), format::RULES.len());
 }
+
+// spec §7.6: "Every value of a record is stored as an unsigned integer code on a uniform grid
+// that spans the model ... a file it wrote reads and writes back to the same bytes."
+#[test]
+fn s7_6_quantized_profile() {
+    let b = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/corpus/valid/metadata-quantized.prim"
+    ))
+    .unwrap();
+    assert_eq!(&b[40..44], b"RECQ");
+    // §7.6: version 1.1; the chunk is required.
+    assert_eq!(u16::from_le_bytes([b[10], b[11]]), 1);
+    assert_eq!(u32::from_le_bytes([b[44], b[45], b[46], b[47]]), 1);
+    let m = format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap();
+    assert_eq!(m.storage(), prim::model::RecordStorage::Quantized);
+    assert_eq!(format::to_vec(&m, &WriteOptions::DEFAULT).unwrap(), b);
+    // The two primitives of §12 come back within one grid step (§7.6.3).
+    let orig = gen::two_primitives();
+    let data = &b[96..]; // after the header and two table entries
+    assert_eq!(&data[1..5], &[12, 8, 12, 12], "the reference widths");
+    let size_max = f32::from_le_bytes(data[8..12].try_into().unwrap());
+    let span = f32::from_le_bytes(data[24..28].try_into().unwrap());
+    assert_eq!((size_max, span), (1.0, 1.0));
+    for (p, q) in orig.primitives().iter().zip(m.primitives()) {
+        assert_eq!(p.kind(), q.kind());
+        for i in 0..3 {
+            assert!((p.size()[i] - q.size()[i]).abs() <= size_max / 4095.0);
+            assert!((p.translation()[i] - q.translation()[i]).abs() <= span / 4095.0);
+            let d = (p.rotation()[i] - q.rotation()[i]).abs();
+            assert!(d <= std::f32::consts::TAU / 4096.0 + 1e-6, "angle off by {d}");
+        }
+        for i in 0..2 {
+            assert!((p.eps()[i] - q.eps()[i]).abs() <= 7.999 / 255.0);
+        }
+    }
+}
+
+// spec §7.6.1: "The codes form twelve columns of primitive_count codes each, one column after
+// the other in record order ... each code least significant bit first."
+#[test]
+fn s7_6_1_packed_columns() {
+    let q = gen::two_quantized();
+    // 2 primitives × (4 + 3·12 + 2·8 + 3·12 + 3·12) bits = 256 bits = 32 bytes after the header.
+    assert_eq!(q.len(), 28 + 32);
+    // The type column: codes 1 and 5 in the low and high nibble of the first byte.
+    assert_eq!(q[28], 0x51);
+    // Then the `a` column from bit 8: the cuboid's a = 1.0 = size_max is the top code 4095.
+    assert_eq!(u16::from_le_bytes([q[29], q[30]]) & 0x0FFF, 4095);
+}
+
+// spec §7.6.2: decoding is binary64 arithmetic "evaluated left to right as written", rounded
+// to the nearest f32: the ellipsoid's rz = π/4 decodes to −π + 2560·2π/4096 exactly.
+#[test]
+fn s7_6_2_decoding_formulas() {
+    let m = format::from_bytes(
+        &std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/corpus/valid/metadata-quantized.prim"
+        ))
+        .unwrap(),
+        &ReadOptions::DEFAULT,
+    )
+    .unwrap();
+    let pi = std::f64::consts::PI;
+    let rz = (-pi + 2560.0 * (2.0 * pi) / 4096.0) as f32;
+    assert_eq!(m.primitives()[1].rotation()[2], rz);
+    // ε = 0.1 is the nearest code inside the Low class: code 3, 0.001 + 3·7.999/255.
+    let e = (0.001 + 3.0 * 7.999 / 255.0) as f32;
+    assert_eq!(m.primitives()[0].eps(), [e, e]);
+}
+
+// spec §8.25: "A RECQ chunk MUST appear only in a file of version 1.1 or later, MUST hold at
+// least its 28-byte header, coding MUST be 0 or 1, each of the four bit widths MUST be 1–24 ..."
+#[test]
+fn s8_25_quantized_chunk_header() {
+    rule("§8.25");
+}
+
+// spec §8.26: "With coding 0 the payload MUST hold exactly the packed codes' bytes ...; the
+// padding bits after the last code MUST be 0."
+#[test]
+fn s8_26_quantized_payload() {
+    rule("§8.26");
+    // A coding-1 payload must inflate to exactly the packed bytes.
+    let mut q = gen::two_quantized();
+    let packed = q.split_off(28);
+    let mut zipped = prim::format::compressed::compress(&packed[..31]).unwrap();
+    q[0] = 1;
+    q.append(&mut zipped);
+    let b = gen::build(
+        gen::Head {
+            minor: 1,
+            ..gen::Head::v1(2)
+        },
+        &[gen::Chunk {
+            tag: *b"RECQ",
+            flags: 1,
+            data: q,
+        }],
+    );
+    let r = format::validate(&b, &ReadOptions::DEFAULT);
+    assert_eq!(
+        (r.findings[0].section, r.findings[0].position.byte),
+        ("§8.26", Some(gen::REC0 + 28))
+    );
+}
+
+// spec §3.1 / §8.9: a reader that does not know RECQ must refuse it as an unknown required
+// chunk; a v1.0 reader meets the version first (§8.4). Checked by reading a RECQ file
+// relabelled with an unknown tag, as a 1.0 reader sees it.
+#[test]
+fn s7_6_unknown_to_a_1_0_reader() {
+    let mut b = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/corpus/valid/all-types-quantized.prim"
+    ))
+    .unwrap();
+    b[40..44].copy_from_slice(b"RECX");
+    gen::fix_crcs(&mut b);
+    let e = format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap_err();
+    assert_eq!(e.kind_name(), "unsupported", "{e}");
+    assert!(e.to_string().contains("§8.9"), "{e}");
+}

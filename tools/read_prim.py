@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""An independent reader for `.prim` v1.0 files, written from spec/prim-format.md alone.
+"""An independent reader for `.prim` v1.0 and v1.1 files, written from spec/prim-format.md alone.
 
 Standard library only (struct, zlib, json). It decodes a file, checks every rule of spec §8,
 and prints the same summary as `prim info --json` (without the path):
@@ -20,7 +20,7 @@ MAGIC = bytes([0x89, 0x50, 0x52, 0x49, 0x4D, 0x0D, 0x0A, 0x1A])  # §2.1
 HEADER_SIZE = 40  # §2
 ENTRY_SIZE = 28  # §3
 RECORD_SIZE = 45  # §4.1
-KNOWN_MINOR = 0  # §8.4
+KNOWN_MINOR = 1  # §8.4
 MAX_RECORD_SIZE = 1024  # §10
 MAX_CHUNKS = 64  # §10
 MAX_PRIMITIVES = 1_000_000  # §10: this reader's limit
@@ -29,8 +29,9 @@ TYPE_NAMES = [  # §4.2
     "superquadric", "cuboid", "superelliptic_cylinder", "star_prism", "rectangular_dome",
     "superellipsoid", "round_star", "pinched_rectangle", "pinched_ellipse", "star",
 ]
-REQUIRED = {b"RECS": True, b"RECZ": True, b"RECH": True, b"META": False, b"NAME": False}  # §3.2
-RECORDS = {b"RECS": "plain", b"RECZ": "deflate", b"RECH": "f16"}  # §3.2, §11
+REQUIRED = {b"RECS": True, b"RECZ": True, b"RECH": True, b"RECQ": True, b"META": False, b"NAME": False}  # §3.2
+RECORDS = {b"RECS": "plain", b"RECZ": "deflate", b"RECH": "f16", b"RECQ": "quantized"}  # §3.2, §11
+RECQ_HEADER = 28  # §7.6
 HALF_RECORD_SIZE = 23  # §7.4
 KEY_RE = re.compile(rb"^[A-Za-z0-9._-]{1,255}$")  # §7.2
 JSON_NUMBER = re.compile(r"^-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?$")  # §8.18
@@ -163,7 +164,20 @@ def read(data):
     records, metadata, names, storage = [], {}, [None] * count, None
     for at, tag, required, offset, length, crc in chunks:
         body = data[offset : offset + length]
-        if tag in RECORDS:
+        if tag == b"RECQ":
+            storage = RECORDS[tag]
+            try:
+                decoded = read_recq(body, offset, count, minor)
+            except Invalid as e:
+                findings.append(e)
+                decoded = []
+            for values in decoded:
+                problems = check_record(values, offset)
+                for p in problems:
+                    p.byte = offset  # §8: RECQ findings name the chunk's data
+                findings.extend(problems)
+                records.append(values)
+        elif tag in RECORDS:
             storage = RECORDS[tag]
             compressed = tag == b"RECZ"
             stride = HALF_RECORD_SIZE if tag == b"RECH" else record_size
@@ -219,6 +233,75 @@ def read(data):
         "named": sum(1 for x in names if x),
         "metadata": metadata,
     }
+
+
+def f32(x):
+    """Rounds a float to the nearest f32 (ties to even), as a float."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def read_recq(body, base, count, minor):
+    """§7.6 and rules §8.25, §8.26: the decoded records (type code + 11 values)."""
+    if minor < 1:
+        raise Invalid("§8.25", 10, "RECQ needs version 1.1")
+    if len(body) < RECQ_HEADER:
+        raise Invalid("§8.25", base, "RECQ shorter than its header")
+    coding, s, e, p, r = body[0], body[1], body[2], body[3], body[4]
+    if coding > 1:
+        raise Invalid("§8.25", base, "coding not 0 or 1")
+    for i, bits in enumerate((s, e, p, r)):
+        if not 1 <= bits <= 24:
+            raise Invalid("§8.25", base + 1 + i, "bit width not 1-24")
+    for i in range(5, 8):
+        if body[i] != 0:
+            raise Invalid("§8.25", base + i, "reserved byte not 0")
+    size_max, ox, oy, oz, span = struct.unpack_from("<5f", body, 8)
+    if not (math.isfinite(size_max) and size_max > 0):
+        raise Invalid("§8.25", base + 8, "size_max not finite and > 0")
+    for i, o in enumerate((ox, oy, oz)):
+        if not math.isfinite(o):
+            raise Invalid("§8.25", base + 12 + 4 * i, "origin not finite")
+    if not (math.isfinite(span) and span >= 0):
+        raise Invalid("§8.25", base + 24, "span not finite and >= 0")
+    widths = [4, s, s, s, e, e, p, p, p, r, r, r]
+    nbits = count * sum(widths)
+    want = (nbits + 7) // 8
+    payload = body[RECQ_HEADER:]
+    if coding == 1:
+        try:
+            d = zlib.decompressobj()
+            packed = d.decompress(payload, want + 1)
+        except zlib.error as err:
+            raise Invalid("§8.26", base + RECQ_HEADER, f"RECQ payload corrupt: {err}")
+        if len(packed) != want or not d.eof or d.unused_data or d.unconsumed_tail:
+            raise Invalid("§8.26", base + RECQ_HEADER, "RECQ payload does not inflate to the packed size")
+    else:
+        packed = payload
+        if len(packed) != want:
+            raise Invalid("§8.26", base + RECQ_HEADER, "RECQ payload is not the packed size")
+    if nbits % 8 and packed[-1] >> (nbits % 8):
+        raise Invalid("§8.26", base + RECQ_HEADER, "padding bits not 0")
+
+    def code(k, bits):
+        # Bit k of the stream is bit k % 8 of byte k // 8, least significant bit first.
+        window = int.from_bytes(packed[k // 8 : k // 8 + 5], "little")
+        return (window >> (k % 8)) & ((1 << bits) - 1)
+
+    columns, at = [], 0
+    for bits in widths:
+        columns.append([code(at + i * bits, bits) for i in range(count)])
+        at += count * bits
+    ms, me, mp = (1 << s) - 1, (1 << e) - 1, (1 << p) - 1
+    origin = (ox, oy, oz)
+    out = []
+    for i in range(count):
+        q = [col[i] for col in columns]
+        sizes = [f32(q[1 + k] * size_max / ms) for k in range(3)]
+        eps = [f32(0.001 + q[4 + k] * 7.999 / me) for k in range(2)]
+        pos = [f32(origin[k] + q[6 + k] * span / mp) for k in range(3)]
+        ang = [f32(-math.pi + q[9 + k] * (2 * math.pi) / (1 << r)) for k in range(3)]
+        out.append(tuple([q[0]] + sizes + eps + pos + ang))
+    return out
 
 
 def read_meta(body, base, findings):

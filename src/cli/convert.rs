@@ -22,6 +22,8 @@ pub enum Records {
     Deflate,
     /// Half-precision records (`RECH`, lossy: rounds to binary16).
     F16,
+    /// Quantized, entropy-coded records (`RECQ`, lossy within the bound of spec §7.6).
+    Quantized,
 }
 
 /// Arguments of `prim convert`.
@@ -45,6 +47,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Records::Plain => Storage::Use(RecordStorage::Plain),
         Records::Deflate => Storage::Use(RecordStorage::Deflate),
         Records::F16 => Storage::Use(RecordStorage::Half),
+        Records::Quantized => Storage::Use(RecordStorage::Quantized),
     };
     match (from, to) {
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(FileFormat::Prim | FileFormat::PrimJson)) => {

@@ -17,9 +17,11 @@ use sha2::Digest;
 /// Arguments of `prim import`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Input mesh (OBJ, STL, glTF, GLB).
-    mesh: PathBuf,
-    /// Output `.prim` (or `.prim.json`).
+    /// Input mesh (OBJ, STL, glTF, GLB); several files or folders make a
+    /// batch (docs/archive.md).
+    #[arg(value_name = "MESH", required_unless_present = "list")]
+    inputs: Vec<PathBuf>,
+    /// Output `.prim` (or `.prim.json`); the output folder of a batch.
     #[arg(short, long)]
     output: PathBuf,
     /// TSDF grid points per axis.
@@ -68,6 +70,8 @@ pub struct Args {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    batch: super::batch::BatchArgs,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -137,7 +141,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             RecordStorage::Plain
         },
     };
-    let (_, summary) = import_file(&args.mesh, Some(&args.output), &settings, !args.json)?;
+    if super::batch::is_batch(&args.inputs, &args.output, &args.batch) {
+        return super::batch::run(args.inputs, &args.output, settings, &args.batch, args.json);
+    }
+    super::batch::check_single(&args.batch)?;
+    let (_, summary) = import_file(&args.inputs[0], Some(&args.output), &settings, !args.json)?;
     report(&summary, args.json)?;
     Ok(ExitCode::SUCCESS)
 }
@@ -198,13 +206,7 @@ pub fn import_file(
         b.finish_and_clear();
     }
     let model = &mut import.model;
-    let name = mesh
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    model.set_metadata("source.file", name)?;
-    model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(&bytes)))?;
-    model.set_metadata("source.triangles", read.mesh.triangle_count().to_string())?;
+    stamp_source(model, mesh, &bytes, read.mesh.triangle_count())?;
     let mut t_eval = 0.0;
     let mut figures = std::collections::BTreeMap::new();
     if settings.eval {
@@ -256,7 +258,20 @@ pub fn import_file(
     Ok((import.model, summary))
 }
 
-fn hex(bytes: &[u8]) -> String {
+/// Records where `model` came from: `source.file` (the file name),
+/// `source.sha256` of `bytes` and `source.triangles` (spec §7.2.1).
+pub(crate) fn stamp_source(model: &mut Model, mesh: &Path, bytes: &[u8], triangles: usize) -> prim::Result<()> {
+    let name = mesh
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    model.set_metadata("source.file", name)?;
+    model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(bytes)))?;
+    model.set_metadata("source.triangles", triangles.to_string())
+}
+
+/// Lower-case hexadecimal digits of `bytes`.
+pub(crate) fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 

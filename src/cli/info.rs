@@ -29,7 +29,7 @@ pub fn summary(model: &Model, bytes: u64) -> serde_json::Value {
         .map(|(lo, hi)| serde_json::json!({ "min": lo, "max": hi }));
     serde_json::json!({
         "bytes": bytes,
-        "version": format!("{}.{}", prim::format::VERSION_MAJOR, prim::format::VERSION_MINOR),
+        "version": format!("{}.{}", prim::format::VERSION_MAJOR, prim::format::minor_for(model.storage())),
         "records": model.storage().name(),
         "primitive_count": model.len(),
         "counts": counts,
@@ -59,10 +59,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         "{}: {bytes} bytes, {kind} {}.{}, records {}",
         args.file.display(),
         prim::format::VERSION_MAJOR,
-        prim::format::VERSION_MINOR,
+        prim::format::minor_for(model.storage()),
         match model.storage() {
             RecordStorage::Plain => "plain (RECS)",
             RecordStorage::Deflate => "deflate-compressed (RECZ)",
+            RecordStorage::Quantized => "quantized (RECQ)",
             _ => "half precision (RECH)",
         }
     );

@@ -26,6 +26,8 @@ pub const TAG_RECS: [u8; 4] = *b"RECS";
 pub const TAG_RECZ: [u8; 4] = *b"RECZ";
 /// §7.4: tag of the half-precision record chunk (required).
 pub const TAG_RECH: [u8; 4] = *b"RECH";
+/// §7.6: tag of the quantized record chunk (required).
+pub const TAG_RECQ: [u8; 4] = *b"RECQ";
 /// §7.2: tag of the metadata chunk (optional).
 pub const TAG_META: [u8; 4] = *b"META";
 /// §7.3: tag of the per-primitive names chunk (optional).
@@ -40,6 +42,8 @@ pub enum ChunkKind {
     CompressedRecords,
     /// `RECH`: the primitive records in half precision (§7.4).
     HalfRecords,
+    /// `RECQ`: the primitive records quantized and entropy-coded (§7.6).
+    QuantizedRecords,
     /// `META`: metadata key/values (§7.2).
     Metadata,
     /// `NAME`: per-primitive names (§7.3).
@@ -55,6 +59,7 @@ impl ChunkKind {
             b"RECS" => ChunkKind::Records,
             b"RECZ" => ChunkKind::CompressedRecords,
             b"RECH" => ChunkKind::HalfRecords,
+            b"RECQ" => ChunkKind::QuantizedRecords,
             b"META" => ChunkKind::Metadata,
             b"NAME" => ChunkKind::Names,
             _ => ChunkKind::Unknown(tag),
@@ -66,22 +71,26 @@ impl ChunkKind {
             ChunkKind::Records => TAG_RECS,
             ChunkKind::CompressedRecords => TAG_RECZ,
             ChunkKind::HalfRecords => TAG_RECH,
+            ChunkKind::QuantizedRecords => TAG_RECQ,
             ChunkKind::Metadata => TAG_META,
             ChunkKind::Names => TAG_NAME,
             ChunkKind::Unknown(t) => t,
         }
     }
-    /// Whether it is one of the record chunks (`RECS`, `RECZ`, `RECH`).
+    /// Whether it is one of the record chunks (`RECS`, `RECZ`, `RECH`, `RECQ`).
     pub fn is_records(self) -> bool {
         matches!(
             self,
-            ChunkKind::Records | ChunkKind::CompressedRecords | ChunkKind::HalfRecords
+            ChunkKind::Records | ChunkKind::CompressedRecords | ChunkKind::HalfRecords | ChunkKind::QuantizedRecords
         )
     }
     /// Whether spec §3.2 defines the kind as required; `None` for unknown tags.
     pub fn defined_required(self) -> Option<bool> {
         match self {
-            ChunkKind::Records | ChunkKind::CompressedRecords | ChunkKind::HalfRecords => Some(true),
+            ChunkKind::Records
+            | ChunkKind::CompressedRecords
+            | ChunkKind::HalfRecords
+            | ChunkKind::QuantizedRecords => Some(true),
             ChunkKind::Metadata | ChunkKind::Names => Some(false),
             ChunkKind::Unknown(_) => None,
         }

@@ -24,6 +24,9 @@ pub const MAGIC: [u8; 8] = [0x89, b'P', b'R', b'I', b'M', b'\r', b'\n', 0x1a];
 pub const VERSION_MAJOR: u16 = 1;
 /// §2.2: the highest minor version this crate reads, and the one it writes.
 pub const VERSION_MINOR: u16 = 0;
+/// §7.6, §9.1: the minor version of a file with a `RECQ` chunk (1.1), also
+/// the highest minor this reader accepts.
+pub const QUANTIZED_MINOR: u16 = 1;
 /// §2: size of the header in bytes.
 pub const HEADER_SIZE: usize = 40;
 /// §4.1: size of a v1.0 primitive record in bytes.
@@ -190,14 +193,23 @@ impl Header {
     }
 }
 
+/// §9.1: the version a writer writes for records stored as `storage`: the
+/// lowest that can express them (1.1 for `RECQ`, §7.6; 1.0 otherwise).
+pub fn minor_for(storage: crate::model::RecordStorage) -> u16 {
+    match storage {
+        crate::model::RecordStorage::Quantized => QUANTIZED_MINOR,
+        _ => VERSION_MINOR,
+    }
+}
+
 /// §8.4 / §9: accepts the same major with a minor no newer than this reader's.
 /// The one place the versioning rule is enforced (binary and JSON).
 pub fn check_version(major: u16, minor: u16, position: Position) -> Result<()> {
-    if major != VERSION_MAJOR || minor > VERSION_MINOR {
+    if major != VERSION_MAJOR || minor > QUANTIZED_MINOR {
         return Err(Error::unsupported(
             position,
             format!(
-                "version {major}.{minor}; this reader supports {VERSION_MAJOR}.0 to {VERSION_MAJOR}.{VERSION_MINOR} (spec §8.4)"
+                "version {major}.{minor}; this reader supports {VERSION_MAJOR}.0 to {VERSION_MAJOR}.{QUANTIZED_MINOR} (spec §8.4)"
             ),
         ));
     }

@@ -103,7 +103,7 @@ pub fn to_string(model: &Model) -> String {
         o,
         "  \"version\": \"{}.{}\",",
         super::VERSION_MAJOR,
-        super::VERSION_MINOR
+        super::minor_for(model.storage())
     );
     let _ = writeln!(o, "  \"records\": \"{}\",", model.storage().name());
     if !model.metadata().is_empty() {
@@ -179,11 +179,18 @@ pub fn from_slice(bytes: &[u8], opts: &ReadOptions) -> Result<Model> {
             Position::default(),
             Some("§11"),
             format!(
-                "\"records\" is {:?}, expected \"plain\", \"deflate\" or \"f16\"",
+                "\"records\" is {:?}, expected \"plain\", \"deflate\", \"f16\" or \"quantized\"",
                 doc.records
             ),
         ));
     };
+    if storage == RecordStorage::Quantized && minor < super::QUANTIZED_MINOR {
+        return Err(Error::format(
+            Position::default(),
+            Some("§8.25"),
+            format!("\"records\": \"quantized\" needs version 1.1 or later, the file says {major}.{minor}"),
+        ));
+    }
     Limits::check(
         Position::default(),
         "primitive count (spec §8.6)",

@@ -37,6 +37,7 @@ pub mod header;
 pub mod json;
 pub mod metadata;
 pub mod names;
+pub mod quantized;
 pub mod record;
 
 use crate::error::{Error, ErrorKind, Finding, Position, Report, Result};
@@ -47,12 +48,12 @@ use header::{Header, RECORD_SIZE};
 use record::RECORD_LEN;
 use std::io::{Read, Write};
 
-pub use header::{MAGIC, VERSION_MAJOR, VERSION_MINOR};
+pub use header::{minor_for, MAGIC, QUANTIZED_MINOR, VERSION_MAJOR, VERSION_MINOR};
 
 /// Every rule of spec §8, in order (used to name the section of a finding).
-pub const RULES: [&str; 18] = [
+pub const RULES: [&str; 20] = [
     "§8.1", "§8.2", "§8.3", "§8.4", "§8.5", "§8.6", "§8.7", "§8.8", "§8.9", "§8.10", "§8.11", "§8.12", "§8.13",
-    "§8.14", "§8.15", "§8.16", "§8.17", "§8.18",
+    "§8.14", "§8.15", "§8.16", "§8.17", "§8.18", "§8.25", "§8.26",
 ];
 
 /// How to read a `.prim` file.
@@ -241,6 +242,10 @@ fn decode(bytes: &[u8], opts: &ReadOptions) -> Result<(Option<Model>, Report)> {
                 };
                 primitives = decode_records(data, e, &header, &mut report);
             }
+            ChunkKind::QuantizedRecords => {
+                storage = RecordStorage::Quantized;
+                primitives = decode_quantized(data, e, &header, &mut report);
+            }
             ChunkKind::Metadata => metadata = metadata::decode(data, e.offset, &mut report),
             ChunkKind::Names => names = names::decode(data, e.offset, header.primitive_count, &mut report),
             // §3.2: unknown optional chunks are skipped.
@@ -313,14 +318,7 @@ fn decode_records(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Rep
             fixed.copy_from_slice(&rec[..RECORD_LEN]);
             record::decode(&fixed)
         };
-        let findings = p.findings();
-        if findings.is_empty() {
-            match p.validate() {
-                Ok(v) => out.push(v),
-                Err(err) => report.findings.push(error_finding(&err)),
-            }
-            continue;
-        }
+        let findings = accept(&p, &mut out, report);
         let rec_start = (i * stride) as u64;
         for f in findings {
             let (byte, suffix) = if compressed {
@@ -343,21 +341,97 @@ fn decode_records(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Rep
     out
 }
 
+/// Checks one decoded record (§8.10–§8.14): a valid one is pushed to `out`
+/// and no finding is returned; otherwise its field findings are returned for
+/// the caller to place.
+fn accept(
+    p: &crate::model::RawPrimitive,
+    out: &mut Vec<crate::model::Primitive>,
+    report: &mut Report,
+) -> Vec<crate::model::FieldFinding> {
+    let findings = p.findings();
+    if findings.is_empty() {
+        match p.validate() {
+            Ok(v) => out.push(v),
+            Err(err) => report.findings.push(error_finding(&err)),
+        }
+    }
+    findings
+}
+
+/// Decodes and validates the records of a `RECQ` chunk (§7.6: rules §8.25,
+/// §8.26, then §8.10–§8.14 on the decoded values, reported at the chunk's
+/// data with the record's index).
+fn decode_quantized(data: &[u8], e: &ChunkEntry, header: &Header, report: &mut Report) -> Vec<crate::model::Primitive> {
+    if header.minor < header::QUANTIZED_MINOR {
+        // spec §8.25: RECQ is a 1.1 chunk.
+        report.push(
+            Position::byte(header::OFF_MINOR as u64),
+            "§8.25",
+            format!(
+                "a RECQ chunk needs version 1.1 or later, the file says 1.{}",
+                header.minor
+            ),
+        );
+        return Vec::new();
+    }
+    let raws = match quantized::decode(data, header.primitive_count) {
+        Ok(r) => r,
+        Err((at, section, msg)) => {
+            report.push(Position::byte(e.offset + at), section, msg);
+            return Vec::new();
+        }
+    };
+    let mut out = Vec::new();
+    for (i, p) in raws.iter().enumerate() {
+        for f in accept(p, &mut out, report) {
+            report.push(Position::record(i as u64, Some(e.offset)), f.section, f.message);
+        }
+    }
+    out
+}
+
+/// The primitives as a file with record storage `storage` holds them: the
+/// same for `RECS` and `RECZ`, rounded to binary16 for `RECH` (§7.4), on the
+/// quantization grid for `RECQ` (§7.6). Writing them with that storage gives
+/// these values back on reading; measuring them measures what is stored.
+pub fn stored_primitives(
+    primitives: &[crate::model::Primitive],
+    storage: RecordStorage,
+) -> Result<Vec<crate::model::Primitive>> {
+    match storage {
+        RecordStorage::Half => primitives
+            .iter()
+            .enumerate()
+            .map(|(i, p)| half::quantize(i, p)?.validate())
+            .collect(),
+        RecordStorage::Quantized => quantized::round_trip(primitives, quantized::Bits::DEFAULT)?
+            .iter()
+            .map(|r| r.validate())
+            .collect(),
+        _ => Ok(primitives.to_vec()),
+    }
+}
+
 /// Encodes `model` canonically (spec §9.3) into a new buffer.
 pub fn to_vec(model: &Model, opts: &WriteOptions) -> Result<Vec<u8>> {
     let storage = opts.storage_for(model);
     let mut records = Vec::new();
     for (i, p) in model.primitives().iter().enumerate() {
-        if storage == RecordStorage::Half {
-            half::encode(&half::quantize(i, p)?, &mut records);
-        } else {
-            record::encode(&p.raw(), &mut records);
+        match storage {
+            RecordStorage::Half => half::encode(&half::quantize(i, p)?, &mut records),
+            RecordStorage::Quantized => {}
+            _ => record::encode(&p.raw(), &mut records),
         }
     }
     let mut chunks: Vec<(ChunkKind, Vec<u8>)> = Vec::new();
     chunks.push(match storage {
         RecordStorage::Deflate => (ChunkKind::CompressedRecords, compressed::compress(&records)?),
         RecordStorage::Half => (ChunkKind::HalfRecords, records),
+        RecordStorage::Quantized => (
+            ChunkKind::QuantizedRecords,
+            quantized::encode(model.primitives(), quantized::Bits::DEFAULT)?,
+        ),
         _ => (ChunkKind::Records, records),
     });
     if !model.metadata().is_empty() {
@@ -374,7 +448,7 @@ pub fn to_vec(model: &Model, opts: &WriteOptions) -> Result<Vec<u8>> {
     }
     let header = Header {
         major: VERSION_MAJOR,
-        minor: VERSION_MINOR,
+        minor: minor_for(storage),
         flags: 0,
         record_size: RECORD_SIZE,
         chunk_count: chunks.len() as u16,

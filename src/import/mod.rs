@@ -4,6 +4,7 @@
 //! classification and exact-gauge refits; [`fidelity`] measures a result
 //! against its source so an archive knows what it kept.
 
+pub mod batch;
 pub mod matching;
 mod pipeline;
 mod prune;

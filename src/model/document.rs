@@ -136,17 +136,26 @@ pub enum RecordStorage {
     /// `RECH`: 23-byte records of IEEE 754 binary16 values, the archival
     /// profile (§7.4). Writing rounds every value to the nearest binary16.
     Half,
+    /// `RECQ`: records quantized on a grid spanning the model and
+    /// entropy-coded, the compact archival profile (spec §7.6).
+    Quantized,
 }
 
 impl RecordStorage {
     /// All storages, in the order of their JSON names.
-    pub const ALL: [RecordStorage; 3] = [RecordStorage::Plain, RecordStorage::Deflate, RecordStorage::Half];
+    pub const ALL: [RecordStorage; 4] = [
+        RecordStorage::Plain,
+        RecordStorage::Deflate,
+        RecordStorage::Half,
+        RecordStorage::Quantized,
+    ];
     /// The name used in the JSON form (§11) and reports: `plain`, `deflate`, `f16`.
     pub fn name(self) -> &'static str {
         match self {
             RecordStorage::Plain => "plain",
             RecordStorage::Deflate => "deflate",
             RecordStorage::Half => "f16",
+            RecordStorage::Quantized => "quantized",
         }
     }
     /// The storage whose [`RecordStorage::name`] is `name`.

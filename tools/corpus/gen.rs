@@ -143,6 +143,20 @@ pub fn halved(m: Model) -> Model {
     out
 }
 
+/// `m` with the values a `RECQ` file stores for it (spec §7.6) and `RECQ` storage.
+pub fn quantized(m: Model) -> Model {
+    let decoded = prim::format::quantized::round_trip(m.primitives(), prim::format::quantized::Bits::DEFAULT).unwrap();
+    let mut out = Model::new(decoded.into_iter().map(|r| r.validate().unwrap()).collect());
+    for (i, n) in m.names().enumerate() {
+        out.set_name(i, n.unwrap_or("")).unwrap();
+    }
+    for (k, v) in m.metadata() {
+        out.set_metadata(k.as_str(), v.as_str()).unwrap();
+    }
+    out.set_storage(RecordStorage::Quantized);
+    out
+}
+
 /// Every golden file.
 pub fn valid() -> Vec<Valid> {
     vec![
@@ -181,6 +195,14 @@ pub fn valid() -> Vec<Valid> {
         Valid {
             stem: "metadata-f16",
             model: halved(with_metadata(two_primitives())),
+        },
+        Valid {
+            stem: "all-types-quantized",
+            model: quantized(all_types()),
+        },
+        Valid {
+            stem: "metadata-quantized",
+            model: quantized(with_metadata(two_primitives())),
         },
     ]
 }
@@ -394,7 +416,8 @@ pub fn invalid() -> Vec<Invalid> {
         8,
     );
     let mut h = Head::v1(2);
-    h.minor = 1;
+    // 1.1 adds RECQ (spec §7.6): 1.2 is the first minor this reader does not know.
+    h.minor = 2;
     push(
         "s8_4-minor-newer.prim",
         build(h, &[recs(two_records())]),
@@ -711,7 +734,97 @@ pub fn invalid() -> Vec<Invalid> {
         "§8.18",
         meta_at + 4 + 2 + 12,
     );
+
+    // spec §7.6: RECQ files are version 1.1; the chunk's data starts at REC0.
+    let recq_file = |minor: u16, data: Vec<u8>| {
+        build(
+            Head { minor, ..Head::v1(2) },
+            &[Chunk {
+                tag: *b"RECQ",
+                flags: 1,
+                data,
+            }],
+        )
+    };
+    let q = two_quantized();
+    push(
+        "s8_25-recq-in-version-1_0.prim",
+        recq_file(0, q.clone()),
+        "validation",
+        "§8.25",
+        10,
+    );
+    let mut r = q.clone();
+    r[0] = 2;
+    push(
+        "s8_25-recq-bad-coding.prim",
+        recq_file(1, r),
+        "validation",
+        "§8.25",
+        REC0,
+    );
+    let mut r = q.clone();
+    r[3] = 0;
+    push(
+        "s8_25-recq-zero-bits.prim",
+        recq_file(1, r),
+        "validation",
+        "§8.25",
+        REC0 + 3,
+    );
+    let mut r = q.clone();
+    r[8..12].copy_from_slice(&0f32.to_le_bytes());
+    push(
+        "s8_25-recq-zero-size-max.prim",
+        recq_file(1, r),
+        "validation",
+        "§8.25",
+        REC0 + 8,
+    );
+    push(
+        "s8_25-recq-short-header.prim",
+        recq_file(1, q[..20].to_vec()),
+        "validation",
+        "§8.25",
+        REC0,
+    );
+    push(
+        "s8_26-recq-short-payload.prim",
+        recq_file(1, q[..q.len() - 1].to_vec()),
+        "validation",
+        "§8.26",
+        REC0 + 28,
+    );
+    let mut r = q.clone();
+    // 2 × 128 bits fill 32 bytes exactly: one more byte is a payload too long.
+    r.push(0);
+    push(
+        "s8_26-recq-long-payload.prim",
+        recq_file(1, r),
+        "validation",
+        "§8.26",
+        REC0 + 28,
+    );
+    let mut r = q.clone();
+    // Type code column first: record 0's code 1 becomes 13.
+    r[28] |= 0x0C;
+    push(
+        "s8_14-recq-type-code.prim",
+        recq_file(1, r),
+        "validation",
+        "§8.14",
+        REC0,
+    );
     v
+}
+
+/// The `RECQ` chunk data of [`two_primitives`] as the reference writer
+/// stores it (coding 0: 32 bytes of codes do not deflate shorter).
+pub fn two_quantized() -> Vec<u8> {
+    let q =
+        prim::format::quantized::encode(two_primitives().primitives(), prim::format::quantized::Bits::DEFAULT).unwrap();
+    assert_eq!(q[0], 0, "two primitives' codes are stored, not deflated");
+    q
 }
 
 /// A `.prim.json` file that must fail, and where.

@@ -1,0 +1,283 @@
+"""The body of tools/bench-archive: rate–distortion of .prim against Draco and meshoptimizer.
+
+Run it through tools/bench-archive, which sets up the virtual environment and the
+PRIM, PRIM_CORPUS and BENCH_OUT variables.
+"""
+
+import csv
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import DracoPy
+import meshoptimizer
+import numpy as np
+
+PRIM = os.environ["PRIM"]
+CORPUS = os.environ["PRIM_CORPUS"]
+OUT = os.environ["BENCH_OUT"]
+MESH_EXT = (".obj", ".stl", ".gltf", ".glb")
+
+
+def run(args, **kw):
+    return subprocess.run(args, check=True, capture_output=True, text=True, **kw)
+
+
+def cpu_run(args):
+    """Runs a command and returns (stdout, user+sys CPU seconds of the child)."""
+    before = os.times()
+    out = run(args).stdout
+    after = os.times()
+    return out, (after.children_user - before.children_user) + (after.children_system - before.children_system)
+
+
+def corpus_meshes():
+    found = []
+    for d, dirs, files in os.walk(CORPUS):
+        dirs.sort()
+        if os.path.relpath(d, CORPUS).split(os.sep)[0] == "broken":
+            continue
+        for f in sorted(files):
+            if f.lower().endswith(MESH_EXT):
+                found.append(os.path.join(d, f))
+    return found
+
+
+def read_obj(path):
+    """Vertices and triangles of an OBJ written by `prim convert` (v and f lines only)."""
+    v, f = [], []
+    with open(path) as fh:
+        for line in fh:
+            if line.startswith("v "):
+                v.append([float(x) for x in line.split()[1:4]])
+            elif line.startswith("f "):
+                idx = [int(p.split("/")[0]) - 1 for p in line.split()[1:]]
+                for k in range(1, len(idx) - 1):
+                    f.append([idx[0], idx[k], idx[k + 1]])
+    return np.array(v, dtype=np.float32).reshape(-1, 3), np.array(f, dtype=np.uint32).reshape(-1, 3)
+
+
+def write_obj(path, v, f):
+    with open(path, "w") as fh:
+        for p in v:
+            fh.write(f"v {p[0]:.9g} {p[1]:.9g} {p[2]:.9g}\n")
+        for t in f:
+            fh.write(f"f {t[0] + 1} {t[1] + 1} {t[2] + 1}\n")
+
+
+def evaluate(candidate, reference):
+    out = run([PRIM, "eval", candidate, reference, "--json"]).stdout
+    r = json.loads(out)
+    f1 = next((s["f1"] for s in r["f1"] if abs(s["tau"] - 0.01) < 1e-12), None)
+    return r["cd_l2_x1e3"], f1, r.get("iou")
+
+
+def draco(v, f, **opts):
+    data = DracoPy.encode(v, f, **opts)
+    m = DracoPy.decode(data)
+    return len(data), np.asarray(m.points, dtype=np.float32).reshape(-1, 3), np.asarray(m.faces).reshape(-1, 3)
+
+
+def meshopt(v, f):
+    """16-bit positions over the bounding box, then meshoptimizer's vertex and index codecs.
+
+    Bytes: the two encoded buffers plus 24 bytes for the box (min and extent as f32 × 3)
+    and 8 for the two counts, what a container would need to decode them.
+    """
+    lo = v.min(axis=0)
+    ext = np.maximum(v.max(axis=0) - lo, 1e-30)
+    q = np.zeros((len(v), 4), dtype=np.uint16)
+    q[:, :3] = np.round((v - lo) / ext * 65535).astype(np.uint16)
+    idx = f.astype(np.uint32).reshape(-1)
+    vb = meshoptimizer.encode_vertex_buffer(q, len(q), 8)
+    ib = meshoptimizer.encode_index_buffer(idx, len(idx), len(q))
+    # The wrapper allocates vertex_count elements of `dtype`: one u64 per 8-byte vertex.
+    qd = np.asarray(meshoptimizer.decode_vertex_buffer(len(q), 8, vb, dtype=np.uint64)).view(np.uint16).reshape(-1, 4)
+    fd = np.asarray(meshoptimizer.decode_index_buffer(len(idx), 4, ib))
+    fd = (fd.view(np.uint32) if fd.dtype == np.uint8 else fd).astype(np.uint32).reshape(-1, 3)
+    vd = lo + qd[:, :3].astype(np.float32) / 65535 * ext
+    return len(vb) + len(ib) + 32, vd.astype(np.float32), fd
+
+
+def simplify(v, f, target_triangles):
+    idx = f.astype(np.uint32).reshape(-1)
+    dest = np.zeros_like(idx)
+    n = meshoptimizer.simplify(dest, idx, v, target_index_count=max(3, 3 * target_triangles), target_error=1.0)
+    out = dest[:n].reshape(-1, 3)
+    # Compact: drop unused vertices.
+    used = np.unique(out)
+    remap = np.full(len(v), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return v[used], remap[out].astype(np.uint32)
+
+
+def at_budget(v, f, budget, codec):
+    """The largest simplification (binary search on the triangle count) whose encoded bytes fit."""
+    lo, hi, best = 1, len(f), None
+    for _ in range(14):
+        if lo > hi:
+            break
+        mid = (lo + hi) // 2
+        sv, sf = simplify(v, f, mid)
+        if len(sf) == 0:
+            lo = mid + 1
+            continue
+        n, dv, df = codec(sv, sf)
+        if n <= budget:
+            best = (n, dv, df, len(sf))
+            lo = mid + 1
+        else:
+            hi = mid - 1
+    return best
+
+
+def main(argv):
+    meshes = [m if os.path.exists(m) else os.path.join(CORPUS, m) for m in argv] or corpus_meshes()
+    rows = []
+    cpu_import, bytes_in, bytes_out = 0.0, 0, 0
+    for mesh in meshes:
+        name = os.path.relpath(mesh, CORPUS) if mesh.startswith(CORPUS) else os.path.basename(mesh)
+        stem = name.replace(os.sep, "_").rsplit(".", 1)[0]
+        work = os.path.join(OUT, stem)
+        os.makedirs(work, exist_ok=True)
+        ref = os.path.join(work, "reference.obj")
+        try:
+            run([PRIM, "convert", mesh, ref])
+            plain = os.path.join(work, "plain.prim")
+            _, cpu = cpu_run([PRIM, "import", mesh, "-o", plain, "--eval"])
+        except subprocess.CalledProcessError as e:
+            print(f"{name}: skipped ({e.stderr.strip().splitlines()[-1] if e.stderr else e})", file=sys.stderr)
+            continue
+        cpu_import += cpu
+        bytes_in += os.path.getsize(mesh)
+        v, f = read_obj(ref)
+        cands = []
+        for records in ("deflate", "f16"):
+            p = os.path.join(work, f"{records}.prim")
+            run([PRIM, "convert", plain, p, "--records", records])
+            cands.append((f"prim {records}", p))
+        cands.insert(0, ("prim plain", plain))
+        compact_dir = os.path.join(work, "compact")
+        # The compact profile through the batch (archive metadata, RECQ records).
+        subprocess.run(
+            [PRIM, "import", mesh, "-o", compact_dir + "/", "--eval", "--metadata", "archive", "--records", "quantized"],
+            check=False, capture_output=True,
+        )
+        compact = os.path.join(compact_dir, os.path.basename(mesh).rsplit(".", 1)[0] + ".prim")
+        cands.append(("prim compact", compact))
+        bytes_out += os.path.getsize(compact)
+        budget = os.path.getsize(compact)
+        for label, path in cands:
+            cd, f1, iou = evaluate(path, ref)
+            rows.append(dict(mesh=name, method=label, bytes=os.path.getsize(path), triangles="", cd_l2=cd, f1=f1, iou=iou))
+        peers = {
+            "draco default": lambda v, f: draco(v, f),
+            "draco q11 l7": lambda v, f: draco(v, f, quantization_bits=11, compression_level=7),
+            "meshopt": meshopt,
+        }
+        for label, codec in peers.items():
+            n, dv, df = codec(v, f)
+            path = os.path.join(work, label.replace(" ", "_") + ".obj")
+            write_obj(path, dv, df)
+            cd, f1, iou = evaluate(path, ref)
+            rows.append(dict(mesh=name, method=label, bytes=n, triangles=len(df), cd_l2=cd, f1=f1, iou=iou))
+            best = at_budget(v, f, budget, codec)
+            label_b = label + " @budget"
+            if best is None:
+                rows.append(dict(mesh=name, method=label_b, bytes="", triangles=0, cd_l2="", f1="", iou=""))
+                continue
+            n, dv, df, _ = best
+            path = os.path.join(work, label_b.replace(" ", "_").replace("@", "") + ".obj")
+            write_obj(path, dv, df)
+            cd, f1, iou = evaluate(path, ref)
+            rows.append(dict(mesh=name, method=label_b, bytes=n, triangles=len(df), cd_l2=cd, f1=f1, iou=iou))
+        print(f"{name}: done", file=sys.stderr)
+        write_rows(rows)  # after every mesh, so a long run can be read while it goes
+
+    write_rows(rows)
+    summarize(rows, cpu_import, bytes_in, bytes_out, len({r["mesh"] for r in rows}))
+    plot(rows)
+
+
+def write_rows(rows):
+    with open(os.path.join(OUT, "results.csv"), "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["mesh", "method", "bytes", "triangles", "cd_l2", "f1", "iou"])
+        w.writeheader()
+        w.writerows(rows)
+
+
+def summarize(rows, cpu_import, bytes_in, bytes_out, n_meshes):
+    by = {}
+    for r in rows:
+        by.setdefault(r["mesh"], {})[r["method"]] = r
+    methods = ["prim plain", "prim deflate", "prim f16", "prim compact", "draco default", "draco q11 l7",
+               "meshopt", "draco q11 l7 @budget", "meshopt @budget"]
+    lines = ["| mesh | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
+    ratios, losses, wins = [], [], 0
+    for mesh, m in by.items():
+        cells = []
+        for k in methods:
+            r = m.get(k)
+            cells.append("—" if not r or r["bytes"] == "" else f"{r['bytes']} B / {float(r['cd_l2']):.3f}")
+        lines.append(f"| {mesh} | " + " | ".join(cells) + " |")
+        p = m.get("prim compact")
+        peers = [m.get("draco q11 l7 @budget"), m.get("meshopt @budget")]
+        peer_cd = [float(x["cd_l2"]) for x in peers if x and x["cd_l2"] != ""]
+        if p and peer_cd:
+            best = min(peer_cd)
+            ratios.append(float(p["cd_l2"]) / best if best > 0 else float("inf"))
+            if float(p["cd_l2"]) < best:
+                wins += 1
+            else:
+                losses.append((mesh, float(p["cd_l2"]), best))
+        elif p:
+            wins += 1  # no peer fits the budget at all
+    text = ["Cells: bytes / CD-L2 ×10³ (prim eval, 100k samples a side).", ""] + lines + [""]
+    if ratios:
+        text.append(f"Compact .prim against the better simplified peer at its byte budget: lower CD-L2 on "
+                    f"{wins} of {len(by)} meshes; median CD-L2 ratio (.prim / peer) {statistics.median(ratios):.2f}.")
+    for mesh, p, b in losses:
+        text.append(f"- loses on {mesh}: {p:.3f} against {b:.3f}")
+    if n_meshes:
+        hours = cpu_import / 3600
+        text.append("")
+        text.append(f"Throughput (import with --eval, CPU time): {n_meshes} meshes in {cpu_import:.1f} CPU s, "
+                    f"{n_meshes / hours:.0f} meshes per hour per core; bytes in {bytes_in} -> compact .prim "
+                    f"{bytes_out} (ratio {bytes_in / max(bytes_out, 1):.0f}).")
+    with open(os.path.join(OUT, "summary.md"), "w") as fh:
+        fh.write("\n".join(text) + "\n")
+    print("\n".join(text))
+
+
+def plot(rows):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 6))
+    styles = {"prim compact": ("o", "C0"), "prim plain": ("o", "C9"), "draco q11 l7 @budget": ("s", "C1"),
+              "meshopt @budget": ("^", "C2"), "draco q11 l7": ("s", "C3"), "meshopt": ("^", "C4")}
+    for method, (marker, color) in styles.items():
+        pts = [(float(r["bytes"]), float(r["cd_l2"])) for r in rows
+               if r["method"] == method and r["bytes"] != "" and r["cd_l2"] not in ("", None) and float(r["cd_l2"]) > 0]
+        if pts:
+            ax.scatter(*zip(*pts), marker=marker, color=color, label=method, alpha=0.8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("bytes")
+    ax.set_ylabel("CD-L2 ×10³ (lower is better)")
+    ax.set_title("prim vs Draco / meshoptimizer on the corpus")
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(os.path.join(OUT, "rd.png"), dpi=110)
+
+
+if __name__ == "__main__":
+    t0 = time.time()
+    main(sys.argv[1:])
+    print(f"wall {time.time() - t0:.0f} s", file=sys.stderr)
