@@ -818,12 +818,18 @@ pub fn invalid() -> Vec<Invalid> {
     v
 }
 
-/// The `RECQ` chunk data of [`two_primitives`] as the reference writer
-/// stores it (coding 0: 32 bytes of codes do not deflate shorter).
+/// The `RECQ` chunk data of [`two_primitives`] with its codes stored
+/// (coding 0), so that invalid files can edit them in place: the reference
+/// writer deflates these 32 bytes, and a stored payload is as valid (§7.6.1).
 pub fn two_quantized() -> Vec<u8> {
-    let q =
+    let mut q =
         prim::format::quantized::encode(two_primitives().primitives(), prim::format::quantized::Bits::DEFAULT).unwrap();
-    assert_eq!(q[0], 0, "two primitives' codes are stored, not deflated");
+    if q[0] == 1 {
+        let packed = prim::format::compressed::decompress(&q[28..], 32).unwrap();
+        q.truncate(28);
+        q[0] = 0;
+        q.extend(packed);
+    }
     q
 }
 
