@@ -17,9 +17,12 @@ use sha2::Digest;
 /// Arguments of `prim import`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Input mesh (OBJ, STL, glTF, GLB); `-` reads stdin.
-    mesh: PathBuf,
-    /// Output `.prim` (or `.prim.json`); `-` writes a binary `.prim` to stdout.
+    /// Input mesh (OBJ, STL, glTF, GLB; `-` reads stdin); several files or
+    /// folders make a batch (docs/archive.md).
+    #[arg(value_name = "MESH", required_unless_present = "list")]
+    inputs: Vec<PathBuf>,
+    /// Output `.prim` (or `.prim.json`; `-` writes a binary `.prim` to
+    /// stdout); the output folder of a batch.
     #[arg(short, long)]
     output: PathBuf,
     /// TSDF grid points per axis, the same for every part (by default each
@@ -84,6 +87,8 @@ pub struct Args {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    batch: super::batch::BatchArgs,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -133,7 +138,10 @@ pub fn report(summary: &Summary, json: bool) -> anyhow::Result<()> {
 
 /// Runs `prim import`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    common::check_output("-o", &args.output, OutputKind::Prim, true)?;
+    let batch = super::batch::is_batch(&args.inputs, &args.output, &args.batch);
+    if !batch {
+        common::check_output("-o", &args.output, OutputKind::Prim, true)?;
+    }
     let mut options = ImportOptions::DEFAULT;
     match args.resolution {
         Some(n) => {
@@ -181,8 +189,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             RecordStorage::Plain
         },
     };
+    if batch {
+        return super::batch::run(args.inputs, &args.output, settings, &args.batch, args.json);
+    }
+    super::batch::check_single(&args.batch)?;
     let (_, summary) = import_file(
-        &args.mesh,
+        &args.inputs[0],
         Some(&args.output),
         &settings,
         !args.json && !common::quiet(),
@@ -259,13 +271,7 @@ pub fn import_file(
         b.finish_and_clear();
     }
     let model = &mut import.model;
-    let name = mesh
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    model.set_metadata("source.file", name)?;
-    model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(&bytes)))?;
-    model.set_metadata("source.triangles", read.mesh.triangle_count().to_string())?;
+    stamp_source(model, mesh, &bytes, read.mesh.triangle_count())?;
     let mut t_eval = None;
     let mut figures = std::collections::BTreeMap::new();
     if settings.eval && model.is_empty() {
@@ -331,7 +337,20 @@ pub fn import_file(
     Ok((import.model, summary))
 }
 
-fn hex(bytes: &[u8]) -> String {
+/// Records where `model` came from: `source.file` (the file name),
+/// `source.sha256` of `bytes` and `source.triangles` (spec §7.2.1).
+pub(crate) fn stamp_source(model: &mut Model, mesh: &Path, bytes: &[u8], triangles: usize) -> prim::Result<()> {
+    let name = mesh
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    model.set_metadata("source.file", name)?;
+    model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(bytes)))?;
+    model.set_metadata("source.triangles", triangles.to_string())
+}
+
+/// Lower-case hexadecimal digits of `bytes`.
+pub(crate) fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 

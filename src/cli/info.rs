@@ -64,6 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         match model.storage() {
             RecordStorage::Plain => "plain (RECS)",
             RecordStorage::Deflate => "deflate-compressed (RECZ)",
+            RecordStorage::Quantized => "quantized (RECQ)",
             _ => "half precision (RECH)",
         }
     );

@@ -27,6 +27,8 @@ pub const VERSION_MAJOR: u16 = 1;
 pub const VERSION_MINOR: u16 = 1;
 /// §7.5: the first minor version with the `SUBT` chunk.
 pub const MINOR_SUBTRACTION: u16 = 1;
+/// §7.6: the first minor version with the `RECQ` chunk.
+pub const QUANTIZED_MINOR: u16 = 1;
 /// §2: size of the header in bytes.
 pub const HEADER_SIZE: usize = 40;
 /// §4.1: size of a v1.0 primitive record in bytes.
@@ -208,13 +210,17 @@ pub fn check_version(major: u16, minor: u16, position: Position) -> Result<()> {
 }
 
 /// §9.1: the lowest minor version that can express `model`: 1 when a
-/// primitive is subtracted (the `SUBT` chunk, §7.5), else 0.
+/// primitive is subtracted (the `SUBT` chunk, §7.5) or the records are
+/// quantized (the `RECQ` chunk, §7.6), else 0.
 pub fn minor_for(model: &crate::model::Model) -> u16 {
+    let mut minor = 0;
     if model.has_negatives() {
-        MINOR_SUBTRACTION
-    } else {
-        0
+        minor = minor.max(MINOR_SUBTRACTION);
     }
+    if model.storage() == crate::model::RecordStorage::Quantized {
+        minor = minor.max(QUANTIZED_MINOR);
+    }
+    minor
 }
 
 /// A §8.2 error: a structure at `start` needs `need` bytes but the file has `have`.

@@ -10,6 +10,7 @@
 //! `refine.rs` (the union refit), `merge.rs` (merging touching primitives). [`fidelity`] measures a result against its source so an archive
 //! knows what it kept.
 
+pub mod batch;
 mod fit;
 mod grid;
 pub mod matching;
