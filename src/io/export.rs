@@ -252,10 +252,42 @@ impl MeshSink for Plan<'_> {
         self.check()
     }
     fn end_primitive(&mut self) -> Result<()> {
-        self.index += 1;
         Ok(())
     }
     fn abort(&mut self) {}
+}
+
+/// The counting pass over every primitive. The counts depend on the shape
+/// (type, size, ε), not the pose, so each distinct shape is tessellated once;
+/// a primitive whose conservative world extent comes near `f32::MAX` is
+/// tessellated in full so that each of its vertices is checked for finiteness.
+fn count_output(primitives: &[Primitive], tess: &TessOptions, plan: &mut Plan) -> Result<()> {
+    let mut tessellator = Tessellator::new();
+    let mut known: HashMap<(u8, [u32; 3], [u32; 2]), (u64, u64)> = HashMap::new();
+    for (i, p) in primitives.iter().enumerate() {
+        plan.index = i as u64;
+        let reach = p.translation().iter().map(|c| (*c as f64).abs()).fold(0.0, f64::max)
+            + p.size().iter().map(|c| (*c as f64).powi(2)).sum::<f64>().sqrt();
+        // Half of f32::MAX leaves room for normals and rounding in the tessellator.
+        if !(reach < f32::MAX as f64 / 2.0) {
+            let name = crate::tess::primitive_name(i, p.kind());
+            tessellator.tessellate(p, &name, tess, plan)?;
+            continue;
+        }
+        let key = (p.kind().code(), p.size().map(f32::to_bits), p.eps().map(f32::to_bits));
+        let (v, t) = match known.get(&key) {
+            Some(&c) => c,
+            None => {
+                let c = tessellator.count(p, tess)?;
+                known.insert(key, c);
+                c
+            }
+        };
+        plan.vertices += v;
+        plan.triangles += t;
+        plan.check()?;
+    }
+    Ok(())
 }
 
 /// A writer that refuses to pass more than `limit` bytes, and remembers it did.
@@ -355,7 +387,7 @@ pub fn export_primitives_as(
         vertices: 0,
         triangles: 0,
     };
-    Tessellator::new().tessellate_all(primitives, &options.tess, &mut plan)?;
+    count_output(primitives, &options.tess, &mut plan)?;
     let mut counts = Vec::new();
     let files = export_files(path, format)?;
     let exceeded = std::cell::Cell::new(false);

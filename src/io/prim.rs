@@ -27,11 +27,11 @@ pub fn read_model(path: &Path) -> Result<Model> {
 /// Reads a `.prim` or `.prim.json` file (chosen by extension) with `opts`.
 pub fn read_model_with(path: &Path, opts: &ReadOptions) -> Result<Model> {
     let format = prim_format(path)?;
-    let file = std::fs::File::open(path).map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
-    let reader = std::io::BufReader::new(file);
+    // Regular files only, through the size limit (a link to /dev/zero is refused).
+    let bytes = super::read_input(path, &opts.limits)?;
     let result = match format {
-        FileFormat::Prim => format::from_reader(reader, opts),
-        _ => json::from_reader(reader, opts),
+        FileFormat::Prim => format::from_bytes(&bytes, opts),
+        _ => json::from_slice(&bytes, opts),
     };
     result.map_err(|e| e.with_path(path))
 }

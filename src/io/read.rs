@@ -140,8 +140,9 @@ pub fn read_mesh(path: &Path, options: &MeshReadOptions) -> Result<MeshRead> {
     read_mesh_in(path, root, options)
 }
 
-/// Like [`read_mesh`], but a `.gltf` file's external buffers are resolved in
-/// (and confined to) `resource_root` instead of the file's own folder.
+/// Like [`read_mesh`], but a `.gltf` file's external buffers (still resolved
+/// relative to the file) must stay inside `resource_root` instead of the
+/// file's own folder.
 pub fn read_mesh_in(path: &Path, resource_root: &Path, options: &MeshReadOptions) -> Result<MeshRead> {
     let bytes = read_input(path, &options.limits)?;
     let format = match FileFormat::from_path(path) {
@@ -153,7 +154,21 @@ pub fn read_mesh_in(path: &Path, resource_root: &Path, options: &MeshReadOptions
             )
         })?,
     };
-    read_mesh_bytes(&bytes, format, Some(resource_root), options).map_err(|e| e.with_path(path))
+    let folder = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let read = match format {
+        FileFormat::Gltf | FileFormat::Glb => {
+            if format == FileFormat::Glb && !bytes.starts_with(b"glTF") {
+                crate::io::gltf::read_glb(&bytes, Some(folder), options)
+            } else {
+                crate::io::gltf::read_gltf_rooted(&bytes, Some(folder), Some(resource_root), options)
+            }
+        }
+        _ => read_mesh_bytes(&bytes, format, Some(folder), options),
+    };
+    read.map_err(|e| e.with_path(path))
 }
 
 /// Reads a mesh from memory. `base_dir` is where a `.gltf` file's external

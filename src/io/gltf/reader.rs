@@ -59,12 +59,23 @@ pub fn read_glb(bytes: &[u8], base_dir: Option<&Path>, options: &MeshReadOptions
             format!("GLB magic must be `glTF` (67 6c 54 46), found {head:02x?}"),
         ));
     }
-    read_gltf(bytes, base_dir, options)
+    read_gltf_rooted(bytes, base_dir, base_dir, options)
 }
 
 /// Reads a `.gltf` (JSON) or `.glb` (binary) file from memory; which one is
 /// decided by the GLB magic. `base_dir` resolves external buffer URIs.
 pub fn read_gltf(bytes: &[u8], base_dir: Option<&Path>, options: &MeshReadOptions) -> Result<MeshRead> {
+    read_gltf_rooted(bytes, base_dir, base_dir, options)
+}
+
+/// [`read_gltf`] (or [`read_glb`], by the magic) with URIs resolved in
+/// `base_dir` (the file's folder) and confined to `root`.
+pub(crate) fn read_gltf_rooted(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    resource_root: Option<&Path>,
+    options: &MeshReadOptions,
+) -> Result<MeshRead> {
     let limits = &options.limits;
     let (json, bin, json_at, format) = if bytes.starts_with(GLB_MAGIC) {
         let g = parse_glb(bytes)?;
@@ -106,6 +117,7 @@ pub fn read_gltf(bytes: &[u8], base_dir: Option<&Path>, options: &MeshReadOption
         bin,
         glb: format == FileFormat::Glb,
         base_dir,
+        root: resource_root.or(base_dir),
         allow_outside: options.allow_outside_resources,
     };
     let buffers = load_buffers(&doc, &source, &mut soup.budget, &mut soup.resources)?;
@@ -279,8 +291,9 @@ fn add_primitive(
     let nv = pos_acc.count() as u64;
     let base = soup.positions.len() as u64;
     check_counts(limits, &at(), base + nv, soup.triangles.len() as u64)?;
-    let flat = read_accessor(&pos_acc, buffers, &mut soup.budget)?;
+    // The mesh's room first: it outlives the decoded values.
     soup.reserve_mesh(&at(), nv, 0)?;
+    let flat = read_accessor(&pos_acc, buffers, &mut soup.budget)?;
     for (i, p) in flat.chunks_exact(3).enumerate() {
         let q = [0, 1, 2].map(|r| world[0][r] * p[0] + world[1][r] * p[1] + world[2][r] * p[2] + world[3][r]);
         let q = q.map(|c| c as f32);
@@ -462,8 +475,10 @@ struct BufferSource<'a> {
     bin: Option<&'a [u8]>,
     /// True for a GLB container (only its buffer 0 may be the `BIN` chunk).
     glb: bool,
-    /// The resource root external URIs resolve in; `None`: none allowed.
+    /// The folder external URIs resolve in (the file's); `None`: none allowed.
     base_dir: Option<&'a Path>,
+    /// The folder every resource must stay inside.
+    root: Option<&'a Path>,
     /// [`MeshReadOptions::allow_outside_resources`].
     allow_outside: bool,
 }
@@ -477,8 +492,8 @@ fn load_buffers(
     let mut out = Vec::new();
     for buf in doc.buffers() {
         let i = buf.index();
-        let at = || Position::json(format!("buffers[{i}]"));
-        let at_uri = || Position::json(format!("buffers[{i}].uri"));
+        let at = || json_record(format!("buffers[{i}]"), i);
+        let at_uri = || json_record(format!("buffers[{i}].uri"), i);
         let need = buf.length() as u64;
         // byteLength is what the buffer will hold: reserved before it is read.
         budget.reserve(at(), "read memory (glTF buffers)", need, 1)?;
@@ -518,7 +533,7 @@ fn load_buffers(
                         )
                     })?
                 } else {
-                    let path = resolve_resource(uri, &format!("buffers[{i}].uri"), source)?;
+                    let path = resolve_resource(uri, &format!("buffers[{i}].uri"), i, source)?;
                     let data = crate::io::read::read_path(&path, need, source.allow_outside, true).map_err(|e| {
                         Error::format(
                             at_uri(),
@@ -550,8 +565,8 @@ fn load_buffers(
 /// remote scheme, no absolute path, nothing (after percent-decoding, `..`
 /// and symbolic links) outside the root, and only regular files, unless
 /// `allow_outside`. `json_path` names the URI in errors.
-fn resolve_resource(uri: &str, json_path: &str, source: &BufferSource) -> Result<std::path::PathBuf> {
-    let at = || Position::json(json_path);
+fn resolve_resource(uri: &str, json_path: &str, index: usize, source: &BufferSource) -> Result<std::path::PathBuf> {
+    let at = || json_record(json_path.to_string(), index);
     let refuse = |why: String| {
         Error::unsupported(
             at(),
@@ -591,7 +606,24 @@ fn resolve_resource(uri: &str, json_path: &str, source: &BufferSource) -> Result
             format!("{json_path} (`{uri}`): {}: {e}", p.display()),
         )
     };
-    let root = dir.canonicalize().map_err(|e| io(dir, e))?;
+    let root_dir = source.root.unwrap_or(dir);
+    let root = root_dir.canonicalize().map_err(|e| io(root_dir, e))?;
+    let folder = dir.canonicalize().map_err(|e| io(dir, e))?;
+    // `..` that climbs out of the root is refused before the file system is
+    // asked (the file need not exist); links are caught by the canonical check.
+    let mut lexical = folder.clone();
+    for c in rel_path.components() {
+        match c {
+            std::path::Component::ParentDir => {
+                lexical.pop();
+            }
+            std::path::Component::Normal(n) => lexical.push(n),
+            _ => {}
+        }
+        if !lexical.starts_with(&root) {
+            return Err(refuse(format!("`..` leaves the resource root {}", root.display())));
+        }
+    }
     let real = path.canonicalize().map_err(|e| io(&path, e))?;
     if !real.starts_with(&root) {
         return Err(refuse(format!(
@@ -605,6 +637,14 @@ fn resolve_resource(uri: &str, json_path: &str, source: &BufferSource) -> Result
         return Err(refuse("not a regular file".into()));
     }
     Ok(real)
+}
+
+/// A position at a JSON path that is also element `index` of its array.
+fn json_record(path: String, index: usize) -> Position {
+    Position {
+        record: Some(index as u64),
+        ..Position::json(path)
+    }
 }
 
 /// `a + b`, or a format error naming what overflowed.
@@ -623,7 +663,7 @@ fn mul_u64(a: u64, b: u64, what: &str) -> std::result::Result<u64, String> {
 /// releases `8 × len` bytes when it drops them.
 fn read_accessor(acc: &gltf::Accessor, buffers: &[Vec<u8>], budget: &mut Budget) -> Result<Vec<f64>> {
     let i = acc.index();
-    let at = || Position::json(format!("accessors[{i}]"));
+    let at = || json_record(format!("accessors[{i}]"), i);
     let bad = |what: String| Error::format(at(), Some("glTF 2.0 §3.6.2"), format!("accessors[{i}]: {what}"));
     let dims = acc.dimensions().multiplicity() as u64;
     let comp = acc.data_type().size() as u64;
