@@ -300,7 +300,11 @@ fn print_summary(s: &Summary) {
         "parts: {} (grids {}){}",
         s.parts.len(),
         grids.join(", "),
-        if shells > 0 { format!(", {shells} fitted as a shell") } else { String::new() }
+        if shells > 0 {
+            format!(", {shells} fitted as a shell")
+        } else {
+            String::new()
+        }
     );
     if !s.fidelity.is_empty() {
         let f: Vec<String> = s.fidelity.iter().map(|(k, v)| format!("{k} = {v}")).collect();

@@ -35,7 +35,10 @@ pub fn needs_shell(grid: &Tsdf, opts: &ImportOptions) -> bool {
     if opts.shell_voxels.is_none() {
         return false;
     }
-    let min = grid.n().div_ceil(opts.effective_fit().min_region_divisor.max(1) as usize).max(1);
+    let min = grid
+        .n()
+        .div_ceil(opts.effective_fit().min_region_divisor.max(1) as usize)
+        .max(1);
     grid.values().iter().filter(|&&v| v < 0.0).count() < min
 }
 

@@ -67,7 +67,10 @@ fn fit_budget(ns: &mut [usize], budget: u64) {
 pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     if let Some(cap) = opts.max_resolution {
         if cap < 2 {
-            return Err(Error::parameter("max_resolution", format!("{cap}: at least 2 points per axis")));
+            return Err(Error::parameter(
+                "max_resolution",
+                format!("{cap}: at least 2 points per axis"),
+            ));
         }
     }
     if !(opts.feature_voxels.is_finite() && opts.feature_voxels > 0.0) {

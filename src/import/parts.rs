@@ -205,7 +205,10 @@ fn join_touching(mesh: &TriMesh, comps: &[Vec<usize>], tolerance: f64) -> Vec<Ve
     }
     let boxes: Vec<_> = comps.iter().map(|c| bounds_of(mesh, c)).collect();
     let whole = boxes.iter().skip(1).fold(boxes[0], |acc, b| {
-        ([0, 1, 2].map(|k| acc.0[k].min(b.0[k])), [0, 1, 2].map(|k| acc.1[k].max(b.1[k])))
+        (
+            [0, 1, 2].map(|k| acc.0[k].min(b.0[k])),
+            [0, 1, 2].map(|k| acc.1[k].max(b.1[k])),
+        )
     });
     let tol = tolerance * diagonal(&whole);
     let pairs: Vec<(usize, usize)> = (0..n)
@@ -236,10 +239,7 @@ fn join_touching(mesh: &TriMesh, comps: &[Vec<usize>], tolerance: f64) -> Vec<Ve
         pts.iter()
             .any(|&p| wn.distance_within(p, tol.max(f64::MIN_POSITIVE)) < tol || wn.winding(p).abs() >= 0.5)
     };
-    let touching: Vec<bool> = pairs
-        .par_iter()
-        .map(|&(i, j)| reaches(i, j) || reaches(j, i))
-        .collect();
+    let touching: Vec<bool> = pairs.par_iter().map(|&(i, j)| reaches(i, j) || reaches(j, i)).collect();
     let mut parent: Vec<usize> = (0..n).collect();
     for (&(i, j), &t) in pairs.iter().zip(&touching) {
         if t {
@@ -268,7 +268,10 @@ fn group_by_root(parent: &mut [usize]) -> Vec<Vec<usize>> {
 /// Joins the smallest group into its nearest neighbour until at most `max` remain.
 fn cap_parts(mesh: &TriMesh, comps: &[Vec<usize>], mut groups: Vec<Vec<usize>>, max: usize) -> Vec<Vec<usize>> {
     let merge_box = |a: ([f64; 3], [f64; 3]), b: ([f64; 3], [f64; 3])| {
-        ([0, 1, 2].map(|k| a.0[k].min(b.0[k])), [0, 1, 2].map(|k| a.1[k].max(b.1[k])))
+        (
+            [0, 1, 2].map(|k| a.0[k].min(b.0[k])),
+            [0, 1, 2].map(|k| a.1[k].max(b.1[k])),
+        )
     };
     let mut boxes: Vec<_> = groups
         .iter()
@@ -361,13 +364,21 @@ mod tests {
     /// An axis-aligned box as 8 vertices and 12 outward triangles.
     pub(crate) fn cube(lo: [f32; 3], hi: [f32; 3]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         let v = (0..8)
-            .map(|i| {
-                [0, 1, 2].map(|k| if (i >> k) & 1 == 1 { hi[k] } else { lo[k] })
-            })
+            .map(|i| [0, 1, 2].map(|k| if (i >> k) & 1 == 1 { hi[k] } else { lo[k] }))
             .collect();
         let t = vec![
-            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+            [0, 2, 1],
+            [1, 2, 3],
+            [4, 5, 6],
+            [5, 7, 6],
+            [0, 1, 4],
+            [1, 5, 4],
+            [2, 6, 3],
+            [3, 6, 7],
+            [0, 4, 2],
+            [2, 4, 6],
+            [1, 3, 5],
+            [3, 7, 5],
         ];
         (v, t)
     }

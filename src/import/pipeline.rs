@@ -24,9 +24,17 @@ fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
         ("grid", grid::run, true),
         ("fit", fit::run, true),
         ("match", matching::run, matched),
-        ("prune_redundant", prune::redundant, matched && opts.prune_after_match > 0.0),
+        (
+            "prune_redundant",
+            prune::redundant,
+            matched && opts.prune_after_match > 0.0,
+        ),
         ("refine_union", refine::run, matched && opts.refine_union),
-        ("prune_evidence", prune::by_evidence, matched && opts.prune_by_evidence.is_some()),
+        (
+            "prune_evidence",
+            prune::by_evidence,
+            matched && opts.prune_by_evidence.is_some(),
+        ),
         ("max_primitives", prune::keep_largest, opts.max_primitives.is_some()),
     ];
     all.into_iter().filter(|s| s.2).map(|s| (s.0, s.1)).collect()
@@ -75,7 +83,12 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
     let seconds = StageSeconds {
         tsdf: secs(&["parts", "grid"]),
         fit: secs(&["fit"]),
-        matching: state.timings.iter().skip_while(|(n, _)| *n != "match").map(|(_, s)| s).sum(),
+        matching: state
+            .timings
+            .iter()
+            .skip_while(|(n, _)| *n != "match")
+            .map(|(_, s)| s)
+            .sum(),
     };
     let parts = state.part_reports();
     let part_of = state.primitives.iter().map(|p| p.part).collect();
@@ -103,7 +116,12 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
     };
     // The largest part stands for "the grid" of a one-grid import.
     let largest = (0..state.parts.len())
-        .max_by(|&a, &b| state.parts[a].diagonal().total_cmp(&state.parts[b].diagonal()).then(b.cmp(&a)))
+        .max_by(|&a, &b| {
+            state.parts[a]
+                .diagonal()
+                .total_cmp(&state.parts[b].diagonal())
+                .then(b.cmp(&a))
+        })
         .ok_or_else(|| Error::internal("an import with no part"))?;
     let part = state.parts.swap_remove(largest);
     let grid = part.grid.ok_or_else(|| Error::internal("a part without grid"))?;

@@ -126,7 +126,13 @@ pub fn parts_metadata(state: &State) -> Vec<(String, String)> {
     let join = |v: Vec<String>| v.join(",");
     out.push((
         "import.grids".to_string(),
-        join(state.parts.iter().map(|p| p.grid.as_ref().map_or(0, |g| g.n()).to_string()).collect()),
+        join(
+            state
+                .parts
+                .iter()
+                .map(|p| p.grid.as_ref().map_or(0, |g| g.n()).to_string())
+                .collect(),
+        ),
     ));
     if state.parts.iter().any(|p| p.shell.is_some()) {
         out.push((

@@ -76,7 +76,11 @@ pub fn coverage(p: &SurfaceSamples, q: &SurfaceSamples, reference: &EvalShape, f
     let visible = flags.iter().filter(|f| f.0).count();
     let reached = flags.iter().filter(|f| f.1).count();
     Ok(Coverage {
-        recall: if visible > 0 { reached as f64 / visible as f64 } else { 1.0 },
+        recall: if visible > 0 {
+            reached as f64 / visible as f64
+        } else {
+            1.0
+        },
         recall_tau: RECALL_TAU,
         precision: close.iter().filter(|&&c| c).count() as f64 / close.len().max(1) as f64,
         precision_tau: PRECISION_TAU,

@@ -69,8 +69,8 @@ mod sample;
 mod shape;
 mod surface;
 
-pub use coverage::{coverage, Coverage, PRECISION_TAU, RECALL_TAU, SIDE_STEP};
 pub use adapt::{tess_options_for, WindingInside, MESH_OCCUPANCY, PRIMITIVE_OCCUPANCY, PRIMITIVE_TOLERANCE};
+pub use coverage::{coverage, Coverage, PRECISION_TAU, RECALL_TAU, SIDE_STEP};
 pub use nn::NearestTree;
 pub use options::EvalOptions;
 pub use report::{Conventions, EvalReport, SampleCounts};

@@ -168,7 +168,10 @@ impl TsdfOptions {
         }
         if let Some(s) = self.shell_voxels {
             if !(s.is_finite() && s > 0.0) {
-                return Err(Error::parameter("shell", format!("{s} voxels is not positive and finite")));
+                return Err(Error::parameter(
+                    "shell",
+                    format!("{s} voxels is not positive and finite"),
+                ));
             }
         }
         if self.beta.is_nan() || self.beta <= 0.0 {
@@ -305,7 +308,8 @@ fn shell_field(
             for iz in 0..n {
                 let g = (ix * n + iy) * n + iz;
                 let d = if band[g] {
-                    bvh.nearest_dist2([coord(ix), coord(iy), coord(iz)], reach * reach).sqrt()
+                    bvh.nearest_dist2([coord(ix), coord(iy), coord(iz)], reach * reach)
+                        .sqrt()
                 } else {
                     reach
                 };
