@@ -396,7 +396,11 @@ fn summary_text(s: &Summary) -> String {
         "\nparts: {} (grids {}){}",
         s.parts.len(),
         grids.join(", "),
-        if shells > 0 { format!(", {shells} fitted as a shell") } else { String::new() }
+        if shells > 0 {
+            format!(", {shells} fitted as a shell")
+        } else {
+            String::new()
+        }
     );
     if !s.fidelity.is_empty() {
         let tau = s.fidelity.get("fidelity.f1_tau").map(String::as_str).unwrap_or("?");

@@ -24,7 +24,11 @@ fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
         ("grid", grid::run, true),
         ("fit", fit::run, true),
         ("match", matching::run, matched),
-        ("prune_redundant", prune::redundant, matched && opts.prune_after_match > 0.0),
+        (
+            "prune_redundant",
+            prune::redundant,
+            matched && opts.prune_after_match > 0.0,
+        ),
         ("refine_union", refine::run, matched && opts.refine_union),
         ("merge", merge::run, matched && opts.merge_tolerance.is_some()),
         ("strays", prune::strays, matched && opts.strays.is_some()),
@@ -77,7 +81,12 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
     let seconds = StageSeconds {
         tsdf: secs(&["parts", "grid"]),
         fit: secs(&["fit"]),
-        matching: state.timings.iter().skip_while(|(n, _)| *n != "match").map(|(_, s)| s).sum(),
+        matching: state
+            .timings
+            .iter()
+            .skip_while(|(n, _)| *n != "match")
+            .map(|(_, s)| s)
+            .sum(),
     };
     let parts = state.part_reports();
     let part_of = state.primitives.iter().map(|p| p.part).collect();
@@ -105,7 +114,12 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
     };
     // The largest part stands for "the grid" of a one-grid import.
     let largest = (0..state.parts.len())
-        .max_by(|&a, &b| state.parts[a].diagonal().total_cmp(&state.parts[b].diagonal()).then(b.cmp(&a)))
+        .max_by(|&a, &b| {
+            state.parts[a]
+                .diagonal()
+                .total_cmp(&state.parts[b].diagonal())
+                .then(b.cmp(&a))
+        })
         .ok_or_else(|| Error::internal("an import with no part"))?;
     let part = state.parts.swap_remove(largest);
     let grid = part.grid.ok_or_else(|| Error::internal("a part without grid"))?;
