@@ -74,7 +74,8 @@ fn main() -> ExitCode {
             output.display()
         ))
     };
-    let result = checked.and_then(|()| export::export_file(&cli.input, &output, &cli.mesh.options(), cli.mesh.solid, cli.json));
+    let result =
+        checked.and_then(|()| export::export_file(&cli.input, &output, &cli.mesh.options(), cli.mesh.solid, cli.json));
     match result {
         Ok(code) => code,
         Err(e) => {

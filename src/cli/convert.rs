@@ -90,7 +90,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         (Some(FileFormat::Prim | FileFormat::PrimJson), Some(t)) if t.is_mesh() => {
             let model = read_model(&args.input)?;
-            common::context(export_model(&output, &model, &ExportOptions::DEFAULT, false), "writing", &output)?;
+            common::context(
+                export_model(&output, &model, &ExportOptions::DEFAULT, false),
+                "writing",
+                &output,
+            )?;
             Ok(ExitCode::SUCCESS)
         }
         (Some(f), Some(t)) if f.is_mesh() && (t.is_prim() || t.is_mesh()) => {
@@ -101,7 +105,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             let to_prim = t.is_prim();
             let (model, mut summary) = import_file(&args.input, to_prim.then_some(output.as_path()), &settings, true)?;
             if !to_prim {
-                common::context(export_model(&output, &model, &ExportOptions::DEFAULT, false), "writing", &output)?;
+                common::context(
+                    export_model(&output, &model, &ExportOptions::DEFAULT, false),
+                    "writing",
+                    &output,
+                )?;
                 summary.output = output.display().to_string();
                 summary.bytes = common::file_size(&output);
             }

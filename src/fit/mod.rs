@@ -50,8 +50,8 @@ mod report;
 pub(crate) mod sq;
 
 pub use options::{Distance, FitMode, FitOptions, Init, ScaleLimit, Sigma2Init};
-pub use report::{FitReport, RegionReport, RoundReport};
 pub(crate) use region::symmetric_eigen;
+pub use report::{FitReport, RegionReport, RoundReport};
 
 use crate::error::{Error, Result};
 use crate::model::{euler_from_matrix, PrimType, Primitive, EPS_MAX, EPS_MIN};

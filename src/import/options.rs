@@ -1,8 +1,8 @@
 //! The import's options and outcome.
 
+use super::matching::{Candidate, MatchOptions};
 use super::merge::MergeReport;
 use super::prune::{StrayBound, StrayRecord};
-use super::matching::{Candidate, MatchOptions};
 use crate::fit::{FitOptions, FitReport};
 use crate::model::Model;
 use crate::sdf::{Tsdf, TsdfOptions};

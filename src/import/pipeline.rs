@@ -32,7 +32,11 @@ fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
         ("refine_union", refine::run, matched && opts.refine_union),
         ("merge", merge::run, matched && opts.merge_tolerance.is_some()),
         ("strays", prune::strays, matched && opts.strays.is_some()),
-        ("prune_evidence", prune::by_evidence, matched && opts.prune_by_evidence.is_some()),
+        (
+            "prune_evidence",
+            prune::by_evidence,
+            matched && opts.prune_by_evidence.is_some(),
+        ),
         ("max_primitives", prune::keep_largest, opts.max_primitives.is_some()),
     ];
     all.into_iter().filter(|s| s.2).map(|s| (s.0, s.1)).collect()

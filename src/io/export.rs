@@ -404,7 +404,9 @@ pub fn export_primitives_to(
 ) -> Result<ExportSummary> {
     options.tess.validate()?;
     let plan = plan(primitives, options, format)?;
-    let counts = write_stream(w, format, options, plan.triangles, &mut |sink| run(primitives, options, sink))?;
+    let counts = write_stream(w, format, options, plan.triangles, &mut |sink| {
+        run(primitives, options, sink)
+    })?;
     Ok(ExportSummary {
         primitives: primitives.len(),
         vertices: counts.iter().map(|c| c.vertices).sum(),
@@ -445,26 +447,38 @@ pub fn export_solid(path: &Path, solid: Solid<'_>, options: &ExportOptions) -> R
     options.tess.validate()?;
     let mesh = solid_mesh(solid, &options.tess)?;
     let triangles = mesh.triangles.len() as u64;
-    Limits::check(Position::default().with_path(path), "output triangles", triangles, options.limits.max_triangles)?;
+    Limits::check(
+        Position::default().with_path(path),
+        "output triangles",
+        triangles,
+        options.limits.max_triangles,
+    )?;
     Limits::check(
         Position::default().with_path(path),
         "output vertices",
         mesh.positions.len() as u64,
         options.limits.max_vertices,
     )?;
-    let mut summary = write_as(path, format, options, solid.primitives().len(), triangles, &mut |sink| {
-        let mut counting = Counting::new(sink);
-        counting.begin_primitive(SOLID_NAME, PrimType::Superquadric)?;
-        let mut ids = Vec::new();
-        for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
-            ids.push(counting.add_vertex(*p, *n)?);
-        }
-        for t in &mesh.triangles {
-            counting.add_triangle(t.map(|v| ids[v as usize]))?;
-        }
-        counting.end_primitive()?;
-        Ok(counting.done)
-    })?;
+    let mut summary = write_as(
+        path,
+        format,
+        options,
+        solid.primitives().len(),
+        triangles,
+        &mut |sink| {
+            let mut counting = Counting::new(sink);
+            counting.begin_primitive(SOLID_NAME, PrimType::Superquadric)?;
+            let mut ids = Vec::new();
+            for (p, n) in mesh.positions.iter().zip(&mesh.normals) {
+                ids.push(counting.add_vertex(*p, *n)?);
+            }
+            for t in &mesh.triangles {
+                counting.add_triangle(t.map(|v| ids[v as usize]))?;
+            }
+            counting.end_primitive()?;
+            Ok(counting.done)
+        },
+    )?;
     // No closed form for a difference: the one entry's `volume` is its mesh's.
     for d in &mut summary.per_primitive {
         d.kind = SOLID_NAME;
