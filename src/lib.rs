@@ -26,6 +26,7 @@ pub mod io;
 pub mod limits;
 pub mod metrics;
 pub mod model;
+pub mod render;
 pub mod sdf;
 pub mod tess;
 #[cfg(test)]

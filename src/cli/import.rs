@@ -17,7 +17,8 @@ use sha2::Digest;
 /// Arguments of `prim import`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Input mesh (OBJ, STL, glTF, GLB).
+    /// Input mesh (OBJ, STL, glTF, GLB), or a `transforms.json` of depth maps
+    /// and cameras (fused into the TSDF as `prim fuse` does).
     mesh: PathBuf,
     /// Output `.prim` (or `.prim.json`).
     #[arg(short, long)]
@@ -68,6 +69,8 @@ pub struct Args {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    views: super::fuse::FuseFlags,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -84,6 +87,8 @@ pub struct ImportSettings {
     pub eval: bool,
     /// Record storage of the written `.prim`.
     pub storage: RecordStorage,
+    /// How a `transforms.json` input's depth maps are read.
+    pub views: super::fuse::FuseFlags,
 }
 
 impl ImportSettings {
@@ -93,6 +98,7 @@ impl ImportSettings {
             options: ImportOptions::DEFAULT,
             eval: false,
             storage: RecordStorage::Plain,
+            views: super::fuse::FuseFlags::default(),
         }
     }
 }
@@ -136,6 +142,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         } else {
             RecordStorage::Plain
         },
+        views: args.views,
     };
     let (_, summary) = import_file(&args.mesh, Some(&args.output), &settings, !args.json)?;
     report(&summary, args.json)?;
@@ -166,12 +173,24 @@ pub fn import_file(
 ) -> anyhow::Result<(Model, Summary)> {
     let t0 = Instant::now();
     let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
-    let read = read_mesh(mesh, &MeshReadOptions::DEFAULT).with_context(|| format!("reading {}", mesh.display()))?;
-    if interactive {
-        for w in &read.warnings {
-            eprintln!("warning: {w}");
-        }
+    let views_input = super::fuse::is_views_path(mesh);
+    if views_input && settings.eval {
+        anyhow::bail!(
+            "--eval needs a reference mesh and {} holds depth maps; run `prim eval OUT.prim MESH` against the mesh they show",
+            mesh.display()
+        );
     }
+    let read = if views_input {
+        None
+    } else {
+        let read = read_mesh(mesh, &MeshReadOptions::DEFAULT).with_context(|| format!("reading {}", mesh.display()))?;
+        if interactive {
+            for w in &read.warnings {
+                eprintln!("warning: {w}");
+            }
+        }
+        Some(read)
+    };
     let t_read = t0.elapsed().as_secs_f64();
     let bar = (interactive && std::io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(1);
@@ -192,11 +211,28 @@ pub fn import_file(
             b.set_position(done as u64);
         }
     };
-    let mut import = import_mesh(&read.mesh, &settings.options, &progress)
-        .with_context(|| format!("importing {}", mesh.display()))?;
+    let mut import = match &read {
+        Some(read) => import_mesh(&read.mesh, &settings.options, &progress),
+        None => {
+            let views = settings.views.read(mesh)?;
+            let tf = Instant::now();
+            let fuse = prim::sdf::FuseOptions::DEFAULT
+                .with_resolution(settings.options.tsdf.resolution)
+                .with_truncation_voxels(settings.options.tsdf.truncation_voxels);
+            let (grid, _) = prim::sdf::fuse_views(&views, &fuse, &|d, t| progress(Stage::Tsdf, d, t))
+                .with_context(|| format!("fusing the depth maps of {}", mesh.display()))?;
+            let t_fuse = tf.elapsed().as_secs_f64();
+            prim::import::import_grid(grid, &settings.options, &progress).map(|mut i| {
+                i.seconds.tsdf = t_fuse;
+                i
+            })
+        }
+    }
+    .with_context(|| format!("importing {}", mesh.display()))?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    let triangles = read.as_ref().map_or(0, |r| r.mesh.triangle_count());
     let model = &mut import.model;
     let name = mesh
         .file_name()
@@ -204,10 +240,14 @@ pub fn import_file(
         .unwrap_or_default();
     model.set_metadata("source.file", name)?;
     model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(&bytes)))?;
-    model.set_metadata("source.triangles", read.mesh.triangle_count().to_string())?;
+    if let Some(read) = &read {
+        model.set_metadata("source.triangles", read.mesh.triangle_count().to_string())?;
+    } else {
+        model.set_metadata("source.kind", "depth views")?;
+    }
     let mut t_eval = 0.0;
     let mut figures = std::collections::BTreeMap::new();
-    if settings.eval {
+    if let (true, Some(read)) = (settings.eval, &read) {
         let te = Instant::now();
         let (_, entries) = fidelity(model.primitives(), &read.mesh, &EvalOptions::DEFAULT)
             .with_context(|| format!("evaluating against {}", mesh.display()))?;
@@ -245,7 +285,7 @@ pub fn import_file(
     let summary = Summary {
         input: mesh.display().to_string(),
         output: output.map(|o| o.display().to_string()).unwrap_or_default(),
-        triangles: read.mesh.triangle_count(),
+        triangles,
         primitives: model.len(),
         per_type,
         bytes: written,

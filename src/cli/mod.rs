@@ -12,6 +12,7 @@ mod validate;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod fuse;
 mod tsdf;
 
 /// Turn 3D meshes into parameterized primitives (.prim) and back.
@@ -40,6 +41,10 @@ enum Command {
     Fit(fit::Args),
     /// Compare a candidate (.prim or mesh) with a reference: Chamfer, F1, NC, IoU (exit 1 if a gate fails).
     Eval(eval::Args),
+    /// Multi-view depth maps + cameras (transforms.json) → TSDF grid (.npy + .json sidecar).
+    Fuse(fuse::FuseArgs),
+    /// Render depth maps of a mesh from many views, with a transforms.json (input of `prim fuse`).
+    RenderDepth(fuse::RenderDepthArgs),
 }
 
 /// Exit code for success.
@@ -83,6 +88,8 @@ pub fn main() -> ExitCode {
         Command::Import(a) => import::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Fit(a) => fit::run(a),
+        Command::Fuse(a) => fuse::run(a),
+        Command::RenderDepth(a) => fuse::run_render_depth(a),
     };
     match result {
         Ok(code) => code,

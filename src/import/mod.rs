@@ -9,5 +9,7 @@ mod pipeline;
 mod prune;
 
 pub use matching::refine_union;
-pub use pipeline::{describe_counts, fidelity, import_mesh, Import, ImportOptions, MatchRecord, Stage, StageSeconds};
+pub use pipeline::{
+    describe_counts, fidelity, import_grid, import_mesh, Import, ImportOptions, MatchRecord, Stage, StageSeconds,
+};
 pub use prune::prune_redundant;

@@ -185,6 +185,22 @@ pub fn import_mesh(
     }
     let t0 = Instant::now();
     let grid = compute_tsdf_with_progress(mesh, &opts.tsdf, &|d, t| progress(Stage::Tsdf, d, t))?;
+    let mut out = import_grid(grid, opts, progress)?;
+    out.seconds.tsdf = t0.elapsed().as_secs_f64() - out.seconds.fit - out.seconds.matching;
+    Ok(out)
+}
+
+/// [`import_mesh`] from a TSDF already made (by `prim tsdf`, or fused from
+/// depth maps by [`crate::sdf::fuse_views`]): fit, match, map back to the
+/// grid's input coordinates. `seconds.tsdf` is 0.
+pub fn import_grid(
+    grid: Tsdf,
+    opts: &ImportOptions,
+    progress: &(dyn Fn(Stage, usize, usize) + Sync),
+) -> Result<Import> {
+    if opts.max_primitives == Some(0) {
+        return Err(Error::parameter("max_primitives", "must be at least 1"));
+    }
     let t1 = Instant::now();
     progress(Stage::Fit, 0, 1);
     let fitted = fit(&grid, &opts.effective_fit())?;
@@ -270,7 +286,7 @@ pub fn import_mesh(
         fit: fitted.report,
         matching: records,
         seconds: StageSeconds {
-            tsdf: (t1 - t0).as_secs_f64(),
+            tsdf: 0.0,
             fit: (t2 - t1).as_secs_f64(),
             matching: (t3 - t2).as_secs_f64(),
         },

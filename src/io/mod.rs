@@ -9,10 +9,12 @@ mod atomic;
 mod export;
 pub mod gltf;
 mod mp;
+pub mod npy;
 pub mod obj;
 mod prim;
 pub(crate) mod read;
 pub mod stl;
+pub mod views;
 
 pub use atomic::atomic_write;
 pub use mp::{

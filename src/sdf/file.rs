@@ -116,20 +116,7 @@ pub fn write_grid(path: &Path, tsdf: &Tsdf, format: GridFormat) -> Result<()> {
 
 fn write_npy(w: &mut dyn Write, tsdf: &Tsdf) -> Result<()> {
     let n = tsdf.n();
-    let dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({n}, {n}, {n}), }}");
-    // Pad so magic (6) + version (2) + length (2) + header is a multiple of 64.
-    let unpadded = 10 + dict.len() + 1;
-    let pad = (64 - unpadded % 64) % 64;
-    let header = format!("{dict}{}\n", " ".repeat(pad));
-    let len = u16::try_from(header.len()).map_err(|_| Error::internal("npy header too long"))?;
-    w.write_all(b"\x93NUMPY\x01\x00")?;
-    w.write_all(&len.to_le_bytes())?;
-    w.write_all(header.as_bytes())?;
-    let mut buf = Vec::new();
-    for v in tsdf.values() {
-        buf.extend_from_slice(&v.to_le_bytes());
-    }
-    w.write_all(&buf)?;
+    w.write_all(&crate::io::npy::encode_f32(&[n, n, n], tsdf.values())?)?;
     Ok(())
 }
 
@@ -231,143 +218,27 @@ fn read_npy_with_sidecar(bytes: &[u8], path: &Path, limits: &Limits) -> Result<T
 }
 
 /// Parses a `.npy` array of shape (N, N, N), `<f4` or `<f8`, C or Fortran
-/// order, into C-order f32 values.
+/// order ([`crate::io::npy::read_f32`]), into C-order f32 values, all finite.
 fn read_npy(bytes: &[u8], limits: &Limits) -> Result<(usize, Vec<f32>)> {
     const SEC: Option<&str> = Some("NumPy .npy format");
-    if !bytes.starts_with(b"\x93NUMPY") {
-        return Err(Error::format(Position::byte(0), SEC, "missing the \\x93NUMPY magic"));
-    }
-    let (major, minor) = (bytes.get(6).copied(), bytes.get(7).copied());
-    let (hlen, hstart) = match major {
-        Some(1) => match bytes.get(8..10) {
-            Some(b) => (u16::from_le_bytes([b[0], b[1]]) as usize, 10usize),
-            None => {
-                return Err(Error::format(
-                    Position::byte(8),
-                    SEC,
-                    "file ends inside the header length",
-                ))
-            }
-        },
-        Some(2) | Some(3) => match bytes.get(8..12) {
-            Some(b) => (u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize, 12),
-            None => {
-                return Err(Error::format(
-                    Position::byte(8),
-                    SEC,
-                    "file ends inside the header length",
-                ))
-            }
-        },
-        _ => {
-            return Err(Error::unsupported(
-                Position::byte(6),
-                format!(".npy version {major:?}.{minor:?} (1, 2 and 3 are read)"),
-            ))
-        }
-    };
-    let Some(header) = bytes.get(hstart..hstart.saturating_add(hlen)) else {
-        return Err(Error::format(
-            Position::byte(hstart as u64),
-            SEC,
-            format!("header of {hlen} bytes runs past the end of the file"),
-        ));
-    };
-    let header = std::str::from_utf8(header)
-        .map_err(|_| Error::format(Position::byte(hstart as u64), SEC, "header is not text"))?;
-    let at = || Position::byte(hstart as u64);
-    let field = |key: &str| -> Option<&str> {
-        let k = header.find(&format!("'{key}'"))?;
-        let rest = &header[k + key.len() + 2..];
-        Some(rest.trim_start().strip_prefix(':')?.trim_start())
-    };
-    let descr = field("descr")
-        .and_then(|r| r.strip_prefix('\''))
-        .and_then(|r| r.split('\'').next())
-        .ok_or_else(|| Error::format(at(), SEC, "header has no 'descr'"))?;
-    let width = match descr {
-        "<f4" => 4,
-        "<f8" => 8,
-        other => {
-            return Err(Error::unsupported(
-                at(),
-                format!("dtype {other:?} (float32 '<f4' or float64 '<f8' grids are read)"),
-            ))
-        }
-    };
-    let fortran = match field("fortran_order") {
-        Some(r) if r.starts_with("False") => false,
-        Some(r) if r.starts_with("True") => true,
-        _ => return Err(Error::format(at(), SEC, "header has no boolean 'fortran_order'")),
-    };
-    let shape_text = field("shape")
-        .and_then(|r| r.strip_prefix('('))
-        .and_then(|r| r.split(')').next())
-        .ok_or_else(|| Error::format(at(), SEC, "header has no 'shape' tuple"))?;
-    let dims: Vec<u64> = shape_text
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.parse::<u64>())
-        .collect::<std::result::Result<_, _>>()
-        .map_err(|_| Error::format(at(), SEC, format!("shape ({shape_text}) is not a tuple of integers")))?;
+    let (dims, values) = crate::io::npy::read_f32(bytes, limits)?;
+    let at = || Position::byte(10);
     if dims.len() != 3 || dims[0] != dims[1] || dims[1] != dims[2] {
         return Err(Error::format(
             at(),
             SEC,
-            format!("shape ({shape_text}) is not a cube (N, N, N)"),
+            format!("shape {dims:?} is not a cube (N, N, N)"),
         ));
     }
-    let n = check_n(dims[0], at(), limits)?;
-    let data_at = hstart + hlen;
-    let need = (n * n * n) as u64 * width as u64;
-    let have = (bytes.len() - data_at) as u64;
-    if have != need {
+    let n = check_n(dims[0] as u64, at(), limits)?;
+    if let Some(src) = values.iter().position(|v| !v.is_finite()) {
+        let data_at = crate::io::npy::data_offset(bytes);
+        let width = (bytes.len() - data_at) / values.len().max(1);
         return Err(Error::format(
-            Position::byte(data_at as u64),
+            Position::record(src as u64, Some((data_at + src * width) as u64)),
             SEC,
-            format!("{n}³ samples of {width} bytes need {need} data bytes, the file has {have}"),
+            format!("sample {src} is not finite"),
         ));
-    }
-    let data = &bytes[data_at..];
-    let read = |i: usize| -> f32 {
-        let o = i * width;
-        if width == 4 {
-            f32::from_le_bytes([data[o], data[o + 1], data[o + 2], data[o + 3]])
-        } else {
-            let b: [u8; 8] = [
-                data[o],
-                data[o + 1],
-                data[o + 2],
-                data[o + 3],
-                data[o + 4],
-                data[o + 5],
-                data[o + 6],
-                data[o + 7],
-            ];
-            f64::from_le_bytes(b) as f32
-        }
-    };
-    let mut values = vec![0f32; n * n * n];
-    for ix in 0..n {
-        for iy in 0..n {
-            for iz in 0..n {
-                let src = if fortran {
-                    (iz * n + iy) * n + ix
-                } else {
-                    (ix * n + iy) * n + iz
-                };
-                let v = read(src);
-                if !v.is_finite() {
-                    return Err(Error::format(
-                        Position::record(src as u64, Some((data_at + src * width) as u64)),
-                        SEC,
-                        format!("sample {src} is not finite"),
-                    ));
-                }
-                values[(ix * n + iy) * n + iz] = v;
-            }
-        }
     }
     Ok((n, values))
 }

@@ -9,11 +9,13 @@
 
 mod bvh;
 mod file;
+mod fuse;
 mod grid;
 mod tsdf;
 mod winding;
 
 pub use file::{read_grid, sidecar_path, write_grid, GridFormat, GridSidecar, SidecarGrid};
+pub use fuse::{fuse_views, FuseOptions, FuseReport};
 pub use grid::{Normalization, Tsdf};
 pub use tsdf::{bbox_normalization, compute_tsdf, compute_tsdf_with_progress, TsdfOptions, SIGN_BLOCK, SIGN_MARGIN};
 pub use winding::{winding_exact, WindingNumber};
