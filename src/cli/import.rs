@@ -17,8 +17,10 @@ use sha2::Digest;
 /// Arguments of `prim import`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Input mesh (OBJ, STL, glTF, GLB; `-` reads stdin); several files or
-    /// folders make a batch (docs/archive.md).
+    /// Input mesh (OBJ, STL, glTF, GLB; `-` reads stdin), or a
+    /// `transforms.json` of depth maps and cameras (fused as `prim fuse`
+    /// does, docs/depth.md); several files or folders make a batch
+    /// (docs/archive.md).
     #[arg(value_name = "MESH", required_unless_present = "list")]
     inputs: Vec<PathBuf>,
     /// Output `.prim` (or `.prim.json`; `-` writes a binary `.prim` to
@@ -89,6 +91,8 @@ pub struct Args {
     json: bool,
     #[command(flatten)]
     batch: super::batch::BatchArgs,
+    #[command(flatten)]
+    views: super::fuse::FuseFlags,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -105,6 +109,8 @@ pub struct ImportSettings {
     pub eval: bool,
     /// Record storage of the written `.prim`.
     pub storage: RecordStorage,
+    /// How a `transforms.json` input's depth maps are read.
+    pub views: super::fuse::FuseFlags,
 }
 
 impl ImportSettings {
@@ -114,6 +120,7 @@ impl ImportSettings {
             options: ImportOptions::DEFAULT,
             eval: false,
             storage: RecordStorage::Plain,
+            views: super::fuse::FuseFlags::default(),
         }
     }
 }
@@ -188,6 +195,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         } else {
             RecordStorage::Plain
         },
+        views: args.views,
     };
     if batch {
         return super::batch::run(args.inputs, &args.output, settings, &args.batch, args.json);
@@ -230,18 +238,28 @@ pub fn import_file(
     interactive: bool,
 ) -> anyhow::Result<(Model, Summary)> {
     let t0 = Instant::now();
-    let (read, bytes) = if common::is_dash(mesh) {
+    let views_input = super::fuse::is_views_path(mesh);
+    if views_input && settings.eval {
+        anyhow::bail!(
+            "--eval needs a reference mesh and {} holds depth maps; run `prim eval OUT.prim MESH` against the mesh they show",
+            mesh.display()
+        );
+    }
+    let (read, bytes) = if views_input {
+        let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
+        (None, bytes)
+    } else if common::is_dash(mesh) {
         let bytes = common::read_stdin()?;
         let format = prim::io::guess_format(&bytes)
             .ok_or_else(|| anyhow::anyhow!("reading stdin: not a mesh format prim reads (OBJ, STL, glTF, GLB)"))?;
         let read = read_mesh_bytes(&bytes, format, None, &MeshReadOptions::DEFAULT).context("reading stdin")?;
-        (read, bytes)
+        (Some(read), bytes)
     } else {
         let read = common::context(read_mesh(mesh, &MeshReadOptions::DEFAULT), "reading", mesh)?;
         let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
-        (read, bytes)
+        (Some(read), bytes)
     };
-    if interactive {
+    if let (true, Some(read)) = (interactive, &read) {
         for w in &read.warnings {
             common::warn(w);
         }
@@ -266,12 +284,36 @@ pub fn import_file(
             b.set_position(done as u64);
         }
     };
-    let mut import = common::context(import_mesh(&read.mesh, &settings.options, &progress), "importing", mesh)?;
+    let imported = match &read {
+        Some(read) => import_mesh(&read.mesh, &settings.options, &progress),
+        None => {
+            let views = settings.views.read(mesh)?;
+            let tf = Instant::now();
+            let fuse = prim::sdf::FuseOptions::DEFAULT
+                .with_resolution(settings.options.tsdf.resolution)
+                .with_truncation_voxels(settings.options.tsdf.truncation_voxels);
+            let (grid, _) = common::context(
+                prim::sdf::fuse_views(&views, &fuse, &|d, t| progress(Stage::Tsdf, d, t)),
+                "fusing the depth maps of",
+                mesh,
+            )?;
+            let t_fuse = tf.elapsed().as_secs_f64();
+            prim::import::import_grid(grid, &settings.options, &progress).map(|mut i| {
+                i.seconds.tsdf = t_fuse;
+                i
+            })
+        }
+    };
+    let mut import = common::context(imported, "importing", mesh)?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
     let model = &mut import.model;
-    stamp_source(model, mesh, &bytes, read.mesh.triangle_count())?;
+    let triangles = read.as_ref().map_or(0, |r| r.mesh.triangle_count());
+    stamp_source(model, mesh, &bytes, triangles)?;
+    if read.is_none() {
+        model.set_metadata("source.kind", "depth views")?;
+    }
     let mut t_eval = None;
     let mut figures = std::collections::BTreeMap::new();
     if settings.eval && model.is_empty() {
@@ -280,7 +322,7 @@ pub fn import_file(
             "{}: no primitive, so no fidelity to measure (--eval ignored)",
             mesh.display()
         ));
-    } else if settings.eval {
+    } else if let (true, Some(read)) = (settings.eval, &read) {
         let te = Instant::now();
         let (_, entries) = fidelity(model.primitives(), &read.mesh, &EvalOptions::DEFAULT)
             .with_context(|| format!("evaluating against {}", mesh.display()))?;
@@ -323,7 +365,7 @@ pub fn import_file(
     let summary = Summary {
         input: mesh.display().to_string(),
         output: output.map(|o| o.display().to_string()).unwrap_or_default(),
-        triangles: read.mesh.triangle_count(),
+        triangles,
         primitives: model.len(),
         per_type,
         bytes: written,

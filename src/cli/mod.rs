@@ -16,6 +16,7 @@ mod validate;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod fuse;
 mod tsdf;
 
 /// Turn 3D meshes into parameterized primitives (.prim) and back.
@@ -54,6 +55,10 @@ enum Command {
     Render(render::Args),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(completions::Args),
+    /// Multi-view depth maps + cameras (transforms.json) → TSDF grid (.npy + .json sidecar).
+    Fuse(fuse::FuseArgs),
+    /// Render depth maps of a mesh from many views, with a transforms.json (input of `prim fuse`).
+    RenderDepth(fuse::RenderDepthArgs),
 }
 
 /// Exit code for success.
@@ -107,6 +112,8 @@ pub fn main() -> ExitCode {
         Command::Fit(a) => fit::run(a),
         Command::Render(a) => render::run(a),
         Command::Completions(a) => completions::run(a),
+        Command::Fuse(a) => fuse::run(a),
+        Command::RenderDepth(a) => fuse::run_render_depth(a),
     };
     match result {
         Ok(code) => code,

@@ -27,6 +27,6 @@ pub use grid::resolution_for;
 pub use matching::refine_union;
 pub use options::{Import, ImportOptions, MatchRecord, PartReport, Stage, StageSeconds};
 pub use parts::components;
-pub use pipeline::import_mesh;
+pub use pipeline::{import_grid, import_mesh};
 pub use prune::{prune_redundant, Stray, StrayBound, StrayRecord};
 pub use report::{describe_counts, fidelity, settings_metadata};

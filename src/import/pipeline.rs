@@ -72,6 +72,50 @@ pub fn import_mesh(
     finish(state, opts)
 }
 
+/// [`import_mesh`] from a TSDF already made, such as one fused from depth
+/// maps by [`crate::sdf::fuse_views`]: the grid is the one part (no parts
+/// split, no grid stage; no shell either, since there is no mesh to make one
+/// from), then fit, match and the prunes as for a mesh, mapped back to the
+/// grid's input coordinates.
+pub fn import_grid(
+    grid: crate::sdf::Tsdf,
+    opts: &ImportOptions,
+    progress: &(dyn Fn(Stage, usize, usize) + Sync),
+) -> Result<Import> {
+    if opts.max_primitives == Some(0) {
+        return Err(Error::parameter("max_primitives", "must be at least 1"));
+    }
+    let empty = crate::model::TriMesh::new(Vec::new(), Vec::new())?;
+    let norm = grid.normalization();
+    let lo = norm.inverse([grid.lo(); 3]);
+    let hi = norm.inverse([grid.hi(); 3]);
+    let mut state = State::new(&empty, progress);
+    state.parts.push(super::state::Part {
+        mesh: empty.clone(),
+        components: 1,
+        bounds: (lo, hi),
+        // No mesh, no thickness estimate.
+        thickness: 0.0,
+        grid: Some(grid),
+        // Marks the part as not to be re-fitted on a shell (fit.rs).
+        shell: Some(0.0),
+        fit: None,
+        fallback: false,
+    });
+    for (name, run) in stages(opts) {
+        if name == "parts" || name == "grid" {
+            continue;
+        }
+        let t = Instant::now();
+        run(&mut state, opts)?;
+        state.timings.push((name, t.elapsed().as_secs_f64()));
+    }
+    if state.primitives.is_empty() {
+        return Err(Error::parameter("grid", "the fit found no primitive in the grid"));
+    }
+    finish(state, opts)
+}
+
 /// The [`Import`] of a finished state.
 fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
     let secs = |names: &[&str]| -> f64 {

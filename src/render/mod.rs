@@ -23,6 +23,7 @@
 //! # }
 //! ```
 
+pub mod depth;
 pub mod raster;
 
 pub use raster::{rasterize, Camera, Frame, View, MAX_SIDE};
