@@ -329,8 +329,8 @@ fn resolve(frame: &Frame, shades: &[[f32; 3]], ss: u32) -> Image {
             }
             if n > 0 {
                 let at = 4 * (y * w as usize + x);
-                for i in 0..3 {
-                    img.rgba[at + i] = srgb(sum[i] / n as f32);
+                for (px, s) in img.rgba[at..at + 3].iter_mut().zip(sum) {
+                    *px = srgb(s / n as f32);
                 }
                 img.rgba[at + 3] = ((n * 255 + ss * ss / 2) / (ss * ss)) as u8;
             }

@@ -244,7 +244,7 @@ pub fn rasterize(camera: &Camera, positions: &[[f32; 3]], triangles: &[[u32; 3]]
             continue;
         };
         let area = edge(a, b, c);
-        if !(area.abs() > 1e-12) {
+        if area.is_nan() || area.abs() <= 1e-12 {
             continue;
         }
         let inv = 1.0 / area;
