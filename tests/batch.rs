@@ -107,7 +107,7 @@ fn csv_rows(path: &Path) -> Vec<Vec<String>> {
     // The generated names and errors here hold no commas or quotes except
     // inside quoted error fields, which come last but two: split simply and
     // keep the status column, which never moves.
-    lines.map(|l| split_csv(l)).collect()
+    lines.map(split_csv).collect()
 }
 
 fn split_csv(line: &str) -> Vec<String> {

@@ -58,7 +58,11 @@ fn import_checks_its_output_before_reading_the_mesh() {
     refused(&prim(&["import", s(&missing), "-o", s(&glb)]), ".prim or .prim.json", t);
     let nested = dir.path().join("no/folder/t.prim");
     refused(&prim(&["import", s(&missing), "-o", s(&nested)]), "does not exist", t);
-    refused(&prim(&["import", s(&missing), "-o", s(dir.path())]), "", t);
+    // An existing folder as the output makes a batch (docs/archive.md): the
+    // missing file is an error row and the run exits 1, not a refusal.
+    let batch = prim(&["import", s(&missing), "-o", s(dir.path())]);
+    assert_eq!(batch.status.code(), Some(1), "{}", text(&batch.stderr));
+    assert!(text(&batch.stderr).contains("missing.obj"), "{}", text(&batch.stderr));
     assert!(!glb.exists() && !nested.exists());
 }
 
@@ -273,7 +277,16 @@ fn interrupted_export_leaves_no_temporary_file() {
     let stl = dir.path().join("big.stl");
     // About 19 M triangles: seconds of work, so the signal lands mid-write.
     let mut child = Command::new(env!("CARGO_BIN_EXE_prim"))
-        .args(["export", s(&model), "-o", s(&stl), "--segments", "4096"])
+        .args([
+            "export",
+            s(&model),
+            "-o",
+            s(&stl),
+            "--segments",
+            "4096",
+            "--max-output-bytes",
+            "4000000000",
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

@@ -194,8 +194,8 @@ fn marching_tetrahedra(sdf: impl Fn([f64; 3]) -> f64, lo: f64, hi: f64, cells: u
                     let centroid = |qs: &[usize]| {
                         let mut c = [0.0; 3];
                         for &q in qs {
-                            for x in 0..3 {
-                                c[x] += p(q)[x] / qs.len() as f64;
+                            for (cx, px) in c.iter_mut().zip(p(q)) {
+                                *cx += px / qs.len() as f64;
                             }
                         }
                         c

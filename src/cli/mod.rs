@@ -33,6 +33,8 @@ pub struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
+// One command is parsed per run: the size of the largest variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 enum Command {
     /// Check .prim / .prim.json files against every rule of the spec (exit 1 if any is invalid).
     Validate(validate::Args),

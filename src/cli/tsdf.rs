@@ -52,8 +52,8 @@ enum FormatArg {
 pub fn run(args: TsdfArgs) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
     let sidecar = prim::sdf::sidecar_path(&args.output);
-    let npy = !matches!(args.format, Some(FormatArg::MpCsv))
-        && !(args.format.is_none() && args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")));
+    let csv_ext = args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    let npy = !matches!(args.format, Some(FormatArg::MpCsv)) && (args.format.is_some() || !csv_ext);
     let outputs: Vec<&std::path::Path> = if npy {
         vec![&args.output, &sidecar]
     } else {

@@ -1080,6 +1080,7 @@ impl Union {
 /// shape (TSDF > 0), 1 the rest. Returns the refit, its cost, and its and
 /// the start's sample IoU; `None` when the refit left the samples' box
 /// (grown by the band), where nothing constrains it.
+#[allow(clippy::too_many_arguments)] // the refit's data, each used once; a struct would only rename them
 pub(super) fn refit_in_union(
     start: State,
     points: &[[f64; 3]],

@@ -81,7 +81,7 @@ fn starts(a: &Primitive, b: &Primitive) -> Vec<State> {
     let mut pts = samples(a);
     pts.extend(samples(b));
     let total: f64 = pts.iter().map(|p| p.1).sum();
-    if pts.is_empty() || !(total > 0.0) {
+    if pts.is_empty() || total.is_nan() || total <= 0.0 {
         return Vec::new();
     }
     let mut c = [0.0; 3];
@@ -438,6 +438,28 @@ fn union_state_unchanged(union: &Union, s: usize, p: &Primitive) -> bool {
     st.kind == u.kind && st.size == u.size && st.eps == u.eps && st.t == u.t && st.r == u.r
 }
 
+/// The import's merge stage ([`ImportOptions::merge_tolerance`]): [`merge`]
+/// per part, against the part's grid, the parts in parallel; the reports are
+/// summed (`used` weighted by each part's misfit).
+pub(crate) fn run(state: &mut super::state::State, opts: &ImportOptions) -> Result<()> {
+    let Some(tolerance) = opts.merge_tolerance else {
+        return Ok(());
+    };
+    let reports = state.replace_per_part(|_, prims, grid| merge(prims, grid, &opts.matching, tolerance))?;
+    let mut total = MergeReport::default();
+    let mut added = 0.0;
+    for r in reports {
+        total.merges += r.merges;
+        total.evaluated += r.evaluated;
+        total.misfit += r.misfit;
+        added += r.used * r.misfit;
+        total.seconds += r.seconds;
+    }
+    total.used = if total.misfit > 0.0 { added / total.misfit } else { 0.0 };
+    state.merge = total;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -482,26 +504,4 @@ mod tests {
         assert_eq!(report.evaluated, 1);
         assert_eq!(out[0].1, parts[0]);
     }
-}
-
-/// The import's merge stage ([`ImportOptions::merge_tolerance`]): [`merge`]
-/// per part, against the part's grid, the parts in parallel; the reports are
-/// summed (`used` weighted by each part's misfit).
-pub(crate) fn run(state: &mut super::state::State, opts: &ImportOptions) -> Result<()> {
-    let Some(tolerance) = opts.merge_tolerance else {
-        return Ok(());
-    };
-    let reports = state.replace_per_part(|_, prims, grid| merge(prims, grid, &opts.matching, tolerance))?;
-    let mut total = MergeReport::default();
-    let mut added = 0.0;
-    for r in reports {
-        total.merges += r.merges;
-        total.evaluated += r.evaluated;
-        total.misfit += r.misfit;
-        added += r.used * r.misfit;
-        total.seconds += r.seconds;
-    }
-    total.used = if total.misfit > 0.0 { added / total.misfit } else { 0.0 };
-    state.merge = total;
-    Ok(())
 }

@@ -318,7 +318,7 @@ pub fn thickness(mesh: &TriMesh, tris: &[usize]) -> (f64, f64) {
         }
         total += a;
     }
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return (0.0, 0.0);
     }
     let c = c.map(|v| v / total);
@@ -438,7 +438,7 @@ mod tests {
         assert_eq!(parts.len(), 2);
         // The small box is nearer the first.
         assert_eq!(parts[0].components, 2);
-        assert_eq!(parts[0].bounds.1[0], 1.6);
+        assert_eq!(parts[0].bounds.1[0], f64::from(1.6f32));
     }
 
     #[test]

@@ -220,6 +220,10 @@ pub(crate) fn measure_stray(p: &Primitive, grid: &Tsdf) -> Stray {
     }
 }
 
+/// The primitives a stage keeps, each with its input index and its new
+/// value, and what the stage reports besides.
+pub(crate) type Kept<T> = (Vec<(usize, Primitive)>, T);
+
 /// What [`fix_strays`] did to one primitive that broke the bound.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct StrayRecord {
@@ -249,7 +253,7 @@ pub(crate) fn fix_strays(
     grid: &Tsdf,
     opts: &MatchOptions,
     bound: StrayBound,
-) -> Result<(Vec<(usize, Primitive)>, Vec<StrayRecord>)> {
+) -> Result<Kept<Vec<StrayRecord>>> {
     let trunc = grid.truncation();
     let mut out: Vec<Option<Primitive>> = prims.iter().map(|p| Some(*p)).collect();
     let mut union = Union::new(prims, trunc);
@@ -352,6 +356,25 @@ impl Signed for MatchedDistance {
     }
 }
 
+/// The import's stray rule ([`ImportOptions::strays`]): [`fix_strays`] per
+/// part, against the part's grid, the parts in parallel. Record indices are
+/// into the primitives as the stage found them.
+pub(crate) fn strays(state: &mut super::state::State, opts: &ImportOptions) -> Result<()> {
+    let Some(bound) = opts.strays else {
+        return Ok(());
+    };
+    let ranges = state.part_ranges();
+    let records = state.replace_per_part(|part, prims, grid| {
+        let (kept, mut records) = fix_strays(prims, grid, &opts.matching, bound)?;
+        for r in &mut records {
+            r.index += ranges[part].start;
+        }
+        Ok((kept, records))
+    })?;
+    state.strays = records.into_iter().flatten().collect();
+    Ok(())
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -439,23 +462,4 @@ pub(crate) mod tests {
         assert!(prune_by_evidence(&parts, &grid, true, 0.0).is_empty());
         assert_eq!(prune_by_evidence(&parts, &grid, true, 1e3).len(), 1);
     }
-}
-
-/// The import's stray rule ([`ImportOptions::strays`]): [`fix_strays`] per
-/// part, against the part's grid, the parts in parallel. Record indices are
-/// into the primitives as the stage found them.
-pub(crate) fn strays(state: &mut super::state::State, opts: &ImportOptions) -> Result<()> {
-    let Some(bound) = opts.strays else {
-        return Ok(());
-    };
-    let ranges = state.part_ranges();
-    let records = state.replace_per_part(|part, prims, grid| {
-        let (kept, mut records) = fix_strays(prims, grid, &opts.matching, bound)?;
-        for r in &mut records {
-            r.index += ranges[part].start;
-        }
-        Ok((kept, records))
-    })?;
-    state.strays = records.into_iter().flatten().collect();
-    Ok(())
 }

@@ -240,6 +240,7 @@ mod tests {
         .unwrap();
         assert_eq!(std::fs::read(&second).unwrap(), b"B");
         assert!(check_outputs_distinct(&[&target], &[&second]).is_ok());
+        std::fs::create_dir(dir.path().join("x")).unwrap();
         assert!(check_outputs_distinct(&[&target], &[&dir.path().join("x/../out.bin")]).is_err());
         assert_eq!(std::fs::read(&target).unwrap(), b"new");
         #[cfg(unix)]

@@ -276,13 +276,15 @@ impl MeshSink for Plan<'_> {
 /// tessellated in full so that each of its vertices is checked for finiteness.
 fn count_output(primitives: &[Primitive], tess: &TessOptions, plan: &mut Plan) -> Result<()> {
     let mut tessellator = Tessellator::new();
-    let mut known: HashMap<(u8, [u32; 3], [u32; 2]), (u64, u64)> = HashMap::new();
+    // (type code, size bits, ε bits) → (vertices, triangles) of one shape.
+    type ShapeKey = (u8, [u32; 3], [u32; 2]);
+    let mut known: HashMap<ShapeKey, (u64, u64)> = HashMap::new();
     for (i, p) in primitives.iter().enumerate() {
         plan.index = i as u64;
         let reach = p.translation().iter().map(|c| (*c as f64).abs()).fold(0.0, f64::max)
             + p.size().iter().map(|c| (*c as f64).powi(2)).sum::<f64>().sqrt();
         // Half of f32::MAX leaves room for normals and rounding in the tessellator.
-        if !(reach < f32::MAX as f64 / 2.0) {
+        if reach.is_nan() || reach >= f32::MAX as f64 / 2.0 {
             let name = crate::tess::primitive_name(i, p.kind());
             tessellator.tessellate(p, &name, tess, plan)?;
             continue;

@@ -356,7 +356,7 @@ fn add_primitive(
         .reserve(at(), "read memory (glTF triangles)", tri_count as u64, 12)?;
     let tris: Vec<[u32; 3]> = match mode {
         Mode::Triangles => {
-            if n % 3 != 0 {
+            if !n.is_multiple_of(3) {
                 soup.warn(
                     at(),
                     format!("{name}: {n} indices is not a multiple of 3; the last {} ignored", n % 3),
@@ -817,7 +817,7 @@ fn raw_uint(data: &[u8], at: usize, t: DataType) -> u64 {
 fn decode_base64(s: &str) -> std::result::Result<Vec<u8>, String> {
     let body = s.trim_end_matches('=');
     let pad = s.len() - body.len();
-    if pad > 2 || (pad > 0 && s.len() % 4 != 0) {
+    if pad > 2 || (pad > 0 && !s.len().is_multiple_of(4)) {
         return Err(format!(
             "{pad} padding character(s) at the end of {} characters",
             s.len()
