@@ -275,7 +275,7 @@ fn interrupted_export_leaves_no_temporary_file() {
     let dir = tempfile::tempdir().unwrap();
     let model = repo("corpus/valid/all-types.prim");
     let stl = dir.path().join("big.stl");
-    // About 19 M triangles: seconds of work, so the signal lands mid-write.
+    // About 76 M triangles: seconds of work, so the signal lands mid-write.
     let mut child = Command::new(env!("CARGO_BIN_EXE_prim"))
         .args([
             "export",
@@ -284,8 +284,12 @@ fn interrupted_export_leaves_no_temporary_file() {
             s(&stl),
             "--segments",
             "4096",
+            // Above the default output limits (2 GiB, 5·10⁷ triangles), which
+            // would refuse this export before it writes anything.
             "--max-output-bytes",
-            "4000000000",
+            "8000000000",
+            "--max-triangles",
+            "200000000",
         ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())

@@ -291,13 +291,15 @@ fn s7_5_subtraction_chunk() {
 }
 
 // spec §9.1: "A writer writes the lowest version that can express its content; the reference
-// writer writes 1.0, or 1.1 when a primitive is negative (§7.5)."
+// writer writes 1.0, or 1.1 when a primitive is negative (§7.5) or the records are
+// quantized (§7.6)."
 #[test]
 fn s9_1_lowest_version() {
     for d in gen::valid() {
         let b = format::to_vec(&d.model, &WriteOptions::DEFAULT).unwrap();
         let minor = u16::from_le_bytes([b[10], b[11]]);
-        assert_eq!(minor, u16::from(d.model.has_negatives()), "{}", d.stem);
+        let quantized = d.model.storage() == prim::model::RecordStorage::Quantized;
+        assert_eq!(minor, u16::from(d.model.has_negatives() || quantized), "{}", d.stem);
         let text = format::json::to_string(&d.model);
         assert!(text.contains(&format!("\"version\": \"1.{minor}\"")), "{}", d.stem);
     }

@@ -242,7 +242,8 @@ mod tests {
         assert!(check_outputs_distinct(&[&target], &[&second]).is_ok());
         std::fs::create_dir(dir.path().join("x")).unwrap();
         assert!(check_outputs_distinct(&[&target], &[&dir.path().join("x/../out.bin")]).is_err());
-        assert_eq!(std::fs::read(&target).unwrap(), b"new");
+        // The successful pair replaced the first file too.
+        assert_eq!(std::fs::read(&target).unwrap(), b"A");
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;

@@ -435,7 +435,8 @@ pub fn export_primitives_to(
 /// let dir = tempfile::tempdir()?;
 /// let summary = export_solid(&dir.path().join("pocket.stl"), pocket.solid(), &ExportOptions::DEFAULT)?;
 /// assert_eq!(summary.per_primitive.len(), 1);
-/// assert!((summary.per_primitive[0].mesh_volume - (8.0 - 0.25)).abs() < 1e-5);
+/// // The negative box takes 1 × 1 × 0.5 off the top of the 2 × 2 × 2 cube.
+/// assert!((summary.per_primitive[0].mesh_volume - (8.0 - 0.5)).abs() < 1e-5);
 /// # Ok(())
 /// # }
 /// ```
