@@ -284,7 +284,7 @@ fn thinned((points, sdf): (Vec<[f64; 3]>, Vec<f64>)) -> (Vec<[f64; 3]>, Vec<f64>
 /// Candidate pairs per primitive, at most (see [`merge`]).
 const MAX_PAIRS_PER_PRIMITIVE: usize = 2;
 
-/// What [`merge`] did.
+/// What the merge stage did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct MergeReport {
     /// Merges made.

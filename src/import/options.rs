@@ -7,7 +7,7 @@ use crate::fit::{FitOptions, FitReport};
 use crate::model::Model;
 use crate::sdf::{Tsdf, TsdfOptions};
 
-/// Options of [`import_mesh`].
+/// Options of [`import_mesh`](super::import_mesh).
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub struct ImportOptions {
@@ -22,7 +22,7 @@ pub struct ImportOptions {
     /// Keep at most this many primitives, the largest by volume. Default: no limit.
     pub max_primitives: Option<usize>,
     /// After matching, drop primitives of which less than this share of
-    /// their own volume is covered by no other ([`prune_redundant`]); 0 turns
+    /// their own volume is covered by no other ([`prune_redundant`](super::prune_redundant)); 0 turns
     /// it off. Default: 0.02. On the 13 meshes of docs/design.md §8 0.05 dropped real
     /// parts once the evidence prune follows (mean matched CD-L2 0.045 against
     /// 0.039 at 0.02, IoU 0.942 against 0.950; spot 0.038 against 0.022), and 0
@@ -43,7 +43,7 @@ pub struct ImportOptions {
     /// one of bench's 13 primitives and nothing else.
     pub prune_by_evidence: Option<f64>,
     /// Between the two prunes, refit every matched primitive against the
-    /// misfit of the whole union to the TSDF ([`refine_union`]). Default:
+    /// misfit of the whole union to the TSDF ([`refine_union`](super::refine_union)). Default:
     /// true. Measured on the 13 meshes of docs/design.md §8 (docs/benchmarks.md), before the
     /// extrusion distance of the flat-ended types came in: mean CD-L2
     /// 0.190 → 0.172 ×10⁻³ and mean IoU 0.904 → 0.910, matched no worse than
@@ -60,7 +60,7 @@ pub struct ImportOptions {
     /// (table_medium, 4 primitives: CD-L2 0.748 → 0.026), at a median import
     /// time of 4.3 s against 3.9 s.
     pub prune_in_fit: bool,
-    /// Split the mesh into parts before the TSDF ([`super::parts`]): each
+    /// Split the mesh into parts before the TSDF (`import/parts.rs`): each
     /// part gets its own grid and fit, in parallel. Default: true. Off, the
     /// whole mesh is one part (the import before parts existed).
     pub split_parts: bool,
@@ -70,7 +70,7 @@ pub struct ImportOptions {
     /// Two components closer than this share of the model's bounding-box
     /// diagonal (or one inside the other) are one part. Default: 0.002.
     pub touch_tolerance: f64,
-    /// Resolution that adapts to thickness ([`super::grid`]): each part's N
+    /// Resolution that adapts to thickness (`import/grid.rs`): each part's N
     /// is raised from `tsdf.resolution` until its thinnest component spans
     /// [`ImportOptions::feature_voxels`] voxels, up to this cap. `None`
     /// keeps `tsdf.resolution` for every part (`prim import --resolution N`).
@@ -86,7 +86,7 @@ pub struct ImportOptions {
     /// 256³ grid, 64 MiB of f32 values).
     pub max_total_voxels: u64,
     /// Half-thickness, in voxels of the part's grid, of the shell a part
-    /// with no interior is fitted to ([`super::fit`]); `None` turns the
+    /// with no interior is fitted to (`import/fit.rs`); `None` turns the
     /// shell off (such a part then gets only its bounding-box primitive).
     /// Default: `Some(1.5)`: a three-voxel wall, the least the fit's regions
     /// are found in.
@@ -197,7 +197,7 @@ pub struct MatchRecord {
     pub candidates: Vec<Candidate>,
 }
 
-/// The outcome of [`import_mesh`].
+/// The outcome of [`import_mesh`](super::import_mesh).
 #[derive(Debug, Clone)]
 pub struct Import {
     /// The primitives in the input mesh's coordinates, with `fit.*` and
@@ -225,7 +225,7 @@ pub struct Import {
     pub strays: Vec<StrayRecord>,
 }
 
-/// One part of an import ([`super::parts`]) and the grid it was fitted on.
+/// One part of an import (`import/parts.rs`) and the grid it was fitted on.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct PartReport {
     /// Triangles in the part.

@@ -132,7 +132,7 @@ pub struct Stray {
     pub depth: f64,
 }
 
-/// The bound of [`fix_strays`]: a primitive breaks it when more than
+/// The bound of the stray rule (`fix_strays`): a primitive breaks it when more than
 /// `outside_share` of its volume, or its surface deeper than `depth`
 /// voxels, lies outside the shape.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -224,7 +224,7 @@ pub(crate) fn measure_stray(p: &Primitive, grid: &Tsdf) -> Stray {
 /// value, and what the stage reports besides.
 pub(crate) type Kept<T> = (Vec<(usize, Primitive)>, T);
 
-/// What [`fix_strays`] did to one primitive that broke the bound.
+/// What the stray rule (`fix_strays`) did to one primitive that broke the bound.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct StrayRecord {
     /// Its index in the input.

@@ -25,7 +25,7 @@ use crate::fit::FitReport;
 use crate::model::{Primitive, TriMesh};
 use crate::sdf::{Normalization, Tsdf};
 
-/// A part of the input ([`super::parts`]) and what the stages made of it.
+/// A part of the input (`import/parts.rs`) and what the stages made of it.
 #[derive(Debug, Clone)]
 pub struct Part {
     /// Its triangles, input coordinates.
