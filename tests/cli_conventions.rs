@@ -275,21 +275,17 @@ fn interrupted_export_leaves_no_temporary_file() {
     let dir = tempfile::tempdir().unwrap();
     let model = repo("corpus/valid/all-types.prim");
     let stl = dir.path().join("big.stl");
-    // About 76 M triangles: seconds of work, so the signal lands mid-write.
+    // About 27 M triangles (1.3 GB): seconds of work, so the signal lands mid-write.
     let mut child = Command::new(env!("CARGO_BIN_EXE_prim"))
         .args([
             "export",
             s(&model),
             "-o",
             s(&stl),
+            // 2048 would exceed the default output limits (2 GiB, 5·10⁷
+            // triangles and vertices), which refuse an export before writing.
             "--segments",
-            "4096",
-            // Above the default output limits (2 GiB, 5·10⁷ triangles), which
-            // would refuse this export before it writes anything.
-            "--max-output-bytes",
-            "8000000000",
-            "--max-triangles",
-            "200000000",
+            "1536",
         ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
