@@ -240,8 +240,10 @@ mod tests {
         .unwrap();
         assert_eq!(std::fs::read(&second).unwrap(), b"B");
         assert!(check_outputs_distinct(&[&target], &[&second]).is_ok());
+        std::fs::create_dir(dir.path().join("x")).unwrap();
         assert!(check_outputs_distinct(&[&target], &[&dir.path().join("x/../out.bin")]).is_err());
-        assert_eq!(std::fs::read(&target).unwrap(), b"new");
+        // The successful pair replaced the first file too.
+        assert_eq!(std::fs::read(&target).unwrap(), b"A");
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
