@@ -47,7 +47,7 @@ impl Default for DepthViewsOptions {
 
 /// Azimuth and elevation, degrees, of each of `n` views (module docs).
 pub fn view_angles(n: usize) -> Vec<raster::View> {
-    if n % 8 == 0 && n > 0 {
+    if n.is_multiple_of(8) && n > 0 {
         let rings = n / 8;
         let step = if rings > 1 { 125.0 / (rings - 1) as f64 } else { 0.0 };
         let mut out = Vec::with_capacity(n);
