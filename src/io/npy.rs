@@ -184,6 +184,11 @@ pub fn encode_f32(dims: &[usize], data: &[f32]) -> Result<Vec<u8>> {
 mod tests {
     use super::*;
 
+    /// Byte offset of `needle` in `bytes` (the magic is not UTF-8).
+    fn find(bytes: &[u8], needle: &[u8]) -> usize {
+        bytes.windows(needle.len()).position(|w| w == needle).unwrap()
+    }
+
     #[test]
     fn round_trip_any_rank() {
         for dims in [vec![5], vec![3, 4], vec![2, 3, 4]] {
@@ -201,8 +206,7 @@ mod tests {
     fn fortran_order_is_transposed_to_c_order() {
         // A (2, 3) array stored column-major: C order is 0 1 2 / 3 4 5.
         let mut bytes = encode_f32(&[2, 3], &[0.0, 3.0, 1.0, 4.0, 2.0, 5.0]).unwrap();
-        let text = String::from_utf8_lossy(&bytes).to_string();
-        let at = text.find("False").unwrap();
+        let at = find(&bytes, b"False");
         bytes.splice(at..at + 5, b"True ".iter().copied());
         let (_, v) = read_f32(&bytes, &Limits::DEFAULT).unwrap();
         assert_eq!(v, vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
@@ -211,8 +215,7 @@ mod tests {
     #[test]
     fn a_huge_shape_is_refused_before_allocation() {
         let mut bytes = encode_f32(&[1], &[0.0]).unwrap();
-        let text = String::from_utf8_lossy(&bytes).to_string();
-        let at = text.find("(1,)").unwrap();
+        let at = find(&bytes, b"(1,)");
         bytes.splice(at..at + 4, b"(99999999, 99999999)".iter().copied());
         let err = read_f32(&bytes, &Limits::DEFAULT).unwrap_err();
         assert_eq!(err.kind_name(), "limits");
