@@ -29,6 +29,7 @@
 
 use crate::error::{Error, Position, Result};
 use crate::limits::Limits;
+use crate::model::mat3::det3;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -334,8 +335,7 @@ fn matrix(frame: &Value) -> std::result::Result<[[f64; 4]; 4], String> {
             m[3]
         ));
     }
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    let det = det3(&[0, 1, 2].map(|i| [m[i][0], m[i][1], m[i][2]]));
     // A camera-to-world rotation has determinant 1; allow a uniform scale
     // (some exporters scale the scene) but not a singular or mirrored matrix.
     if !(det.is_finite() && det > 1e-9) {

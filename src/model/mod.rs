@@ -7,6 +7,7 @@ mod analytic;
 mod document;
 pub(crate) mod fastmath;
 pub(crate) mod kernel;
+pub(crate) mod mat3;
 mod mesh;
 mod pose;
 mod primitive;

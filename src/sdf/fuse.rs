@@ -37,10 +37,11 @@
 //! two coarse voxels) sets the frame, so a stray view's samples elsewhere
 //! do not inflate it.
 
-use super::grid::{Normalization, Tsdf};
+use super::grid::{check_grid, Normalization, Tsdf};
 use crate::error::{Error, Result};
 use crate::io::views::View;
 use crate::limits::Limits;
+use crate::model::mat3::inverse3;
 use rayon::prelude::*;
 
 /// Options of [`fuse_views`].
@@ -127,28 +128,15 @@ struct Camera<'a> {
     h: usize,
     depth: &'a [f32],
     mask: Option<&'a [bool]>,
-    /// Per pixel: |cos| between the ray and the estimated surface normal.
-    cos: Vec<f32>,
-}
-
-fn inverse3(m: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
-    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-    if !(det.is_finite() && det.abs() > 1e-12) {
-        return None;
-    }
-    let c = |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
-    Some([
-        [c(1, 1, 2, 2) / det, -c(0, 1, 2, 2) / det, c(0, 1, 1, 2) / det],
-        [-c(1, 0, 2, 2) / det, c(0, 0, 2, 2) / det, -c(0, 0, 1, 2) / det],
-        [c(1, 0, 2, 1) / det, -c(0, 0, 2, 1) / det, c(0, 0, 1, 1) / det],
-    ])
+    /// Per pixel: the depth and |cos| between the ray and the estimated
+    /// surface normal, side by side so the fusion loop reads one cache line.
+    samples: Vec<[f32; 2]>,
 }
 
 impl<'a> Camera<'a> {
     fn new(v: &'a View, index: usize) -> Result<Camera<'a>> {
         let (r, t) = v.pose();
-        let inv = inverse3(r).ok_or_else(|| {
+        let inv = inverse3(&r).ok_or_else(|| {
             Error::parameter(
                 "views",
                 format!("frame {index} ({}): the pose is not invertible", v.name),
@@ -173,9 +161,9 @@ impl<'a> Camera<'a> {
             h: k.h,
             depth: &v.depth,
             mask: v.mask.as_deref(),
-            cos: Vec::new(),
+            samples: Vec::new(),
         };
-        cam.cos = cam.cosines();
+        cam.samples = v.depth.iter().zip(cam.cosines()).map(|(&d, c)| [d, c]).collect();
         Ok(cam)
     }
 
@@ -245,16 +233,22 @@ impl<'a> Camera<'a> {
             .collect()
     }
 
-    /// The pixel a world point falls on and its z in front of the camera.
+    /// A world point in camera coordinates.
     #[inline]
-    fn project(&self, p: [f64; 3]) -> Option<(usize, f64)> {
+    fn to_camera(&self, p: [f64; 3]) -> [f64; 3] {
         let d = [p[0] - self.t[0], p[1] - self.t[1], p[2] - self.t[2]];
         let m = &self.inv;
-        let q = [
+        [
             m[0][0] * d[0] + m[0][1] * d[1] + m[0][2] * d[2],
             m[1][0] * d[0] + m[1][1] * d[1] + m[1][2] * d[2],
             m[2][0] * d[0] + m[2][1] * d[1] + m[2][2] * d[2],
-        ];
+        ]
+    }
+
+    /// The pixel a point in camera coordinates falls on and its z in front
+    /// of the camera.
+    #[inline]
+    fn project(&self, q: [f64; 3]) -> Option<(usize, f64)> {
         let z = -q[2];
         if z.is_nan() || z <= 1e-12 {
             return None;
@@ -269,7 +263,7 @@ impl<'a> Camera<'a> {
 
     /// Every measured sample's world point.
     fn points(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
-        let r = inverse3(self.inv).unwrap_or([[0.0; 3]; 3]);
+        let r = inverse3(&self.inv).unwrap_or([[0.0; 3]; 3]);
         (0..self.w * self.h).filter_map(move |p| {
             let d = self.depth[p];
             if !d.is_finite() || self.mask.is_some_and(|m| !m[p]) {
@@ -303,28 +297,16 @@ pub fn fuse_views(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(Tsdf, FuseReport)> {
     let n = opts.resolution;
-    if n < 2 {
-        return Err(Error::parameter(
-            "resolution",
-            format!("N = {n}; at least 2 points per axis"),
-        ));
-    }
-    if !(opts.truncation_voxels.is_finite() && opts.truncation_voxels > 0.0) {
-        return Err(Error::parameter(
-            "truncation",
-            format!("{} is not positive", opts.truncation_voxels),
-        ));
-    }
-    let [lo, hi] = opts.range;
-    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-        return Err(Error::parameter(
-            "range",
-            format!("[{lo}, {hi}] is not a finite, non-empty range"),
-        ));
-    }
-    let voxels = (n as u64).saturating_pow(3);
-    Limits::check(Default::default(), "SDF voxels", voxels, opts.limits.max_sdf_voxels)?;
-    opts.limits.check_alloc(Default::default(), "SDF bytes", voxels, 4)?;
+    // values (f32) + per-slab votes, which are n² not n³.
+    check_grid(
+        n,
+        opts.truncation_voxels,
+        opts.longest_edge,
+        opts.range,
+        opts.normalization,
+        &opts.limits,
+        4,
+    )?;
     if views.is_empty() {
         return Err(Error::parameter("views", "no view to fuse"));
     }
@@ -356,17 +338,8 @@ pub fn fuse_views(
 }
 
 fn box_normalization(lo: [f64; 3], hi: [f64; 3], longest_edge: f64) -> Result<Normalization> {
-    let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
-    if !(extent > 0.0 && extent.is_finite()) {
-        return Err(Error::parameter(
-            "views",
-            "the depth samples span no volume; no scale can be chosen",
-        ));
-    }
-    Ok(Normalization {
-        centre: [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k])),
-        scale: longest_edge / extent,
-    })
+    Normalization::of_box(lo, hi, longest_edge)
+        .ok_or_else(|| Error::parameter("views", "the depth samples span no volume; no scale can be chosen"))
 }
 
 fn bounds(points: impl Iterator<Item = [f64; 3]>) -> Option<([f64; 3], [f64; 3])> {
@@ -439,38 +412,59 @@ fn fuse_on_grid(
         .map(|(ix, slab)| {
             let mut c = [0u64; 3];
             let x = lo + ix as f64 * h;
-            for iy in 0..n {
-                let y = lo + iy as f64 * h;
-                for iz in 0..n {
-                    let z = lo + iz as f64 * h;
-                    let p = norm.inverse([x, y, z]);
-                    let mut v = Votes::default();
-                    for cam in cams {
-                        let Some((pix, zc)) = cam.project(p) else { continue };
-                        let d = cam.depth[pix];
-                        if !d.is_finite() {
-                            if cam.mask.is_some_and(|m| !m[pix]) {
+            // Camera-outer over the slab: each view's depth and cosine images
+            // are then read along coherent lines instead of 48 images per
+            // voxel, and a voxel row's camera coordinates are affine in iz
+            // (q0 + iz·dq), so the pose is applied twice per row, not per
+            // voxel. Votes still add in view order: same sums as voxel-outer.
+            //
+            // Rows go in blocks of ROWS: the pixels a block of rows projects
+            // to stay in cache across the block, where a whole slab's
+            // footprint in 48 images would not.
+            const ROWS: usize = 8;
+            let mut votes = vec![Votes::default(); n * n];
+            for rows in (0..n).step_by(ROWS).map(|r| r..(r + ROWS).min(n)) {
+                for cam in cams {
+                    for iy in rows.clone() {
+                        let y = lo + iy as f64 * h;
+                        let q0 = cam.to_camera(norm.inverse([x, y, lo]));
+                        let q1 = cam.to_camera(norm.inverse([x, y, lo + h]));
+                        let dq = [q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]];
+                        for iz in 0..n {
+                            let t = iz as f64;
+                            let q = [q0[0] + t * dq[0], q0[1] + t * dq[1], q0[2] + t * dq[2]];
+                            let v = &mut votes[iy * n + iz];
+                            let Some((pix, zc)) = cam.project(q) else { continue };
+                            let [d, cos] = cam.samples[pix];
+                            if !d.is_finite() {
+                                if cam.mask.is_some_and(|m| !m[pix]) {
+                                    v.free += 1;
+                                    v.d += mu;
+                                    v.w += 1.0;
+                                }
+                                continue;
+                            }
+                            let sdf = (d as f64 - zc) * norm.scale;
+                            let cos = cos as f64;
+                            let s = sdf * cos;
+                            if s > mu {
                                 v.free += 1;
                                 v.d += mu;
                                 v.w += 1.0;
+                            } else if s >= -mu && sdf >= -4.0 * mu {
+                                v.band += 1;
+                                v.d += s * cos;
+                                v.w += cos;
+                            } else {
+                                v.occluded += 1;
                             }
-                            continue;
-                        }
-                        let sdf = (d as f64 - zc) * norm.scale;
-                        let cos = cam.cos[pix] as f64;
-                        let s = sdf * cos;
-                        if s > mu {
-                            v.free += 1;
-                            v.d += mu;
-                            v.w += 1.0;
-                        } else if s >= -mu && sdf >= -4.0 * mu {
-                            v.band += 1;
-                            v.d += s * cos;
-                            v.w += cos;
-                        } else {
-                            v.occluded += 1;
                         }
                     }
+                }
+            }
+            for iy in 0..n {
+                for iz in 0..n {
+                    let v = votes[iy * n + iz];
                     let seen = v.band + v.free;
                     let value = if v.w > 0.0 && (seen >= support || v.occluded < support) {
                         if v.band > 0 {

@@ -1,7 +1,8 @@
 //! The TSDF grid: vertex-centred samples on linspace(lo, hi, N) per axis
 //! (docs/design.md §5), plus the normalization that maps the input mesh into it.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Position, Result};
+use crate::limits::Limits;
 
 /// The uniform scale + translation from input coordinates to the grid's
 /// normalized frame: `normalized = (p − centre) · scale`.
@@ -27,6 +28,16 @@ impl Normalization {
             (p[2] - self.centre[2]) * self.scale,
         ]
     }
+    /// The bounding-box normalization of docs/design.md §5 for the box
+    /// `lo..hi`: centre it, scale its longest edge to `longest_edge`. `None`
+    /// when the box has no finite, positive extent.
+    pub fn of_box(lo: [f64; 3], hi: [f64; 3], longest_edge: f64) -> Option<Normalization> {
+        let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+        (extent > 0.0 && extent.is_finite()).then(|| Normalization {
+            centre: [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k])),
+            scale: longest_edge / extent,
+        })
+    }
     /// Normalized → input.
     pub fn inverse(&self, q: [f64; 3]) -> [f64; 3] {
         [
@@ -35,6 +46,59 @@ impl Normalization {
             q[2] / self.scale + self.centre[2],
         ]
     }
+}
+
+/// The grid parameters `prim tsdf` and `prim fuse` share, checked in one
+/// place: N ≥ 2 within `max_sdf_voxels`, N³ · `bytes_per_voxel` (the caller's
+/// peak working set per voxel) within `max_alloc`, a positive finite
+/// truncation and longest edge, a finite non-empty range, and a fixed
+/// normalization (if any) with a positive finite scale.
+pub(crate) fn check_grid(
+    resolution: usize,
+    truncation_voxels: f64,
+    longest_edge: f64,
+    range: [f64; 2],
+    normalization: Option<Normalization>,
+    limits: &Limits,
+    bytes_per_voxel: u64,
+) -> Result<()> {
+    let n = resolution;
+    if n < 2 {
+        return Err(Error::parameter(
+            "resolution",
+            format!("N = {n}; at least 2 points per axis"),
+        ));
+    }
+    let voxels = (n as u64).saturating_pow(3);
+    Limits::check(Position::default(), "SDF voxels", voxels, limits.max_sdf_voxels)?;
+    limits.check_alloc(Position::default(), "SDF bytes", voxels, bytes_per_voxel)?;
+    let k = truncation_voxels;
+    if !(k.is_finite() && k > 0.0) {
+        return Err(Error::parameter(
+            "truncation",
+            format!("{k} voxels is not positive and finite"),
+        ));
+    }
+    let e = longest_edge;
+    if !(e.is_finite() && e > 0.0) {
+        return Err(Error::parameter(
+            "longest_edge",
+            format!("{e} is not positive and finite"),
+        ));
+    }
+    let [lo, hi] = range;
+    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        return Err(Error::parameter(
+            "range",
+            format!("[{lo}, {hi}] is not a finite, non-empty range"),
+        ));
+    }
+    if let Some(m) = normalization {
+        if !(m.scale.is_finite() && m.scale > 0.0 && m.centre.iter().all(|c| c.is_finite())) {
+            return Err(Error::parameter("normalization", "scale must be positive and finite"));
+        }
+    }
+    Ok(())
 }
 
 /// A truncated signed distance field on a cubic, vertex-centred grid.

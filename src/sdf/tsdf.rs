@@ -32,7 +32,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use super::bvh::Bvh;
 use super::grid::{Normalization, Tsdf};
 use super::winding::WindingNumber;
-use crate::error::{Error, Position, Result};
+use crate::error::{Error, Result};
 use crate::limits::Limits;
 use crate::model::TriMesh;
 
@@ -133,40 +133,18 @@ impl TsdfOptions {
     }
 
     fn validate(&self) -> Result<()> {
-        let n = self.resolution;
-        if n < 2 {
-            return Err(Error::parameter(
-                "resolution",
-                format!("N = {n}; at least 2 points per axis"),
-            ));
-        }
-        let voxels = (n as u64).saturating_pow(3);
-        Limits::check(Position::default(), "SDF voxels", voxels, self.limits.max_sdf_voxels)?;
         // values (f32) + band mask + inside flags + the shared winding memo
         // (f64) + per-block signs and prefix sums: about 16 bytes a voxel at
         // the peak.
-        self.limits.check_alloc(Position::default(), "SDF bytes", voxels, 16)?;
-        let k = self.truncation_voxels;
-        if !(k.is_finite() && k > 0.0) {
-            return Err(Error::parameter(
-                "truncation",
-                format!("{k} voxels is not positive and finite"),
-            ));
-        }
-        let e = self.longest_edge;
-        if !(e.is_finite() && e > 0.0) {
-            return Err(Error::parameter(
-                "longest_edge",
-                format!("{e} is not positive and finite"),
-            ));
-        }
-        let [lo, hi] = self.range;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(Error::parameter(
-                "range",
-                format!("[{lo}, {hi}] is not a finite, non-empty range"),
-            ));
-        }
+        super::grid::check_grid(
+            self.resolution,
+            self.truncation_voxels,
+            self.longest_edge,
+            self.range,
+            self.normalization,
+            &self.limits,
+            16,
+        )?;
         if let Some(s) = self.shell_voxels {
             if !(s.is_finite() && s > 0.0) {
                 return Err(Error::parameter(
@@ -177,11 +155,6 @@ impl TsdfOptions {
         }
         if self.beta.is_nan() || self.beta <= 0.0 {
             return Err(Error::parameter("beta", format!("{} is not positive", self.beta)));
-        }
-        if let Some(m) = self.normalization {
-            if !(m.scale.is_finite() && m.scale > 0.0 && m.centre.iter().all(|c| c.is_finite())) {
-                return Err(Error::parameter("normalization", "scale must be positive and finite"));
-            }
         }
         Ok(())
     }
@@ -199,17 +172,8 @@ pub fn bbox_normalization(mesh: &TriMesh, longest_edge: f64) -> Result<Normaliza
     let (lo, hi) = mesh
         .bounds()
         .ok_or_else(|| Error::parameter("mesh", "has no triangle to take a distance field of"))?;
-    let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
-    if !(extent > 0.0 && extent.is_finite()) {
-        return Err(Error::parameter(
-            "mesh",
-            "all its vertices coincide; no scale can be chosen",
-        ));
-    }
-    Ok(Normalization {
-        centre: [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k])),
-        scale: longest_edge / extent,
-    })
+    Normalization::of_box(lo, hi, longest_edge)
+        .ok_or_else(|| Error::parameter("mesh", "all its vertices coincide; no scale can be chosen"))
 }
 
 /// Computes the TSDF of `mesh` (see the module docs for how).
