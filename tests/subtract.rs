@@ -343,3 +343,25 @@ fn thirty_with_ten_negatives_exports_closed() {
     assert!(closed_and_oriented(&direct), "solid_boundary not closed");
     assert!(closed_and_oriented(&read.mesh), "GLB not closed");
 }
+
+// The import's `--eval` figures (`import::fidelity`) measure the difference,
+// as `prim eval` does: a model against its own boundary mesh scores ~1, where
+// the union of its positives would score 0.7 (the negative cuts away the top
+// 30 % of the box).
+#[test]
+fn import_fidelity_measures_the_difference() {
+    let mut m = Model::new(vec![Primitive::new(
+        PrimType::Cuboid,
+        [0.5; 3],
+        [0.1, 0.1],
+        [0.0; 3],
+        [0.0; 3],
+    )
+    .unwrap()]);
+    m.push_negative(Primitive::new(PrimType::Cuboid, [0.6, 0.6, 0.3], [0.1, 0.1], [0.0, 0.0, 0.5], [0.0; 3]).unwrap());
+    let reference = solid_boundary(m.solid(), &TessOptions::DEFAULT).unwrap();
+    let (report, entries) = prim::import::fidelity(&m, &reference, &prim::metrics::EvalOptions::DEFAULT).unwrap();
+    let iou = report.iou.unwrap();
+    assert!(iou > 0.97, "IoU {iou}");
+    assert!(entries.iter().any(|(k, _)| k == "fidelity.iou"));
+}
