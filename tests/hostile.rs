@@ -509,3 +509,167 @@ fn r17_12_lenient_gltf_is_refused() {
         assert!(!out.exists());
     }
 }
+
+// 1, on every command that reads a mesh: `--resource-root` and
+// `--allow-outside-resources` are one flattened set of flags.
+
+/// The corpus' control box as a `.gltf` in `dir/model/` whose one buffer is
+/// `../cube.bin` (outside the model's folder); returns the `.gltf`'s path.
+fn cube_gltf_with_buffer_outside(dir: &Path) -> PathBuf {
+    let obj = common::corpus().join("broken/control_valid_box.obj");
+    let mesh = prim::io::read_mesh(&obj, &prim::io::MeshReadOptions::DEFAULT)
+        .unwrap()
+        .mesh;
+    let mut bin: Vec<u8> = mesh
+        .positions()
+        .iter()
+        .flatten()
+        .flat_map(|c| c.to_le_bytes())
+        .collect();
+    let positions = bin.len();
+    bin.extend(mesh.triangles().iter().flatten().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.join("cube.bin"), &bin).unwrap();
+    let (lo, hi) = (0..3)
+        .map(|k| {
+            let c = mesh.positions().iter().map(|p| p[k]);
+            (c.clone().fold(f32::MAX, f32::min), c.fold(f32::MIN, f32::max))
+        })
+        .unzip::<f32, f32, Vec<f32>, Vec<f32>>();
+    let gltf = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "buffers": [{"uri": "../cube.bin", "byteLength": bin.len()}],
+        "bufferViews": [
+            {"buffer": 0, "byteLength": positions},
+            {"buffer": 0, "byteOffset": positions, "byteLength": bin.len() - positions}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": mesh.positions().len(), "type": "VEC3", "min": lo, "max": hi},
+            {"bufferView": 1, "componentType": 5125, "count": 3 * mesh.triangle_count(), "type": "SCALAR"}
+        ],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}],
+        "scene": 0
+    });
+    let model = dir.join("model");
+    std::fs::create_dir_all(&model).unwrap();
+    let path = model.join("cube.gltf");
+    std::fs::write(&path, gltf.to_string()).unwrap();
+    path
+}
+
+#[test]
+fn r17_1_every_mesh_command_confines_gltf_resources() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let g = cube_gltf_with_buffer_outside(d);
+    let gltf = g.to_str().unwrap();
+    let obj = common::corpus().join("broken/control_valid_box.obj");
+    let obj = obj.to_str().unwrap();
+    let out = |name: &str| d.join("out").join(name).to_str().unwrap().to_string();
+    std::fs::create_dir(d.join("out")).unwrap();
+    let (prim_out, png, depth, mesh_out, tsdf_out) = (
+        out("cube.prim"),
+        out("cube.png"),
+        out("depth"),
+        out("cube.obj"),
+        out("cube.npy"),
+    );
+    let commands: Vec<(&str, Vec<&str>)> = vec![
+        (
+            "import",
+            vec!["import", gltf, "-o", &prim_out, "--resolution", "16", "--json"],
+        ),
+        ("convert", vec!["convert", gltf, &mesh_out]),
+        (
+            "eval candidate",
+            vec!["eval", gltf, obj, "--points", "2000", "--iou-points", "2000", "--json"],
+        ),
+        (
+            "eval reference",
+            vec!["eval", obj, gltf, "--points", "2000", "--iou-points", "2000", "--json"],
+        ),
+        ("render", vec!["render", gltf, "-o", &png, "--size", "32", "--json"]),
+        (
+            "render --compare",
+            vec!["render", obj, "--compare", gltf, "-o", &png, "--size", "32", "--json"],
+        ),
+        (
+            "render-depth",
+            vec![
+                "render-depth",
+                gltf,
+                "-o",
+                &depth,
+                "--views",
+                "2",
+                "--size",
+                "16",
+                "--json",
+            ],
+        ),
+        (
+            "tsdf",
+            vec!["tsdf", gltf, "-o", &tsdf_out, "--resolution", "8", "--json"],
+        ),
+    ];
+    let root = d.to_str().unwrap();
+    for (what, args) in &commands {
+        // Refused by default, with the JSON path, and nothing written.
+        let o = run(args, Some(1 << 20), 60);
+        assert_error(&o, &["buffers[0].uri", "../cube.bin", "--allow-outside-resources"]);
+        assert!(
+            listing(&d.join("out")).is_empty(),
+            "{what}: {:?}",
+            listing(&d.join("out"))
+        );
+        // Accepted with the parent as the resource root, and with the flag.
+        for extra in [vec!["--resource-root", root], vec!["--allow-outside-resources"]] {
+            let mut args = args.clone();
+            args.extend(extra.iter().copied());
+            let o = run(&args, None, 120);
+            assert_eq!(o.status.code(), Some(0), "{what} {extra:?}: {}", stderr(&o));
+            std::fs::remove_dir_all(d.join("out")).unwrap();
+            std::fs::create_dir(d.join("out")).unwrap();
+        }
+    }
+    // A resource root that is not an ancestor of the buffer still refuses it.
+    let o = run(
+        &[
+            "render",
+            gltf,
+            "-o",
+            &png,
+            "--resource-root",
+            g.parent().unwrap().to_str().unwrap(),
+        ],
+        None,
+        20,
+    );
+    assert_error(&o, &["buffers[0].uri", "leaves the resource root"]);
+}
+
+#[test]
+fn r17_1_batch_import_confines_gltf_resources() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let g = cube_gltf_with_buffer_outside(d);
+    let folder = g.parent().unwrap().to_str().unwrap().to_string();
+    let out = d.join("out");
+    let out_s = out.to_str().unwrap();
+    let base = ["import", &folder, "-o", out_s, "--resolution", "16", "--json"];
+    // A batch reports a file it could not import as a failed row, exit 1.
+    let o = run(&base, Some(1 << 20), 60);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("buffers[0].uri"), "{text}");
+    let root = d.to_str().unwrap();
+    for extra in [vec!["--resource-root", root], vec!["--allow-outside-resources"]] {
+        let mut args = base.to_vec();
+        args.extend(extra.iter().copied());
+        let o = run(&args, None, 120);
+        assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", stderr(&o));
+        assert!(out.join("cube.prim").is_file(), "{:?}", listing(&out));
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}

@@ -14,7 +14,7 @@ use prim::import::batch::{
     discover, import_gated, is_up_to_date, read_list, settings_text, BatchItem, Gate, Rejected, Shard, SETTINGS_KEY,
     SOURCE_SHA_KEY,
 };
-use prim::io::{read_mesh, read_model, write_model, MeshReadOptions, WriteOptions};
+use prim::io::{read_model, write_model, WriteOptions};
 use prim::metrics::EvalOptions;
 use sha2::Digest;
 
@@ -388,7 +388,8 @@ fn figure(meta: &std::collections::BTreeMap<String, String>, key: &str) -> Optio
 fn try_import(item: &BatchItem, job: &Job, t0: Instant) -> anyhow::Result<Row> {
     use anyhow::Context;
     let source = &item.source;
-    let bytes = std::fs::read(source).with_context(|| format!("reading {}", source.display()))?;
+    // Bounded like every mesh read: a sparse file of a terabyte is refused, not allocated.
+    let bytes = super::common::context(prim::io::read_input(source, &prim::Limits::DEFAULT), "reading", source)?;
     let sha = hex(&sha2::Sha256::digest(&bytes));
     let mut row = Row {
         input: item.relative.clone(),
@@ -425,7 +426,11 @@ fn try_import(item: &BatchItem, job: &Job, t0: Instant) -> anyhow::Result<Row> {
             }
         }
     }
-    let read = read_mesh(source, &MeshReadOptions::DEFAULT).with_context(|| format!("reading {}", source.display()))?;
+    let read = job
+        .settings
+        .resources
+        .read_mesh(source)
+        .with_context(|| format!("reading {}", source.display()))?;
     let evaluate = job.settings.eval || job.gate.is_set();
     let no_progress = |_: prim::import::Stage, _: usize, _: usize| {};
     let mut model = if evaluate {

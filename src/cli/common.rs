@@ -173,19 +173,6 @@ pub fn read_model(path: &Path) -> anyhow::Result<prim::model::Model> {
     model.context("reading stdin")
 }
 
-/// A mesh from a file, or from stdin for `-` (the format guessed from the
-/// bytes).
-pub fn read_mesh(path: &Path) -> anyhow::Result<prim::io::MeshRead> {
-    let options = prim::io::MeshReadOptions::DEFAULT;
-    if !is_dash(path) {
-        return context(prim::io::read_mesh(path, &options), "reading", path);
-    }
-    let bytes = read_stdin()?;
-    let format = prim::io::guess_format(&bytes)
-        .ok_or_else(|| anyhow::anyhow!("reading stdin: not a mesh format prim reads (OBJ, STL, glTF, GLB)"))?;
-    prim::io::read_mesh_bytes(&bytes, format, None, &options).context("reading stdin")
-}
-
 /// The path as given, for messages and JSON (`-` stays `-`).
 pub fn shown(path: &Path) -> String {
     path.display().to_string()

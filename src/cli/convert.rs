@@ -41,6 +41,9 @@ pub struct Args {
     /// Record storage of a `.prim` / `.prim.json` output [default: keep].
     #[arg(long, value_enum)]
     records: Option<Records>,
+    /// Where a .gltf input's buffers may come from.
+    #[command(flatten)]
+    resources: super::args::ResourceArgs,
 }
 
 /// Runs `prim convert`; an unsupported pair of formats exits 2.
@@ -99,6 +102,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         (Some(f), Some(t)) if f.is_mesh() && (t.is_prim() || t.is_mesh()) => {
             let mut settings = ImportSettings::defaults();
+            settings.resources = args.resources;
             if let Storage::Use(s) = storage {
                 settings.storage = s;
             }

@@ -2,7 +2,7 @@
 //! docs/design.md §7, optionally gated by `--min-iou` / `--max-cd` (exit 1 when short).
 
 use anyhow::Context;
-use prim::io::{read_mesh, FileFormat, MeshReadOptions};
+use prim::io::FileFormat;
 use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalReport, EvalShape};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -41,6 +41,9 @@ pub struct Args {
     /// Fail (exit 1) when CD-L2 x 10^3 is above this value (0.5 means 0.5e-3).
     #[arg(long, value_name = "X")]
     pub max_cd: Option<f64>,
+    /// Where a .gltf candidate's or reference's buffers may come from.
+    #[command(flatten)]
+    pub resources: super::args::ResourceArgs,
 }
 
 /// One `--min-iou` / `--max-cd` gate and its outcome.
@@ -67,7 +70,7 @@ struct Output<'a> {
 }
 
 /// Reads a `.prim` / `.prim.json` as primitives or anything else as a mesh.
-fn load(path: &Path) -> anyhow::Result<EvalShape<'static>> {
+fn load(path: &Path, resources: &super::args::ResourceArgs) -> anyhow::Result<EvalShape<'static>> {
     match FileFormat::from_path(path) {
         Some(f) if f.is_prim() => {
             let model = prim::io::read_model(path).with_context(|| format!("reading {}", path.display()))?;
@@ -75,8 +78,9 @@ fn load(path: &Path) -> anyhow::Result<EvalShape<'static>> {
                 .with_context(|| format!("evaluating {}", path.display()))
         }
         _ => {
-            let read =
-                read_mesh(path, &MeshReadOptions::DEFAULT).with_context(|| format!("reading {}", path.display()))?;
+            let read = resources
+                .read_mesh(path)
+                .with_context(|| format!("reading {}", path.display()))?;
             for w in &read.warnings {
                 eprintln!("warning: {}: {w}", path.display());
             }
@@ -120,8 +124,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .with_concatenated(args.concatenated)
         .with_taus(args.tau.clone());
     opts.validate()?;
-    let candidate = load(&args.candidate)?;
-    let reference = load(&args.reference)?;
+    let candidate = load(&args.candidate, &args.resources)?;
+    let reference = load(&args.reference, &args.resources)?;
     let report = evaluate(&candidate, &reference, &opts)?;
     let checks = gates(args, &report)?;
     if args.json {

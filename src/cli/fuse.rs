@@ -10,7 +10,6 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use prim::io::views::{read_views, write_views, DepthEncoding, DepthKind, View, ViewsOptions};
-use prim::io::{read_mesh, MeshReadOptions};
 use prim::render::depth::{png_depth_scale, render_depth_views, DepthViewsOptions};
 use prim::sdf::{fuse_views, write_grid, FuseOptions, FuseReport, GridFormat, Tsdf};
 
@@ -177,13 +176,17 @@ pub struct RenderDepthArgs {
     /// Print a JSON report on stdout.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    resources: super::args::ResourceArgs,
 }
 
 /// Runs `prim render-depth`.
 pub fn run_render_depth(args: RenderDepthArgs) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
-    let read =
-        read_mesh(&args.mesh, &MeshReadOptions::DEFAULT).with_context(|| format!("reading {}", args.mesh.display()))?;
+    let read = args
+        .resources
+        .read_mesh(&args.mesh)
+        .with_context(|| format!("reading {}", args.mesh.display()))?;
     let mut opts = DepthViewsOptions::DEFAULT;
     opts.views = args.views;
     opts.size = args.size;

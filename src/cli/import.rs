@@ -9,7 +9,7 @@ use super::common::{self, OutputKind};
 use anyhow::Context;
 use prim::fit::FitOptions;
 use prim::import::{describe_counts, fidelity, import_mesh, ImportOptions, Stage};
-use prim::io::{read_mesh, read_mesh_bytes, write_model, MeshReadOptions, WriteOptions};
+use prim::io::{read_mesh_bytes, write_model, WriteOptions};
 use prim::metrics::EvalOptions;
 use prim::model::{Model, RecordStorage};
 use sha2::Digest;
@@ -93,6 +93,8 @@ pub struct Args {
     batch: super::batch::BatchArgs,
     #[command(flatten)]
     views: super::fuse::FuseFlags,
+    #[command(flatten)]
+    resources: super::args::ResourceArgs,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -111,6 +113,8 @@ pub struct ImportSettings {
     pub storage: RecordStorage,
     /// How a `transforms.json` input's depth maps are read.
     pub views: super::fuse::FuseFlags,
+    /// Where a `.gltf` input's buffers may come from.
+    pub resources: super::args::ResourceArgs,
 }
 
 impl ImportSettings {
@@ -121,6 +125,7 @@ impl ImportSettings {
             eval: false,
             storage: RecordStorage::Plain,
             views: super::fuse::FuseFlags::default(),
+            resources: super::args::ResourceArgs::default(),
         }
     }
 }
@@ -196,6 +201,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             RecordStorage::Plain
         },
         views: args.views,
+        resources: args.resources,
     };
     if batch {
         return super::batch::run(args.inputs, &args.output, settings, &args.batch, args.json);
@@ -252,10 +258,11 @@ pub fn import_file(
         let bytes = common::read_stdin()?;
         let format = prim::io::guess_format(&bytes)
             .ok_or_else(|| anyhow::anyhow!("reading stdin: not a mesh format prim reads (OBJ, STL, glTF, GLB)"))?;
-        let read = read_mesh_bytes(&bytes, format, None, &MeshReadOptions::DEFAULT).context("reading stdin")?;
+        let read =
+            read_mesh_bytes(&bytes, format, None, &settings.resources.read_options()).context("reading stdin")?;
         (Some(read), bytes)
     } else {
-        let read = common::context(read_mesh(mesh, &MeshReadOptions::DEFAULT), "reading", mesh)?;
+        let read = common::context(settings.resources.read_mesh(mesh), "reading", mesh)?;
         let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
         (Some(read), bytes)
     };

@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch for the `prim` binary. Exit codes: 0 ok,
 //! 1 a check failed (validation, metric threshold), 2 error.
 
+mod args;
 mod batch;
 pub mod common;
 mod completions;

@@ -36,6 +36,8 @@ pub struct Args {
     /// Print what was written as JSON.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    resources: super::args::ResourceArgs,
 }
 
 /// `N` or `WxH`.
@@ -62,7 +64,7 @@ enum Input {
 
 /// Reads a `.prim` / `.prim.json` file (by extension, or for stdin by
 /// content) or a mesh.
-fn read_input(path: &Path) -> anyhow::Result<Input> {
+fn read_input(path: &Path, resources: &super::args::ResourceArgs) -> anyhow::Result<Input> {
     if common::is_dash(path) {
         let bytes = common::read_stdin()?;
         if let Some(model) = stdin_model(&bytes) {
@@ -70,20 +72,22 @@ fn read_input(path: &Path) -> anyhow::Result<Input> {
         }
         let format = prim::io::guess_format(&bytes)
             .ok_or_else(|| anyhow::anyhow!("reading stdin: neither a .prim file nor a mesh prim reads"))?;
-        let read = prim::io::read_mesh_bytes(&bytes, format, None, &prim::io::MeshReadOptions::DEFAULT)
-            .context("reading stdin")?;
+        let read =
+            prim::io::read_mesh_bytes(&bytes, format, None, &resources.read_options()).context("reading stdin")?;
         return Ok(Input::Mesh(read.mesh));
     }
     if FileFormat::from_path(path).is_some_and(FileFormat::is_prim) {
         Ok(Input::Model(common::read_model(path)?))
     } else {
-        Ok(Input::Mesh(common::read_mesh(path)?.mesh))
+        Ok(Input::Mesh(
+            common::context(resources.read_mesh(path), "reading", path)?.mesh,
+        ))
     }
 }
 
 /// The scene of an input; true when it holds primitives.
-fn load(path: &Path, tess: &TessOptions) -> anyhow::Result<(Scene, bool)> {
-    Ok(match read_input(path)? {
+fn load(path: &Path, tess: &TessOptions, resources: &super::args::ResourceArgs) -> anyhow::Result<(Scene, bool)> {
+    Ok(match read_input(path, resources)? {
         Input::Model(m) => (
             common::context(Scene::from_primitives(m.primitives(), tess), "tessellating", path)?,
             true,
@@ -119,11 +123,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     tess.validate()?;
 
-    let (scene, is_prim) = load(&args.input, &tess)?;
+    let (scene, is_prim) = load(&args.input, &tess, &args.resources)?;
     let (image, triangles) = match &args.compare {
         None => (render(&scene, None, &options)?, scene.triangles.len()),
         Some(other) => {
-            let (left, _) = load(other, &tess)?;
+            let (left, _) = load(other, &tess, &args.resources)?;
             let frame = union_bounds(left.bounds(), scene.bounds());
             let pictures = [render(&left, frame, &options)?, render(&scene, frame, &options)?];
             let gap = (w / 32).max(2);

@@ -7,7 +7,6 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use prim::io::{read_mesh, read_mesh_in, MeshReadOptions};
 use prim::sdf::{compute_tsdf_with_progress, write_grid, GridFormat, TsdfOptions};
 
 /// Arguments of `prim tsdf`.
@@ -30,14 +29,8 @@ pub struct TsdfArgs {
     /// Print a JSON report on stdout.
     #[arg(long)]
     json: bool,
-    /// Folder a .gltf file's external buffers are resolved in and confined to
-    /// (default: the file's own folder).
-    #[arg(long, value_name = "DIR")]
-    resource_root: Option<PathBuf>,
-    /// Let a .gltf file read buffers outside the resource root, by absolute
-    /// path, or from non-regular files (only for trusted files).
-    #[arg(long)]
-    allow_outside_resources: bool,
+    #[command(flatten)]
+    resources: super::args::ResourceArgs,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -60,12 +53,10 @@ pub fn run(args: TsdfArgs) -> anyhow::Result<ExitCode> {
         vec![&args.output]
     };
     prim::io::check_outputs_distinct(&[&args.mesh], &outputs)?;
-    let read_options = MeshReadOptions::DEFAULT.with_allow_outside_resources(args.allow_outside_resources);
-    let read = match &args.resource_root {
-        Some(root) => read_mesh_in(&args.mesh, root, &read_options),
-        None => read_mesh(&args.mesh, &read_options),
-    }
-    .with_context(|| format!("reading {}", args.mesh.display()))?;
+    let read = args
+        .resources
+        .read_mesh(&args.mesh)
+        .with_context(|| format!("reading {}", args.mesh.display()))?;
     let resources: Vec<&std::path::Path> = read.resources.iter().map(PathBuf::as_path).collect();
     prim::io::check_outputs_distinct(&resources, &outputs)?;
     let mut warnings: Vec<String> = read.warnings.iter().map(|w| w.to_string()).collect();
