@@ -18,29 +18,45 @@ fn regression(name: &str) -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/regression")).join(name)
 }
 
+/// Exit code of the `ulimit -v` wrapper when the shell cannot set the limit:
+/// the test fails then instead of running unbounded.
+const NO_ULIMIT: i32 = 97;
+
+/// `program args…`, under `ulimit -v kib` when given (through `sh`, so the
+/// limit applies to the program alone and a memory regression fails with an
+/// allocation error instead of swapping).
+fn command(program: &str, args: &[&str], ulimit_kib: Option<u64>) -> Command {
+    let Some(kib) = ulimit_kib else {
+        let mut c = Command::new(program);
+        c.args(args);
+        return c;
+    };
+    let mut script = format!("ulimit -v {kib} || exit {NO_ULIMIT}; exec \"$0\"");
+    for i in 1..=args.len() {
+        script.push_str(&format!(" \"${i}\""));
+    }
+    let mut c = Command::new("sh");
+    c.arg("-c")
+        .arg(script)
+        .arg(program)
+        .args(args)
+        // Fewer malloc arenas keep the virtual size near what is used.
+        .env("MALLOC_ARENA_MAX", "2")
+        .env("RAYON_NUM_THREADS", "2");
+    c
+}
+
 /// Runs `prim args…` under `ulimit -v kib` (when given), returning the output
 /// and the wall time; fails the test past `max_seconds`.
 fn run(args: &[&str], ulimit_kib: Option<u64>, max_seconds: u64) -> Output {
     let start = Instant::now();
-    let out = match ulimit_kib {
-        Some(kib) => {
-            let mut script = format!("ulimit -v {kib}; exec \"$0\"");
-            for i in 1..=args.len() {
-                script.push_str(&format!(" \"${i}\""));
-            }
-            Command::new("sh")
-                .arg("-c")
-                .arg(script)
-                .arg(PRIM)
-                .args(args)
-                // Fewer malloc arenas keep the virtual size near what is used.
-                .env("MALLOC_ARENA_MAX", "2")
-                .env("RAYON_NUM_THREADS", "2")
-                .output()
-        }
-        None => Command::new(PRIM).args(args).output(),
-    }
-    .expect("run prim");
+    let out = command(PRIM, args, ulimit_kib).output().expect("run prim");
+    assert_ne!(
+        out.status.code(),
+        Some(NO_ULIMIT),
+        "`ulimit -v` failed: {}",
+        stderr(&out)
+    );
     let took = start.elapsed();
     assert!(
         took < Duration::from_secs(max_seconds),
@@ -83,6 +99,32 @@ fn sphere(r: f32) -> Primitive {
 
 fn write_prim(path: &Path, model: &Model) {
     prim::io::write_model(path, model, &prim::io::WriteOptions::DEFAULT).unwrap();
+}
+
+/// The memory-sensitive tests below rely on the wrapper: prove that the
+/// program it starts has the address-space limit, and that the limit bites.
+#[cfg(target_os = "linux")]
+#[test]
+fn ulimit_wrapper_limits_the_address_space() {
+    let o = command("cat", &["/proc/self/limits"], Some(1 << 20)).output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let limits = String::from_utf8_lossy(&o.stdout);
+    let line = limits.lines().find(|l| l.starts_with("Max address space")).unwrap();
+    assert!(line.contains(&(1u64 << 30).to_string()), "{line}");
+    // One 256 MiB buffer (`dd bs=256M`) cannot be allocated under a 64 MiB limit.
+    let o = command(
+        "sh",
+        &["-c", "dd if=/dev/zero bs=256M count=1 of=/dev/null"],
+        Some(64 << 10),
+    )
+    .output()
+    .unwrap();
+    assert_ne!(
+        o.status.code(),
+        Some(0),
+        "a 256 MiB buffer under a 64 MiB limit: {}",
+        stderr(&o)
+    );
 }
 
 // 1. glTF resources outside the model.
@@ -203,6 +245,25 @@ fn r17_4_export_of_many_spheres_is_refused_before_writing() {
         assert_error(&o, &["record ", "output ", "exceeds the limit"]);
         assert_eq!(listing(dir.path()), vec!["spheres.prim".to_string()], "{ext}");
     }
+    // The second file: 10⁶ spheres in ~130 KB (7–8 GB before the
+    // counting pass), refused in a 1 GiB address space.
+    let million = dir.path().join("million.prim");
+    let mut model = Model::new(vec![sphere(0.5); 1_000_000]);
+    model.set_storage(RecordStorage::Deflate);
+    write_prim(&million, &model);
+    drop(model);
+    assert!(std::fs::metadata(&million).unwrap().len() < 200_000, "a small file");
+    for ext in ["glb", "stl", "obj"] {
+        let out = dir.path().join(format!("out.{ext}"));
+        let o = run(
+            &["export", million.to_str().unwrap(), "-o", out.to_str().unwrap()],
+            Some(1 << 20),
+            60,
+        );
+        assert_error(&o, &["record ", "output ", "exceeds the limit"]);
+        assert!(!out.exists(), "{ext}");
+    }
+    std::fs::remove_file(&million).unwrap();
     // A byte budget below what binary STL needs (84 + 50·t) is refused up front too.
     let small = dir.path().join("one.prim");
     write_prim(&small, &Model::new(vec![sphere(0.5)]));
