@@ -230,40 +230,27 @@ fn r17_3_node_dag_is_counted_before_it_is_expanded() {
 #[test]
 fn r17_4_export_of_many_spheres_is_refused_before_writing() {
     let dir = tempfile::tempdir().unwrap();
-    let input = dir.path().join("spheres.prim");
-    let mut model = Model::new(vec![sphere(0.5); 30_000]);
-    model.set_storage(RecordStorage::Deflate);
-    write_prim(&input, &model);
-    assert!(std::fs::metadata(&input).unwrap().len() < 8192, "a small file");
-    for ext in ["glb", "stl", "obj", "gltf"] {
-        let out = dir.path().join(format!("out.{ext}"));
-        let o = run(
-            &["export", input.to_str().unwrap(), "-o", out.to_str().unwrap()],
-            Some(1 << 20),
-            60,
-        );
-        assert_error(&o, &["record ", "output ", "exceeds the limit"]);
-        assert_eq!(listing(dir.path()), vec!["spheres.prim".to_string()], "{ext}");
+    // 30,000 spheres in 4 KB (a GLB over 4 GiB), and the second file,
+    // 10⁶ spheres in ~130 KB (7–8 GB before the counting pass): both refused
+    // in a 1 GiB address space, nothing written.
+    for (n, max_len) in [(30_000, 8192), (1_000_000, 200_000)] {
+        let input = dir.path().join("spheres.prim");
+        let mut model = Model::new(vec![sphere(0.5); n]);
+        model.set_storage(RecordStorage::Deflate);
+        write_prim(&input, &model);
+        drop(model);
+        assert!(std::fs::metadata(&input).unwrap().len() < max_len, "a small file");
+        for ext in ["glb", "stl", "obj", "gltf"] {
+            let out = dir.path().join(format!("out.{ext}"));
+            let o = run(
+                &["export", input.to_str().unwrap(), "-o", out.to_str().unwrap()],
+                Some(1 << 20),
+                60,
+            );
+            assert_error(&o, &["record ", "output ", "exceeds the limit"]);
+            assert_eq!(listing(dir.path()), vec!["spheres.prim".to_string()], "{n} {ext}");
+        }
     }
-    // The second file: 10⁶ spheres in ~130 KB (7–8 GB before the
-    // counting pass), refused in a 1 GiB address space.
-    let million = dir.path().join("million.prim");
-    let mut model = Model::new(vec![sphere(0.5); 1_000_000]);
-    model.set_storage(RecordStorage::Deflate);
-    write_prim(&million, &model);
-    drop(model);
-    assert!(std::fs::metadata(&million).unwrap().len() < 200_000, "a small file");
-    for ext in ["glb", "stl", "obj"] {
-        let out = dir.path().join(format!("out.{ext}"));
-        let o = run(
-            &["export", million.to_str().unwrap(), "-o", out.to_str().unwrap()],
-            Some(1 << 20),
-            60,
-        );
-        assert_error(&o, &["record ", "output ", "exceeds the limit"]);
-        assert!(!out.exists(), "{ext}");
-    }
-    std::fs::remove_file(&million).unwrap();
     // A byte budget below what binary STL needs (84 + 50·t) is refused up front too.
     let small = dir.path().join("one.prim");
     write_prim(&small, &Model::new(vec![sphere(0.5)]));
