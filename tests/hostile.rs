@@ -721,3 +721,67 @@ fn r17_1_batch_import_confines_gltf_resources() {
         std::fs::remove_dir_all(&out).unwrap();
     }
 }
+
+// 1, for multi-view input: a transforms.json's depth maps stay inside its
+// folder (or `--resource-root`) as a glTF file's buffers do.
+#[test]
+fn r17_1_transforms_json_depth_maps_stay_inside_the_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let views = d.join("views");
+    let obj = common::corpus().join("broken/control_valid_box.obj");
+    let o = run(
+        &[
+            "render-depth",
+            obj.to_str().unwrap(),
+            "-o",
+            views.to_str().unwrap(),
+            "--views",
+            "2",
+            "--size",
+            "16",
+        ],
+        None,
+        30,
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    std::fs::rename(views.join("depth"), d.join("depth")).unwrap();
+    let json = views.join("transforms.json");
+    let text = std::fs::read_to_string(&json).unwrap();
+    std::fs::write(&json, text.replace("\"depth/", "\"../depth/")).unwrap();
+    let json = json.to_str().unwrap();
+    let out = d.join("out");
+    std::fs::create_dir(&out).unwrap();
+    let (grid, model) = (out.join("g.npy"), out.join("m.prim"));
+    let commands = [
+        vec!["fuse", json, "-o", grid.to_str().unwrap(), "--resolution", "16"],
+        vec!["import", json, "-o", model.to_str().unwrap(), "--resolution", "16"],
+    ];
+    let root = d.to_str().unwrap();
+    for args in &commands {
+        let o = run(args, Some(1 << 20), 30);
+        assert_error(
+            &o,
+            &[
+                "frames[0].depth_file_path",
+                "../depth/0000.png",
+                "leaves the resource root",
+            ],
+        );
+        assert!(listing(&out).is_empty(), "{args:?}");
+        for extra in [vec!["--resource-root", root], vec!["--allow-outside-resources"]] {
+            let mut args = args.clone();
+            args.extend(extra.iter().copied());
+            let o = run(&args, None, 120);
+            assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+            std::fs::remove_dir_all(&out).unwrap();
+            std::fs::create_dir(&out).unwrap();
+        }
+    }
+    // An absolute path is refused too (the file exists, only the rule refuses it).
+    let absolute = d.join("depth/0000.png");
+    let text = std::fs::read_to_string(json).unwrap();
+    std::fs::write(json, text.replace("../depth/0000.png", absolute.to_str().unwrap())).unwrap();
+    let o = run(&commands[0], None, 30);
+    assert_error(&o, &["frames[0].depth_file_path", "an absolute path"]);
+}

@@ -5,19 +5,21 @@ use std::path::{Path, PathBuf};
 
 use prim::io::{MeshRead, MeshReadOptions};
 
-/// Where a `.gltf` file's external buffers may come from (SECURITY.md,
-/// docs/hostile-input.md). Every command that reads a mesh flattens this, so
+/// Where a `.gltf` file's external buffers, or the depth maps and masks of a
+/// `transforms.json`, may come from (SECURITY.md, docs/hostile-input.md).
+/// Every command that reads a mesh or views flattens this, so
 /// `--resource-root` and `--allow-outside-resources` mean the same
 /// everywhere.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct ResourceArgs {
-    /// Folder a .gltf file's external buffers must stay inside; URIs still
-    /// resolve relative to the .gltf (default: the .gltf's own folder).
+    /// Folder a .gltf file's external buffers (a transforms.json's depth maps)
+    /// must stay inside; they still resolve relative to the file (default:
+    /// the file's own folder).
     #[arg(long, value_name = "DIR")]
     pub resource_root: Option<PathBuf>,
     /// Let a .gltf file read buffers outside the resource root, by absolute
-    /// path, or from non-regular files (only for trusted files; the memory
-    /// budget still applies).
+    /// path, or from non-regular files (a transforms.json: depth maps outside
+    /// it); only for trusted files, the memory budget still applies.
     #[arg(long)]
     pub allow_outside_resources: bool,
 }

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use prim::io::views::{read_views, write_views, DepthEncoding, DepthKind, View, ViewsOptions};
+use prim::io::views::{read_views, read_views_in, write_views, DepthEncoding, DepthKind, View, ViewsOptions};
 use prim::render::depth::{png_depth_scale, render_depth_views, DepthViewsOptions};
 use prim::sdf::{fuse_views, write_grid, FuseOptions, FuseReport, GridFormat, Tsdf};
 
@@ -36,15 +36,21 @@ pub struct FuseFlags {
 }
 
 impl FuseFlags {
-    /// Reads the views of `path` with these flags.
-    pub fn read(&self, path: &Path) -> anyhow::Result<Vec<View>> {
+    /// Reads the views of `path` with these flags, the depth maps where
+    /// `resources` allows.
+    pub fn read(&self, path: &Path, resources: &super::args::ResourceArgs) -> anyhow::Result<Vec<View>> {
         let mut opts = ViewsOptions::DEFAULT;
+        opts.allow_outside_resources = resources.allow_outside_resources;
         opts.depth_scale = self.depth_scale;
         opts.depth_kind = match self.depth_kind {
             DepthKindArg::Z => DepthKind::ZDepth,
             DepthKindArg::Ray => DepthKind::RayLength,
         };
-        read_views(path, &opts).with_context(|| format!("reading {}", path.display()))
+        match &resources.resource_root {
+            Some(root) => read_views_in(path, root, &opts),
+            None => read_views(path, &opts),
+        }
+        .with_context(|| format!("reading {}", path.display()))
     }
 }
 
@@ -98,12 +104,14 @@ pub struct FuseArgs {
     /// Print a JSON report on stdout.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    resources: super::args::ResourceArgs,
 }
 
 /// Runs `prim fuse`.
 pub fn run(args: FuseArgs) -> anyhow::Result<ExitCode> {
     let t0 = Instant::now();
-    let views = args.flags.read(&args.views)?;
+    let views = args.flags.read(&args.views, &args.resources)?;
     let t_read = t0.elapsed().as_secs_f64();
     let opts = FuseOptions::DEFAULT
         .with_resolution(args.resolution)

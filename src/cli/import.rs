@@ -251,8 +251,10 @@ pub fn import_file(
             mesh.display()
         );
     }
+    // Bounded like every input: a link to /dev/zero named transforms.json is refused.
+    let read_bytes = |path: &Path| common::context(prim::io::read_input(path, &prim::Limits::DEFAULT), "reading", path);
     let (read, bytes) = if views_input {
-        let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
+        let bytes = read_bytes(mesh)?;
         (None, bytes)
     } else if common::is_dash(mesh) {
         let bytes = common::read_stdin()?;
@@ -263,7 +265,7 @@ pub fn import_file(
         (Some(read), bytes)
     } else {
         let read = common::context(settings.resources.read_mesh(mesh), "reading", mesh)?;
-        let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
+        let bytes = read_bytes(mesh)?;
         (Some(read), bytes)
     };
     if let (true, Some(read)) = (interactive, &read) {
@@ -294,7 +296,7 @@ pub fn import_file(
     let imported = match &read {
         Some(read) => import_mesh(&read.mesh, &settings.options, &progress),
         None => {
-            let views = settings.views.read(mesh)?;
+            let views = settings.views.read(mesh, &settings.resources)?;
             let tf = Instant::now();
             let fuse = prim::sdf::FuseOptions::DEFAULT
                 .with_resolution(settings.options.tsdf.resolution)

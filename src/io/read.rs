@@ -255,6 +255,78 @@ pub(crate) fn read_path(path: &Path, max: u64, allow_special: bool, prefix: bool
     Ok(bytes)
 }
 
+/// Why [`confine`] refused a resource path; the caller words the error
+/// with its own position (a JSON path).
+#[derive(Debug)]
+pub(crate) enum Refusal {
+    /// An absolute path (`/x`, `\\x`, `C:x`).
+    Absolute,
+    /// `..` climbs out of the root (the canonical root).
+    Leaves(PathBuf),
+    /// The path resolves (through symbolic links) to a file outside the root.
+    Outside {
+        /// Where it resolves to.
+        real: PathBuf,
+        /// The canonical root.
+        root: PathBuf,
+    },
+    /// Not a regular file (a FIFO, a device, a directory).
+    NotRegular,
+    /// The file system could not answer for this path.
+    Io(PathBuf, std::io::Error),
+}
+
+impl fmt::Display for Refusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Refusal::Absolute => f.write_str("an absolute path"),
+            Refusal::Leaves(root) => write!(f, "`..` leaves the resource root {}", root.display()),
+            Refusal::Outside { real, root } => write!(f, "resolves to {}, outside {}", real.display(), root.display()),
+            Refusal::NotRegular => f.write_str("not a regular file"),
+            Refusal::Io(path, e) => write!(f, "{}: {e}", path.display()),
+        }
+    }
+}
+
+/// The file `rel` (a relative path from a file: a glTF URI after
+/// percent-decoding, a `transforms.json` depth path) names in `dir`, confined
+/// to `root` (`dir` or a folder above it): absolute paths, `..` that leaves
+/// the root (checked lexically before the file system is asked, so the file
+/// need not exist), paths that resolve outside it through symbolic links and
+/// anything but a regular file are refused. Returns the canonical path.
+pub(crate) fn confine(dir: &Path, root: &Path, rel: &str) -> std::result::Result<PathBuf, Refusal> {
+    let rel_path = Path::new(rel);
+    // A leading `\` or a drive letter is absolute on Windows and must not
+    // become relative on another system.
+    if rel_path.is_absolute() || rel.starts_with('/') || rel.starts_with('\\') || rel.get(1..2) == Some(":") {
+        return Err(Refusal::Absolute);
+    }
+    let root = root.canonicalize().map_err(|e| Refusal::Io(root.to_path_buf(), e))?;
+    let mut lexical = dir.canonicalize().map_err(|e| Refusal::Io(dir.to_path_buf(), e))?;
+    for c in rel_path.components() {
+        match c {
+            std::path::Component::ParentDir => {
+                lexical.pop();
+            }
+            std::path::Component::Normal(n) => lexical.push(n),
+            _ => {}
+        }
+        if !lexical.starts_with(&root) {
+            return Err(Refusal::Leaves(root));
+        }
+    }
+    let path = dir.join(rel_path);
+    let real = path.canonicalize().map_err(|e| Refusal::Io(path, e))?;
+    if !real.starts_with(&root) {
+        return Err(Refusal::Outside { real, root });
+    }
+    let meta = std::fs::metadata(&real).map_err(|e| Refusal::Io(real.clone(), e))?;
+    if !meta.is_file() {
+        return Err(Refusal::NotRegular);
+    }
+    Ok(real)
+}
+
 /// What kind of file a non-regular file is, for messages.
 fn file_kind(meta: &std::fs::Metadata) -> &'static str {
     let t = meta.file_type();

@@ -28,6 +28,7 @@
 //!   the object: a pixel whose sample is 0 is background, its ray empty.
 
 use crate::error::{Error, Position, Result};
+use crate::io::read::Refusal;
 use crate::limits::Limits;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -105,6 +106,10 @@ pub struct ViewsOptions {
     pub limits: Limits,
     /// Most frames read. Default: 10,000.
     pub max_frames: usize,
+    /// Let `depth_file_path` / `mask_path` name files outside the resource
+    /// root (the JSON file's folder, or the one given to [`read_views_in`]),
+    /// or by absolute path. Only for trusted files. Default: `false`.
+    pub allow_outside_resources: bool,
 }
 
 impl ViewsOptions {
@@ -114,6 +119,7 @@ impl ViewsOptions {
         depth_kind: DepthKind::ZDepth,
         limits: Limits::DEFAULT,
         max_frames: 10_000,
+        allow_outside_resources: false,
     };
 }
 
@@ -139,9 +145,17 @@ fn number(obj: &Value, key: &str) -> Option<f64> {
 }
 
 /// Reads a `transforms.json` and every depth map (and mask) it names, paths
-/// relative to the JSON file's folder. Errors name the frame and the field
-/// (`frames[3].transform_matrix`).
+/// relative to the JSON file's folder and confined to it (as a glTF file's
+/// buffers: no absolute path, no `..` or link out of the folder, unless
+/// [`ViewsOptions::allow_outside_resources`]). Errors name the frame and the
+/// field (`frames[3].transform_matrix`).
 pub fn read_views(path: &Path, opts: &ViewsOptions) -> Result<Vec<View>> {
+    read_views_in(path, path.parent().unwrap_or(Path::new(".")), opts)
+}
+
+/// Like [`read_views`], but the depth maps and masks (still resolved relative
+/// to the JSON file) must stay inside `resource_root` instead of its folder.
+pub fn read_views_in(path: &Path, resource_root: &Path, opts: &ViewsOptions) -> Result<Vec<View>> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
     if !meta.is_file() {
         return Err(Error::io(
@@ -188,7 +202,30 @@ pub fn read_views(path: &Path, opts: &ViewsOptions) -> Result<Vec<View>> {
     if !(scale.is_finite() && scale > 0.0) {
         return Err(Error::parameter("depth_scale", format!("{scale} is not positive")));
     }
-    let dir = path.parent().unwrap_or(Path::new("."));
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let resource_root = if resource_root.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        resource_root
+    };
+    let resource = |field: &str, rel: &str| -> Result<PathBuf> {
+        if opts.allow_outside_resources {
+            return Ok(dir.join(rel));
+        }
+        crate::io::read::confine(dir, resource_root, rel).map_err(|why| match why {
+            Refusal::Io(p, e) => annotate(Error::io(Some(p.clone()), e), field, &p),
+            why => Error::unsupported(
+                Position::json(field.to_string()).with_path(path),
+                format!(
+                    "{field} `{rel}`: {why} (prim reads depth maps only inside the folder of transforms.json or \
+                     the resource root; --allow-outside-resources / ViewsOptions::allow_outside_resources lifts this)"
+                ),
+            ),
+        })
+    };
     let mut pixels_total: u64 = 0;
     let mut views = Vec::with_capacity(frames.len());
     for (k, frame) in frames.iter().enumerate() {
@@ -210,7 +247,7 @@ pub fn read_views(path: &Path, opts: &ViewsOptions) -> Result<Vec<View>> {
             .get("depth_file_path")
             .and_then(Value::as_str)
             .ok_or_else(|| bad(path, &at("depth_file_path"), "missing, or not a string"))?;
-        let depth_path = dir.join(depth_name);
+        let depth_path = resource(&at("depth_file_path"), depth_name)?;
         let mut depth = read_depth(&depth_path, scale, &opts.limits)
             .map_err(|e| annotate(e, &at("depth_file_path"), &depth_path))?;
         check_size(&depth, &intrinsics).map_err(|msg| bad(path, &at("depth_file_path"), msg))?;
@@ -220,7 +257,7 @@ pub fn read_views(path: &Path, opts: &ViewsOptions) -> Result<Vec<View>> {
         let mask = match frame.get("mask_path") {
             None | Some(Value::Null) => None,
             Some(Value::String(m)) => {
-                let mask_path = dir.join(m);
+                let mask_path = resource(&at("mask_path"), m)?;
                 let img = read_png(&mask_path, &opts.limits).map_err(|e| annotate(e, &at("mask_path"), &mask_path))?;
                 check_size(&img, &intrinsics).map_err(|msg| bad(path, &at("mask_path"), msg))?;
                 Some(img.values.iter().map(|&v| v > 0.0).collect())

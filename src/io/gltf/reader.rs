@@ -32,7 +32,7 @@ use gltf::accessor::{DataType, Dimensions};
 use gltf::mesh::Mode;
 
 use crate::error::{Error, Position, Result};
-use crate::io::read::{check_counts, finish, MeshRead, MeshReadOptions, Soup};
+use crate::io::read::{check_counts, finish, MeshRead, MeshReadOptions, Refusal, Soup};
 use crate::io::FileFormat;
 use crate::limits::{Budget, Limits};
 
@@ -589,54 +589,17 @@ fn resolve_resource(uri: &str, json_path: &str, index: usize, source: &BufferSou
             format!("{json_path}: remote or invalid URI `{uri}`"),
         ));
     }
-    let rel_path = Path::new(&rel);
-    let absolute =
-        rel_path.is_absolute() || rel.starts_with('/') || rel.starts_with('\\') || rel.get(1..2) == Some(":");
-    if absolute && !source.allow_outside {
-        return Err(refuse("an absolute path".into()));
-    }
-    let path = dir.join(rel_path);
     if source.allow_outside {
-        return Ok(path);
+        return Ok(dir.join(rel));
     }
-    let io = |p: &Path, e: std::io::Error| {
-        Error::format(
+    crate::io::read::confine(dir, source.root.unwrap_or(dir), &rel).map_err(|why| match why {
+        Refusal::Io(p, e) => Error::format(
             at(),
             Some("glTF 2.0 §3.6.1"),
             format!("{json_path} (`{uri}`): {}: {e}", p.display()),
-        )
-    };
-    let root_dir = source.root.unwrap_or(dir);
-    let root = root_dir.canonicalize().map_err(|e| io(root_dir, e))?;
-    let folder = dir.canonicalize().map_err(|e| io(dir, e))?;
-    // `..` that climbs out of the root is refused before the file system is
-    // asked (the file need not exist); links are caught by the canonical check.
-    let mut lexical = folder.clone();
-    for c in rel_path.components() {
-        match c {
-            std::path::Component::ParentDir => {
-                lexical.pop();
-            }
-            std::path::Component::Normal(n) => lexical.push(n),
-            _ => {}
-        }
-        if !lexical.starts_with(&root) {
-            return Err(refuse(format!("`..` leaves the resource root {}", root.display())));
-        }
-    }
-    let real = path.canonicalize().map_err(|e| io(&path, e))?;
-    if !real.starts_with(&root) {
-        return Err(refuse(format!(
-            "resolves to {}, outside {}",
-            real.display(),
-            root.display()
-        )));
-    }
-    let meta = std::fs::metadata(&real).map_err(|e| io(&real, e))?;
-    if !meta.is_file() {
-        return Err(refuse("not a regular file".into()));
-    }
-    Ok(real)
+        ),
+        why => refuse(why.to_string()),
+    })
 }
 
 /// A position at a JSON path that is also element `index` of its array.
