@@ -785,3 +785,39 @@ fn r17_1_transforms_json_depth_maps_stay_inside_the_folder() {
     let o = run(&commands[0], None, 30);
     assert_error(&o, &["frames[0].depth_file_path", "an absolute path"]);
 }
+
+/// The contract of `corpus/regression/` for mesh files (fuzzer finds
+/// included): read through the binary under a 1 GiB address space, each
+/// gives a clean result (exit 0, or 2 with a message), never a panic, an
+/// abort or a hang.
+#[test]
+fn regression_mesh_files_never_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut seen = 0;
+    for entry in std::fs::read_dir(regression("")).unwrap() {
+        let path = entry.unwrap().path();
+        let is_mesh = prim::io::FileFormat::from_path(&path).is_some_and(prim::io::FileFormat::is_mesh);
+        if !is_mesh {
+            continue;
+        }
+        seen += 1;
+        let out = dir.path().join("o.npy");
+        let o = run(
+            &tsdf_args(path.to_str().unwrap(), out.to_str().unwrap()),
+            Some(1 << 20),
+            30,
+        );
+        let e = stderr(&o);
+        assert!(
+            matches!(o.status.code(), Some(0 | 2)),
+            "{}: {:?} {e}",
+            path.display(),
+            o.status
+        );
+        assert!(!e.contains("panicked"), "{}: {e}", path.display());
+        if o.status.code() == Some(2) {
+            assert!(e.starts_with("error: "), "{}: {e}", path.display());
+        }
+    }
+    assert!(seen >= 12, "only {seen} mesh files in corpus/regression/");
+}
