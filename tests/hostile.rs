@@ -821,3 +821,31 @@ fn regression_mesh_files_never_panic() {
     }
     assert!(seen >= 12, "only {seen} mesh files in corpus/regression/");
 }
+
+// Fuzzer finds (tools/fuzz, docs/hostile-input.md): a POSITION that names no
+// accessor panicked inside gltf-json's validation, in .gltf and in .glb.
+#[test]
+fn fuzz_gltf_position_index_out_of_range_is_an_error() {
+    for name in [
+        "gltf-position-index-out-of-range.gltf",
+        "crash-060d13af3e9ac89b1386b1ca1a01bd09f93e8059.gltf",
+        "crash-e9b5378e49eea0c1b58ef473ea2f775f21b63987.glb",
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("o.npy");
+        let g = regression(name);
+        let o = run(
+            &tsdf_args(g.to_str().unwrap(), out.to_str().unwrap()),
+            Some(1 << 20),
+            20,
+        );
+        assert_error(
+            &o,
+            &[
+                "meshes[0].primitives[0].attributes.POSITION",
+                "accessor 0 does not exist",
+            ],
+        );
+        assert!(!out.exists(), "{name}");
+    }
+}

@@ -94,6 +94,7 @@ pub(crate) fn read_gltf_rooted(
             format!("invalid glTF JSON (column {}): {e}", e.column()),
         )
     })?;
+    check_position_indices(&root, json_at)?;
     let doc = gltf::Document::from_json(root).map_err(|e| match e {
         gltf::Error::Validation(list) => {
             let shown: Vec<String> = list.iter().take(5).map(|(p, err)| format!("{p}: {err}")).collect();
@@ -467,6 +468,38 @@ fn parse_glb(bytes: &[u8]) -> Result<GlbChunks<'_>> {
         return Err(Error::format(Position::byte(12), SEC, "GLB has no JSON chunk"));
     };
     Ok(GlbChunks { json, bin, json_at: at })
+}
+
+/// Refuses a primitive whose `POSITION` names no accessor. gltf-json 1.4
+/// indexes `accessors` with it before its own index check (a panic; found by
+/// fuzzing, `corpus/regression/gltf-position-index-out-of-range.gltf`), so
+/// this runs before [`gltf::Document::from_json`].
+fn check_position_indices(root: &gltf::json::Root, json_at: u64) -> Result<()> {
+    use gltf::json::validation::Checked;
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            let position = primitive
+                .attributes
+                .get(&Checked::Valid(gltf::json::mesh::Semantic::Positions));
+            if let Some(index) = position.filter(|i| i.value() >= root.accessors.len()) {
+                let path = format!("meshes[{m}].primitives[{p}].attributes.POSITION");
+                let mut at = Position::json(path.clone());
+                if json_at > 0 {
+                    at.byte = Some(json_at);
+                }
+                return Err(Error::format(
+                    at,
+                    Some("glTF 2.0 §5.24"),
+                    format!(
+                        "{path}: accessor {} does not exist (the file has {})",
+                        index.value(),
+                        root.accessors.len()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Where a document's buffers come from.
