@@ -2,8 +2,7 @@
 //! DESIGN §7, optionally gated by `--min-iou` / `--max-cd` (exit 1 when short).
 
 use anyhow::Context;
-use prim::io::{read_mesh, FileFormat, MeshReadOptions};
-use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalReport, EvalShape};
+use prim::metrics::{evaluate, EvalOptions, EvalReport, EvalShape};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -68,21 +67,12 @@ struct Output<'a> {
 
 /// Reads a `.prim` / `.prim.json` as primitives or anything else as a mesh.
 fn load(path: &Path) -> anyhow::Result<EvalShape<'static>> {
-    match FileFormat::from_path(path) {
-        Some(f) if f.is_prim() => {
-            let model = prim::io::read_model(path).with_context(|| format!("reading {}", path.display()))?;
-            EvalShape::from_primitives(model.primitives(), &tess_options_for(model.primitives()))
-                .with_context(|| format!("evaluating {}", path.display()))
-        }
-        _ => {
-            let read =
-                read_mesh(path, &MeshReadOptions::DEFAULT).with_context(|| format!("reading {}", path.display()))?;
-            for w in &read.warnings {
-                eprintln!("warning: {}: {w}", path.display());
-            }
-            EvalShape::from_mesh(read.mesh).with_context(|| format!("evaluating {}", path.display()))
-        }
+    let (shape, warnings) =
+        prim::import::eval_shape_from_file(path).with_context(|| format!("reading {}", path.display()))?;
+    for w in &warnings {
+        eprintln!("warning: {}: {w}", path.display());
     }
+    Ok(shape)
 }
 
 fn gates(args: &Args, report: &EvalReport) -> anyhow::Result<Vec<Check>> {

@@ -12,7 +12,6 @@ use prim::io::{read_mesh, write_model, MeshReadOptions, WriteOptions};
 use prim::metrics::EvalOptions;
 use prim::model::{Model, RecordStorage};
 use prim::sdf::TsdfOptions;
-use sha2::Digest;
 
 /// Arguments of `prim import`.
 #[derive(clap::Args, Debug)]
@@ -202,9 +201,9 @@ pub fn import_file(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    model.set_metadata("source.file", name)?;
-    model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(&bytes)))?;
-    model.set_metadata("source.triangles", read.mesh.triangle_count().to_string())?;
+    for (k, v) in prim::import::source_metadata(&name, &bytes, read.mesh.triangle_count()) {
+        model.set_metadata(k, v)?;
+    }
     let mut t_eval = 0.0;
     let mut figures = std::collections::BTreeMap::new();
     if settings.eval {
@@ -254,10 +253,6 @@ pub fn import_file(
         matching: import.matching,
     };
     Ok((import.model, summary))
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 fn print_summary(s: &Summary) {

@@ -2,8 +2,7 @@
 //! rule of spec §8 and report each finding with its byte offset and §.
 
 use super::{EXIT_CHECK_FAILED, EXIT_ERROR, EXIT_OK};
-use prim::format::{self, json, ReadOptions};
-use prim::io::FileFormat;
+use prim::format::ReadOptions;
 use prim::{Finding, Report};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -31,27 +30,14 @@ struct FileReport {
 
 /// Validates one file: `Ok(report)` (empty = valid) or an I/O / usage error.
 fn check(path: &Path) -> Result<Report, String> {
-    let opts = ReadOptions::DEFAULT;
-    let format = FileFormat::from_path(path);
-    let bytes = match format {
-        Some(FileFormat::Prim | FileFormat::PrimJson) => std::fs::read(path).map_err(|e| format!("{e}"))?,
-        _ => return Err("not a .prim or .prim.json file name".into()),
-    };
-    Ok(if format == Some(FileFormat::Prim) {
-        format::validate(&bytes, &opts)
-    } else {
-        match json::from_slice(&bytes, &opts) {
-            Ok(_) => Report::default(),
-            Err(e) => match e.into_kind() {
-                prim::ErrorKind::Validation(r) => r,
-                kind => {
-                    let mut r = Report::default();
-                    r.findings.push(format::error_finding(&prim::Error::new(kind)));
-                    r
-                }
-            },
-        }
-    })
+    match prim::io::validate_file(path, &ReadOptions::DEFAULT) {
+        Ok(report) => Ok(report),
+        Err(e) => Err(match e.kind() {
+            prim::ErrorKind::Io { source, .. } => format!("{source}"),
+            prim::ErrorKind::Unsupported { what, .. } => what.clone(),
+            _ => e.to_string(),
+        }),
+    }
 }
 
 /// Runs `prim validate`: exit 0 when every file is valid, 1 when any is

@@ -80,6 +80,26 @@ impl ImportOptions {
         fit
     }
 
+    /// Checks the import's own settings (the TSDF and fit options are checked
+    /// by their stages): a [`crate::ErrorKind::Parameter`] error names the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        if self.max_primitives == Some(0) {
+            return Err(Error::parameter("max_primitives", "must be at least 1"));
+        }
+        if !(self.prune_after_match.is_finite() && (0.0..1.0).contains(&self.prune_after_match)) {
+            return Err(Error::parameter(
+                "prune_after_match",
+                format!("must be in [0, 1), got {}", self.prune_after_match),
+            ));
+        }
+        if let Some(t) = self.prune_by_evidence {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(Error::parameter("prune_by_evidence", format!("must be ≥ 0, got {t}")));
+            }
+        }
+        Ok(())
+    }
+
     /// The defaults.
     pub const DEFAULT: ImportOptions = ImportOptions {
         tsdf: TsdfOptions::DEFAULT,
@@ -180,9 +200,7 @@ pub fn import_mesh(
     opts: &ImportOptions,
     progress: &(dyn Fn(Stage, usize, usize) + Sync),
 ) -> Result<Import> {
-    if opts.max_primitives == Some(0) {
-        return Err(Error::parameter("max_primitives", "must be at least 1"));
-    }
+    opts.validate()?;
     let t0 = Instant::now();
     let grid = compute_tsdf_with_progress(mesh, &opts.tsdf, &|d, t| progress(Stage::Tsdf, d, t))?;
     let t1 = Instant::now();

@@ -19,7 +19,7 @@ pub use mp::{
     mp_csv, mp_npy, mp_row, parse_mp_csv, parse_mp_npy, primitive_from_mp_row, read_mp_rows, write_mp_rows,
     MpRowFormat, MpRows, MP_ROW_LEN,
 };
-pub use prim::{read_model, read_model_with, write_model};
+pub use prim::{read_model, read_model_with, validate_file, write_model};
 pub use read::{guess_format, read_mesh, read_mesh_bytes, MeshRead, MeshReadOptions, ReadWarning};
 
 pub use crate::format::{ReadOptions, Storage, WriteOptions};

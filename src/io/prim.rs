@@ -62,3 +62,27 @@ fn prim_format(path: &Path) -> Result<FileFormat> {
         )),
     }
 }
+
+/// Checks a `.prim` or `.prim.json` file (chosen by extension) against every
+/// rule of spec §8, as `prim validate` does: `Ok` with every finding (empty
+/// means valid), `Err` when the file cannot be read or is not named
+/// `.prim` / `.prim.json`. Finding positions carry no path.
+pub fn validate_file(path: &Path, opts: &ReadOptions) -> Result<crate::Report> {
+    let format = prim_format(path)?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
+    Ok(if format == FileFormat::Prim {
+        format::validate(&bytes, opts)
+    } else {
+        match json::from_slice(&bytes, opts) {
+            Ok(_) => crate::Report::default(),
+            Err(e) => match e.into_kind() {
+                crate::ErrorKind::Validation(r) => r,
+                kind => {
+                    let mut r = crate::Report::default();
+                    r.findings.push(format::error_finding(&Error::new(kind)));
+                    r
+                }
+            },
+        }
+    })
+}

@@ -4,6 +4,7 @@
 //! records: a [`Primitive`] has passed the value rules of spec §8.10–§8.14.
 
 mod analytic;
+mod batch;
 mod document;
 pub(crate) mod fastmath;
 pub(crate) mod kernel;

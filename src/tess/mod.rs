@@ -68,3 +68,51 @@ pub fn tessellate_all(primitives: &[Primitive], options: &TessOptions) -> Result
     Tessellator::new().tessellate_all(primitives, options, &mut sink)?;
     TriMesh::new(sink.positions, sink.triangles)
 }
+
+/// Several primitives tessellated into one mesh, with the primitive each
+/// triangle belongs to ([`tessellate_labelled`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LabelledMesh {
+    /// Vertex positions.
+    pub positions: Vec<[f32; 3]>,
+    /// Unit outward vertex normals, one per position; empty when welded
+    /// (a welded vertex on a sharp edge has no single normal).
+    pub normals: Vec<[f32; 3]>,
+    /// Triangles, counter-clockwise seen from outside (indices into `positions`).
+    pub triangles: Vec<[u32; 3]>,
+    /// For each triangle, the index of its primitive in the input slice.
+    pub primitive_ids: Vec<u32>,
+}
+
+/// Tessellates `primitives` into one [`LabelledMesh`]. With `weld`, vertices
+/// of one primitive with bit-identical positions are merged (each primitive
+/// is then a closed 2-manifold by index, as [`tessellate`] gives, and normals
+/// are dropped); without, vertices are split where normals are, as the
+/// exporters write them.
+pub fn tessellate_labelled(primitives: &[Primitive], options: &TessOptions, weld: bool) -> Result<LabelledMesh> {
+    let mut tess = Tessellator::new();
+    let mut mesh = LabelledMesh::default();
+    let mut welded = sink::WeldSink::default();
+    let mut split = MeshBuffers::new();
+    for (i, p) in primitives.iter().enumerate() {
+        let id = vertex_id(i)?;
+        let name = primitive_name(i, p.kind());
+        let end = if weld {
+            tess.tessellate(p, &name, options, &mut welded)?;
+            welded.triangles.len()
+        } else {
+            tess.tessellate(p, &name, options, &mut split)?;
+            split.triangles.len()
+        };
+        mesh.primitive_ids.resize(end, id);
+    }
+    if weld {
+        mesh.positions = welded.positions;
+        mesh.triangles = welded.triangles;
+    } else {
+        mesh.positions = split.positions;
+        mesh.normals = split.normals;
+        mesh.triangles = split.triangles;
+    }
+    Ok(mesh)
+}
