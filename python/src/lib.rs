@@ -153,10 +153,12 @@ fn storage(records: Option<&str>) -> PyResult<Storage> {
     }
 }
 
-/// `numpy.ascontiguousarray(obj, dtype)`: no copy when `obj` already is one.
+/// `numpy.require(obj, dtype, ["C", "A"])`: a C-contiguous, aligned array of
+/// `dtype`, without a copy when `obj` already is one (a field of a packed
+/// structured array is not aligned).
 fn contiguous<'py>(obj: &Bound<'py, PyAny>, dtype: &str) -> PyResult<Bound<'py, PyAny>> {
     let np = obj.py().import("numpy")?;
-    np.call_method1("ascontiguousarray", (obj, dtype))
+    np.call_method1("require", (obj, dtype, ["C", "A"]))
 }
 
 /// An (N, 3) array of any real dtype as points.
