@@ -328,18 +328,16 @@ impl PyModel {
                 ));
             }
         }
-        let raws = (0..n)
-            .map(|i| {
-                Ok(RawPrimitive {
-                    // A code past u8 is an unknown type: let validation report it at its record.
-                    type_code: u8::try_from(kinds[i]).unwrap_or(u8::MAX),
-                    size: size[i],
-                    eps: eps[i],
-                    translation: translation[i],
-                    rotation: rotation[i],
-                })
+        let raws: Vec<RawPrimitive> = (0..n)
+            .map(|i| RawPrimitive {
+                // A code past u8 is an unknown type: validation reports it at its record.
+                type_code: u8::try_from(kinds[i]).unwrap_or(u8::MAX),
+                size: size[i],
+                eps: eps[i],
+                translation: translation[i],
+                rotation: rotation[i],
             })
-            .collect::<PyResult<Vec<_>>>()?;
+            .collect();
         let mut model = py.detach(|| Model::from_raw(&raws)).or_raise()?;
         if let Some(names) = names {
             if names.len() != n {
@@ -354,9 +352,8 @@ impl PyModel {
         for (k, v) in metadata.unwrap_or_default() {
             model.set_metadata(k, v).or_raise()?;
         }
-        match storage(Some(records))? {
-            Storage::Use(s) => model.set_storage(s),
-            _ => {}
+        if let Storage::Use(s) = storage(Some(records))? {
+            model.set_storage(s);
         }
         Ok(PyModel { inner: model })
     }
