@@ -12,7 +12,6 @@ use prim::import::{describe_counts, fidelity, import_mesh, ImportOptions, Stage}
 use prim::io::{read_mesh, read_mesh_bytes, write_model, MeshReadOptions, WriteOptions};
 use prim::metrics::EvalOptions;
 use prim::model::{Model, RecordStorage};
-use sha2::Digest;
 
 /// Arguments of `prim import`.
 #[derive(clap::Args, Debug)]
@@ -379,17 +378,8 @@ pub fn import_file(
     Ok((import.model, summary))
 }
 
-/// Records where `model` came from: `source.file` (the file name),
-/// `source.sha256` of `bytes` and `source.triangles` (spec §7.2.1).
-pub(crate) fn stamp_source(model: &mut Model, mesh: &Path, bytes: &[u8], triangles: usize) -> prim::Result<()> {
-    let name = mesh
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    model.set_metadata("source.file", name)?;
-    model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(bytes)))?;
-    model.set_metadata("source.triangles", triangles.to_string())
-}
+// One code path for the `source.*` entries of the CLI, its batch and the bindings.
+pub(crate) use prim::import::stamp_source;
 
 /// Lower-case hexadecimal digits of `bytes`.
 pub(crate) fn hex(bytes: &[u8]) -> String {

@@ -11,6 +11,7 @@
 //! knows what it kept.
 
 pub mod batch;
+mod files;
 mod fit;
 mod grid;
 pub mod matching;
@@ -23,6 +24,7 @@ mod refine;
 mod report;
 pub mod state;
 
+pub use files::stamp_source;
 pub use grid::resolution_for;
 pub use matching::refine_union;
 pub use options::{Import, ImportOptions, MatchRecord, PartReport, Stage, StageSeconds};
