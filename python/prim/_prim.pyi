@@ -1,7 +1,7 @@
 """Type stubs of the `prim._prim` extension module (re-exported by `prim`)."""
 
 import os
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, TypedDict, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, TypedDict, Union, final
 
 from typing_extensions import Unpack
 
@@ -61,6 +61,7 @@ class UnsupportedError(PrimError):
 class InternalError(PrimError):
     """A bug in prim (please report it with the input)."""
 
+@final
 class Model:
     """A `.prim` document: primitives, optional names, metadata and record storage. Immutable."""
 
@@ -97,7 +98,7 @@ class Model:
     def bounding_box(self) -> Optional[Tuple[List[float], List[float]]]:
         """The conservative world bounding box ``(lo, hi)``, or None when empty."""
     def __len__(self) -> int: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
     def to_bytes(self, records: Optional[RecordStorage] = None) -> bytes:
         """The `.prim` bytes; ``records`` None keeps the model's storage."""
     def to_json(self) -> str:
@@ -124,7 +125,8 @@ def validate(path: PathLike, *, max_findings: int = 1000) -> List[Dict[str, Any]
     """Every finding of spec §8 (empty means valid), as `prim validate --json`."""
 
 class ImportOptions(TypedDict, total=False):
-    """The keyword options of :func:`import_mesh` and :func:`import_file`: `prim import`'s flags.
+    """The keyword options of :func:`import_mesh` and :func:`import_file`: `prim import`'s flags
+    (a name for type checkers only: the module has no such class at run time).
 
     Defaults: ``resolution`` None (each part's grid adapts, up to ``max_resolution`` 160; a
     number is ``--resolution``, one grid size, and excludes ``max_resolution``), ``parts`` True
