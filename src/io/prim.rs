@@ -62,3 +62,29 @@ fn prim_format(path: &Path) -> Result<FileFormat> {
         )),
     }
 }
+
+/// Checks a `.prim` or `.prim.json` file (chosen by extension) against every
+/// rule of spec §8, as `prim validate` does: `Ok` with every finding (empty
+/// means valid; at most `opts.limits.max_findings` listed, the rest counted
+/// in [`crate::Report::dropped`]), `Err` when the file cannot be read
+/// (regular files only, through the size limit) or is not named `.prim` /
+/// `.prim.json`.
+pub fn validate_file(path: &Path, opts: &ReadOptions) -> Result<crate::Report> {
+    let format = prim_format(path)?;
+    let bytes = super::read_input(path, &opts.limits)?;
+    Ok(if format == FileFormat::Prim {
+        format::validate(&bytes, opts)
+    } else {
+        match json::from_slice(&bytes, opts) {
+            Ok(_) => crate::Report::default(),
+            Err(e) => match e.into_kind() {
+                crate::ErrorKind::Validation(r) => r,
+                kind => {
+                    let mut r = crate::Report::default();
+                    r.add(format::error_finding(&Error::new(kind)));
+                    r
+                }
+            },
+        }
+    })
+}
