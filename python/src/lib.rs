@@ -814,7 +814,7 @@ fn import_file(
         stamp_source(&mut model, &path, &bytes, read.mesh.triangle_count())?;
         // As the CLI: nothing to measure in an empty model (the file is the same as without eval).
         if eval && !model.is_empty() {
-            let (_, entries) = fidelity(model.primitives(), &read.mesh, &EvalOptions::DEFAULT)?;
+            let (_, entries) = fidelity(&model, &read.mesh, &EvalOptions::DEFAULT)?;
             for (k, v) in entries {
                 model.set_metadata(k, v)?;
             }
