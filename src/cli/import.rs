@@ -332,7 +332,7 @@ pub fn import_file(
         ));
     } else if let (true, Some(read)) = (settings.eval, &read) {
         let te = Instant::now();
-        let (_, entries) = fidelity(&model, &read.mesh, &EvalOptions::DEFAULT)
+        let (_, entries) = fidelity(model, &read.mesh, &EvalOptions::DEFAULT)
             .with_context(|| format!("evaluating against {}", mesh.display()))?;
         for (k, v) in entries {
             model.set_metadata(k.clone(), v.clone())?;

@@ -30,11 +30,9 @@ mod tests {
     fn inverse_times_matrix_is_identity() {
         let m = [[2.0, 0.5, -1.0], [0.3, 1.5, 0.2], [-0.7, 0.1, 3.0]];
         let inv = inverse3(&m).unwrap();
-        for i in 0..3 {
-            for j in 0..3 {
-                let e: f64 = (0..3).map(|k| m[i][k] * inv[k][j]).sum();
-                assert!((e - f64::from(u8::from(i == j))).abs() < 1e-12, "{i} {j} {e}");
-            }
+        for (i, j) in (0..3).flat_map(|i| (0..3).map(move |j| (i, j))) {
+            let e: f64 = (0..3).map(|k| m[i][k] * inv[k][j]).sum();
+            assert!((e - f64::from(u8::from(i == j))).abs() < 1e-12, "{i} {j} {e}");
         }
         assert!((det3(&m) - 7.36).abs() < 1e-9, "{}", det3(&m));
         assert_eq!(inverse3(&[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]]), None);
