@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The Python package (python/, workspace member prim-py): lint the member (root
 # clippy skips it, it is not a default member), build and install it with
-# `pip install ./python` (maturin from PyPI as the build backend) into a fresh
-# venv under target/, and run its pytest suite, which compares every result with
+# `pip install ./python` (maturin from PyPI as the build backend) into the
+# cross-checks' venv under target/, and run its pytest suite, which compares every result with
 # the release `prim` binary.
 #
 # Cost (docs/bench-python.md): `cargo test --release` has built the `prim`
@@ -23,9 +23,10 @@ lint_log="$(mktemp)"
 trap 'rm -f "$lint_log"' EXIT
 cargo clippy -p prim-py --all-targets -- -D warnings >"$lint_log" 2>&1 &
 lint=$!
-PYVENV="$ROOT/target/py-venv"
-rm -rf "$PYVENV"
-python3 -m venv "$PYVENV"
+# The cross-checks' venv (tools/requirements.txt: numpy and trimesh already), so
+# CI downloads them once; the package and pytest go on top.
+ensure_venv
+PYVENV="$VENV"
 pip=("$PYVENV/bin/pip" install --quiet --disable-pip-version-check)
 "${pip[@]}" -r python/requirements-test.txt
 step "test requirements installed"
