@@ -484,7 +484,7 @@ fn die_sdf(p: [f64; 3]) -> f64 {
 // Issue 16 §3 / §5: the rounded die imports with no primitive reaching more
 // than one voxel outside the die.
 #[test]
-#[ignore = "known failure (integration, 16 Dec): with parts and adaptive grids the stray rule leaves a rectangular dome 1.11 voxels outside the die, over the test's 1.1"]
+#[ignore = "measured 16 Dec 2026: 1.11 voxels outside the die with the one-voxel depth bound (over the test's 1.1), 1.17 without it; the default has no depth bound since it cost ketchup and teapot their precision (docs/bench-parsimony.md). Cause: the rule sees depth on the trilinear TSDF truncated at 1.2 voxels, not on the exact die"]
 fn the_rounded_die_has_no_stray_primitive() {
     let m = marching_tetrahedra(die_sdf, -0.6, 0.6, 40);
     let out = import(&m);
@@ -519,4 +519,34 @@ fn the_rounded_die_has_no_stray_primitive() {
             "primitive {i} reaches {worst:.4} outside the die (a voxel is {voxel:.4}): {p:?}"
         );
     }
+}
+
+// Issue 16 §3: the stray bound is an option of the command line too, so it
+// can be swept over a corpus (tools/results-table --import-args).
+#[test]
+fn the_stray_bound_flag_is_recorded_and_checked() {
+    let prim = env!("CARGO_BIN_EXE_prim");
+    let chair = concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/samples/chair.obj");
+    let out = std::env::temp_dir().join(format!("prim-stray-bound-{}.prim.json", std::process::id()));
+    let run = |bound: &str| {
+        std::process::Command::new(prim)
+            .args(["import", chair, "-o"])
+            .arg(&out)
+            .args(["--stray-bound", bound, "-q"])
+            .output()
+            .unwrap()
+    };
+    for bad in ["2,1", "0.1", "0.1,-1", "x,1", "0.1,nan"] {
+        let o = run(bad);
+        assert_eq!(o.status.code(), Some(2), "--stray-bound {bad}: {o:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--stray-bound"), "{o:?}");
+    }
+    let o = run("0.3,1.2");
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    std::fs::remove_file(&out).ok();
+    assert!(
+        text.contains("\"import.strays\": \"outside_share 0.3 depth 1.2\""),
+        "{text}"
+    );
 }

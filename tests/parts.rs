@@ -120,7 +120,6 @@ fn check(name: &str, mesh: &TriMesh) -> Outcome {
 }
 
 #[test]
-#[ignore = "issue 15: fails on branch parts at 5a40f50 (recall or box bound not met yet, see the final report)"]
 fn quadrotor_frame_of_thin_rods_keeps_every_part() {
     // A body, four rods 2 % of the extent thick and four rotor discs.
     let mut prims = vec![cuboid([0.12, 0.12, 0.05], [0.0; 3])];
@@ -145,7 +144,6 @@ fn quadrotor_frame_of_thin_rods_keeps_every_part() {
 }
 
 #[test]
-#[ignore = "issue 15: fails on branch parts at 5a40f50 (recall or box bound not met yet, see the final report)"]
 fn lattice_of_forty_slender_rods() {
     let mut prims = Vec::new();
     for i in 0..20 {
@@ -157,7 +155,6 @@ fn lattice_of_forty_slender_rods() {
 }
 
 #[test]
-#[ignore = "known failure (integration, 16 Dec): the flat quad's bounding cuboid comes out turned by 0.21 rad about z, so it leaves the part's box; the principal axes of a two-triangle quad are not its edges"]
 fn a_flat_quad_is_one_thin_cuboid() {
     let mesh = TriMesh::new(
         vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
@@ -177,7 +174,6 @@ fn a_flat_quad_is_one_thin_cuboid() {
 }
 
 #[test]
-#[ignore = "issue 15: fails on branch parts at 5a40f50 (recall or box bound not met yet, see the final report)"]
 fn a_flat_disc_is_one_thin_cylinder() {
     let n = 64;
     let mut v = vec![[0.0f32; 3]];
@@ -203,7 +199,7 @@ fn l_bracket_of_two_one_percent_plates() {
 }
 
 #[test]
-#[ignore = "issue 15: fails on branch parts at 5a40f50 (recall or box bound not met yet, see the final report)"]
+#[ignore = "measured 16 Dec 2026 (branch corpus): recall@0.02 0.814, precision@0.01 0.589, 112 primitives. Cause: the 1 % wall is 1.27 voxels of the 160 cap, so the grid has some inside voxels, the part gets no shell, and the fit fragments the wall into slivers"]
 fn thin_walled_cup() {
     // Outer radius 0.5, height 1, wall and bottom 1 % of the height.
     let w = 0.01;

@@ -68,6 +68,11 @@ pub struct Args {
     /// Keep primitives that cover empty space (no stray rule).
     #[arg(long)]
     no_strays: bool,
+    /// The stray rule's bound, `SHARE,VOXELS`: a primitive may have at most
+    /// this share of its volume, and its surface at most this many voxels,
+    /// outside the shape (default 0.1,inf: no depth bound).
+    #[arg(long, value_name = "SHARE,VOXELS", conflicts_with = "no_strays")]
+    stray_bound: Option<String>,
     /// Skip the refit of the matched primitives against the whole union's
     /// misfit to the TSDF.
     #[arg(long, conflicts_with = "raw")]
@@ -184,6 +189,22 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     if args.no_strays {
         options.strays = None;
+    }
+    if let Some(b) = &args.stray_bound {
+        let parsed = b
+            .split_once(',')
+            .and_then(|(a, d)| Some((a.trim().parse::<f64>().ok()?, d.trim().parse::<f64>().ok()?)));
+        match parsed {
+            Some((share, depth)) if (0.0..=1.0).contains(&share) && depth >= 0.0 => {
+                options.strays = Some(prim::import::StrayBound {
+                    outside_share: share,
+                    depth,
+                });
+            }
+            _ => anyhow::bail!(
+                "--stray-bound takes SHARE,VOXELS with SHARE in [0, 1] and VOXELS ≥ 0 (inf: no depth bound), got {b:?}"
+            ),
+        }
     }
     options.refine_union = !args.no_union_refit;
     options.prune_in_fit = args.prune_in_fit;

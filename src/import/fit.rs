@@ -11,8 +11,11 @@
 //! [`ImportOptions::shell_voxels`] (1.5) voxels of its grid. The shell's full
 //! thickness 2h is recorded (`import.shells` metadata and
 //! [`super::PartReport::shell`]). The shell grid replaces the part's grid,
-//! so matching, the union refit and the prunes see the same evidence. A flat
-//! quad so becomes one thin cuboid, a disc one thin cylinder.
+//! so matching, the union refit and the prunes see the same evidence. What
+//! is fitted to the shell is the part dilated by h, so after the last stage
+//! that reads a grid every such primitive's semi-axes are shrunk by h
+//! ([`erode_shells`]). A flat part (a quad, a disc) needs no fit: it gets
+//! its bounding box, a thin cuboid or a thin cylinder.
 //!
 //! Should the fit still find nothing, the part gets one primitive anyway:
 //! its principal-axes bounding box (a cuboid, or a thin cylinder when the
@@ -67,11 +70,7 @@ pub fn shell_grid(part: &Part, n: usize, opts: &ImportOptions) -> Result<(Tsdf, 
 pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     let fit_opts = opts.effective_fit();
     let total = state.parts.len();
-    let min_half = 0.5
-        * opts.min_thickness
-        * state.mesh.bounds().map_or(0.0, |(lo, hi)| {
-            (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
-        });
+    let min_half = min_half(state, opts);
     let done = AtomicUsize::new(0);
     let progress = state.progress;
     type PartFit = (Vec<Primitive>, FitReport, Option<(Tsdf, Option<f64>)>, bool);
@@ -125,6 +124,38 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     Ok(())
 }
 
+/// Half of [`ImportOptions::min_thickness`], input units.
+fn min_half(state: &State, opts: &ImportOptions) -> f64 {
+    0.5 * opts.min_thickness
+        * state.mesh.bounds().map_or(0.0, |(lo, hi)| {
+            (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
+        })
+}
+
+/// The last shell step (module docs), run after every stage that reads a
+/// grid: a primitive fitted to a shell of half-thickness h stands for the
+/// part dilated by h (the shell holds every point within h of the
+/// surface), so each of its semi-axes is shrunk by h, down to no less than
+/// half the part's thickness and half of [`ImportOptions::min_thickness`].
+/// A rod 0.02 thick in a shell 1.5 voxels deep came back 0.067 thick
+/// before this, and forty such rods 0.1 apart merged into one slab
+/// (tests/parts.rs, the lattice). Parts with no shell and the
+/// bounding-box fallbacks (already the part's box) are left as they are.
+pub(crate) fn erode_shells(state: &mut State, opts: &ImportOptions) -> Result<()> {
+    let min_half = min_half(state, opts);
+    for placed in &mut state.primitives {
+        let part = &state.parts[placed.part];
+        let Some(h) = part.shell.filter(|&h| h > 0.0 && !part.fallback) else {
+            continue;
+        };
+        let floor = min_half.max(0.5 * part.thickness);
+        let p = &placed.primitive;
+        let size = p.size().map(|a| (f64::from(a) - h).max(floor.min(f64::from(a))) as f32);
+        placed.primitive = Primitive::new(p.kind(), size, p.eps(), p.translation(), p.rotation())?;
+    }
+    Ok(())
+}
+
 /// The bounding-box primitive of a flat part ([`ImportOptions::flat_ratio`]),
 /// or `None` for a part that is not flat.
 fn flat_primitive(part: &Part, min_half: f64, opts: &ImportOptions) -> Result<Option<Primitive>> {
@@ -149,12 +180,17 @@ fn principal_box(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3]) {
     (half, centre, axes)
 }
 
-/// [`principal_box`] and the part's area.
+/// [`principal_box`] and the part's face area: its area seen along its
+/// thinnest principal axis, counting a closed surface's two sides once
+/// (½ (Σ |Aₖ·z| + |Σ Aₖ·z|) over the triangles' vector areas Aₖ: a closed
+/// plate gives each face once in the first sum and nothing in the second,
+/// an open sheet its one side in each).
 fn principal_box_area(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3], f64) {
     let mesh = &part.mesh;
     let mut area = 0.0;
     let mut mean = [0.0; 3];
-    let tris: Vec<([[f64; 3]; 3], f64)> = (0..mesh.triangle_count())
+    // Each triangle's corners, area and vector area (normal × area).
+    let tris: Vec<([[f64; 3]; 3], f64, [f64; 3])> = (0..mesh.triangle_count())
         .map(|i| {
             let t = mesh.corners(i);
             let e1 = [0, 1, 2].map(|k| t[1][k] - t[0][k]);
@@ -164,10 +200,11 @@ fn principal_box_area(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3], f64) {
                 e1[2] * e2[0] - e1[0] * e2[2],
                 e1[0] * e2[1] - e1[1] * e2[0],
             ];
-            (t, 0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt())
+            let vector = c.map(|v| 0.5 * v);
+            (t, 0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt(), vector)
         })
         .collect();
-    for (t, a) in &tris {
+    for (t, a, _) in &tris {
         area += a;
         for k in 0..3 {
             mean[k] += a * (t[0][k] + t[1][k] + t[2][k]) / 3.0;
@@ -175,16 +212,20 @@ fn principal_box_area(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3], f64) {
     }
     let area = area.max(f64::MIN_POSITIVE);
     let mean = mean.map(|v| v / area);
-    // The area-weighted second moment of the triangles (each as its three
-    // corners, an approximation that is exact enough to find the axes).
+    // The exact second moment of the surface about its centroid: over a
+    // triangle of area A with corners dₖ (relative to the centroid),
+    // ∫ x xᵀ dA = A/12 (Σ dₖ dₖᵀ + s sᵀ), s = Σ dₖ. Weighting the corners
+    // alone turned a two-triangle quad's axes by 0.21 rad towards its
+    // diagonal (the two corners the triangles share counted twice), so its
+    // bounding cuboid left the quad's box (tests/parts.rs).
     let mut cov = [[0.0; 3]; 3];
-    for (t, a) in &tris {
-        for p in t {
-            let d = [0, 1, 2].map(|k| p[k] - mean[k]);
-            for i in 0..3 {
-                for j in 0..3 {
-                    cov[i][j] += a / 3.0 * d[i] * d[j];
-                }
+    for (t, a, _) in &tris {
+        let d = t.map(|p| [0, 1, 2].map(|k| p[k] - mean[k]));
+        let s = [0, 1, 2].map(|k| d[0][k] + d[1][k] + d[2][k]);
+        for i in 0..3 {
+            for j in 0..3 {
+                let corners: f64 = d.iter().map(|q| q[i] * q[j]).sum();
+                cov[i][j] += a / 12.0 * (corners + s[i] * s[j]);
             }
         }
     }
@@ -203,7 +244,11 @@ fn principal_box_area(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3], f64) {
     let half = [0, 1, 2].map(|j| 0.5 * (hi[j] - lo[j]));
     let mid = [0, 1, 2].map(|j| 0.5 * (hi[j] + lo[j]));
     let centre = [0, 1, 2].map(|k| mean[k] + (0..3).map(|j| axes[k][j] * mid[j]).sum::<f64>());
-    (half, centre, axes, area)
+    let thin = (0..3).min_by(|&a, &b| half[a].total_cmp(&half[b])).unwrap_or(2);
+    let along = |v: &[f64; 3]| (0..3).map(|k| v[k] * axes[k][thin]).sum::<f64>();
+    let unsigned: f64 = tris.iter().map(|(_, _, v)| along(v).abs()).sum();
+    let signed: f64 = tris.iter().map(|(_, _, v)| along(v)).sum();
+    (half, centre, axes, 0.5 * (unsigned + signed.abs()))
 }
 
 /// The part's principal-axes bounding box as one primitive, each semi-axis
@@ -211,7 +256,7 @@ fn principal_box_area(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3], f64) {
 /// fills about π/4 of its box's face (a disc), else a cuboid. With `raw`,
 /// the same shapes as type-0 superquadrics.
 pub fn bounding_primitive(part: &Part, min_half: f64, raw: bool) -> Result<Primitive> {
-    let (half, centre, mut axes, area) = principal_box_area(part);
+    let (half, centre, mut axes, face) = principal_box_area(part);
     let mut half = half.map(|h| h.max(min_half));
     // Put the thinnest axis on local z (a cyclic permutation keeps det = +1).
     let thin = (0..3).min_by(|&a, &b| half[a].total_cmp(&half[b])).unwrap_or(2);
@@ -221,9 +266,9 @@ pub fn bounding_primitive(part: &Part, min_half: f64, raw: bool) -> Result<Primi
             row.rotate_right(1);
         }
     }
-    // A flat part covering ≈ π/4 of its box's face (one side of its
-    // surface is half the area) is a disc.
-    let fill = 0.5 * area / (4.0 * half[0] * half[1]);
+    // A flat part covering ≈ π/4 of its box's face is a disc (an open
+    // disc as well as a closed one: `face` counts one side).
+    let fill = face / (4.0 * half[0] * half[1]);
     let flat = half[2] < 0.1 * half[0].min(half[1]);
     let disc = flat && (0.70..0.88).contains(&fill);
     let (kind, eps) = match (raw, disc) {
@@ -240,4 +285,62 @@ pub fn bounding_primitive(part: &Part, min_half: f64, raw: bool) -> Result<Primi
         centre.map(|v| v as f32),
         r.map(|v| v as f32),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::TriMesh;
+
+    fn part(mesh: TriMesh) -> Part {
+        Part {
+            bounds: mesh.bounds().unwrap(),
+            mesh,
+            components: 1,
+            thickness: 0.0,
+            grid: None,
+            shell: None,
+            fit: None,
+            fallback: false,
+        }
+    }
+
+    #[test]
+    fn a_rectangle_s_box_has_the_rectangle_s_edges() {
+        // Two triangles of a 2 × 1 quad share the diagonal's corners: the
+        // exact moments still give the edges as axes.
+        let quad = TriMesh::new(
+            vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+            vec![[0, 1, 2], [0, 2, 3]],
+        )
+        .unwrap();
+        let p = bounding_primitive(&part(quad), 0.01, false).unwrap();
+        assert_eq!(p.kind(), PrimType::Cuboid);
+        let mut s = p.size().map(f64::from);
+        s.sort_by(f64::total_cmp);
+        assert!(
+            (s[0] - 0.01).abs() < 1e-6 && (s[1] - 0.5).abs() < 1e-5 && (s[2] - 1.0).abs() < 1e-5,
+            "{p:?}"
+        );
+        let t = p.translation();
+        assert!((t[0] - 1.0).abs() < 1e-5 && (t[1] - 0.5).abs() < 1e-5, "{p:?}");
+    }
+
+    #[test]
+    fn an_open_disc_is_a_cylinder_and_a_closed_square_plate_a_cuboid() {
+        let n = 64;
+        let mut v = vec![[0.0f32; 3]];
+        let mut t = Vec::new();
+        for i in 0..n {
+            let a = i as f32 / n as f32 * std::f32::consts::TAU;
+            v.push([a.cos(), a.sin(), 0.0]);
+            t.push([0, 1 + i as u32, 1 + ((i + 1) % n) as u32]);
+        }
+        let disc = bounding_primitive(&part(TriMesh::new(v, t).unwrap()), 0.01, false).unwrap();
+        assert_eq!(disc.kind(), PrimType::SuperellipticCylinder, "{disc:?}");
+        let plate = Primitive::new(PrimType::Cuboid, [1.0, 1.0, 0.01], [0.1, 0.1], [0.0; 3], [0.0; 3]).unwrap();
+        let mesh = crate::tess::tessellate(&plate, &crate::tess::TessOptions::DEFAULT).unwrap();
+        let boxed = bounding_primitive(&part(mesh), 0.01, false).unwrap();
+        assert_eq!(boxed.kind(), PrimType::Cuboid, "{boxed:?}");
+    }
 }

@@ -108,8 +108,15 @@ pub struct ImportOptions {
     pub merge_tolerance: Option<f64>,
     /// Then refit, shrink or drop the primitives that cover empty space
     /// beyond this bound (`import::prune`, issue 16 §3, per part); `None`
-    /// turns it off. Default: more than 10 % of a primitive's volume, or its
-    /// surface more than one voxel, outside the shape (docs/bench-parsimony.md).
+    /// turns it off. Default: more than 10 % of a primitive's volume outside
+    /// the shape, and no bound on how deep its surface reaches (depth
+    /// `f64::INFINITY`). Measured on the corpus (docs/bench-parsimony.md,
+    /// 16 Dec 2026): the one-voxel depth bound shrank whole bodies about
+    /// their centres for a local bump at the TSDF's truncation (ketchup:
+    /// 1.7 % of its volume outside, depth 1.2 voxels; precision@0.01 0.215
+    /// against 0.895 without the depth bound; teapot 0.772 against 0.929),
+    /// while the share alone changes those models not at all and still
+    /// refits the bloated ones.
     pub strays: Option<StrayBound>,
 }
 
@@ -151,7 +158,7 @@ impl ImportOptions {
         merge_tolerance: None,
         strays: Some(StrayBound {
             outside_share: 0.1,
-            depth: 1.0,
+            depth: f64::INFINITY,
         }),
     };
 }

@@ -19,7 +19,7 @@ type Run = fn(&mut State, &ImportOptions) -> Result<()>;
 /// here, not tested for inside another stage.
 fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
     let matched = !opts.raw;
-    let all: [(&'static str, Run, bool); 10] = [
+    let all: [(&'static str, Run, bool); 11] = [
         ("parts", parts::run, true),
         ("grid", grid::run, true),
         ("fit", fit::run, true),
@@ -37,6 +37,7 @@ fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
             prune::by_evidence,
             matched && opts.prune_by_evidence.is_some(),
         ),
+        ("erode_shells", fit::erode_shells, true),
         ("max_primitives", prune::keep_largest, opts.max_primitives.is_some()),
     ];
     all.into_iter().filter(|s| s.2).map(|s| (s.0, s.1)).collect()
