@@ -77,12 +77,22 @@ fn run(mesh: &TriMesh) -> Outcome {
     }
 }
 
-/// The axis-aligned box of a primitive (its local box ±(a, b, c) turned).
+/// The axis-aligned box of a primitive: its local box ±(a, b, c) turned,
+/// or for a cylinder whose profile lies within its ellipse (ε2 ≥ 1) the
+/// turned ellipse's extent √((r₀a)² + (r₁b)²) plus the turned height (a
+/// disc's box does not depend on its turn about its axis).
 fn aabb(p: &Primitive) -> ([f64; 3], [f64; 3]) {
     let r = p.pose().r;
     let s = p.size().map(|v| v as f64);
     let t = p.translation().map(|v| v as f64);
-    let e: [f64; 3] = [0, 1, 2].map(|k| (0..3).map(|j| (r[k][j] * s[j]).abs()).sum());
+    let round = p.kind() == PrimType::SuperellipticCylinder && p.eps()[1] >= 1.0;
+    let e: [f64; 3] = [0, 1, 2].map(|k| {
+        if round {
+            ((r[k][0] * s[0]).powi(2) + (r[k][1] * s[1]).powi(2)).sqrt() + (r[k][2] * s[2]).abs()
+        } else {
+            (0..3).map(|j| (r[k][j] * s[j]).abs()).sum()
+        }
+    });
     ([0, 1, 2].map(|k| t[k] - e[k]), [0, 1, 2].map(|k| t[k] + e[k]))
 }
 
@@ -165,12 +175,10 @@ fn a_flat_quad_is_one_thin_cuboid() {
     let prims = out.import.model.primitives();
     assert_eq!(prims.len(), 1, "{prims:?}");
     assert_eq!(prims[0].kind(), PrimType::Cuboid);
-    assert!(
-        out.import.parts[0].shell.is_some(),
-        "the quad must be fitted as a shell"
-    );
+    // A flat part is its bounding box at once (import/fit.rs), no shell fit.
+    assert!(out.import.parts[0].bounding_box, "the quad must be its bounding box");
     let md = out.import.model.metadata();
-    assert!(md.contains_key("import.shells"), "{md:?}");
+    assert!(md.contains_key("import.bounding_box"), "{md:?}");
 }
 
 #[test]
