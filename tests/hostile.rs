@@ -374,6 +374,23 @@ fn r17_5_links_to_dev_zero_are_refused() {
         10,
     );
     assert_error(&o, &["not a regular file"]);
+    // A batch's `--list` is an input too: bounded, regular files only.
+    let list = dir.path().join("list.txt");
+    std::os::unix::fs::symlink("/dev/zero", &list).unwrap();
+    let outdir = dir.path().join("archive");
+    let o = run(
+        &[
+            "import",
+            "--list",
+            list.to_str().unwrap(),
+            "-o",
+            outdir.to_str().unwrap(),
+        ],
+        Some(1 << 20),
+        10,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("not a regular file"), "{}", stderr(&o));
 }
 
 // 6. Valid .prim, non-finite tessellation.

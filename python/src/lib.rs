@@ -807,7 +807,7 @@ fn import_file(
     let progress = Progress::new(progress);
     let result = py.detach(|| -> prim::Result<Model> {
         let read = read_mesh(&path, &MeshReadOptions::DEFAULT)?;
-        let bytes = std::fs::read(&path).map_err(|e| Error::io(Some(path.clone()), e))?;
+        let bytes = prim::io::read_input(&path, &prim::Limits::DEFAULT)?;
         let mut model = lib_import_mesh(&read.mesh, &options, &|s, d, t| progress.report(s, d, t))
             .map_err(|e| e.with_path(&path))?
             .model;

@@ -231,7 +231,7 @@ pub fn run(
             .ok_or_else(|| anyhow::anyhow!("--records {name}: expected plain, deflate, f16 or quantized"))?;
     }
     if let Some(list) = &args.list {
-        inputs.extend(read_list(list)?);
+        inputs.extend(read_list(list, &prim::limits::Limits::DEFAULT)?);
     }
     if inputs.is_empty() {
         anyhow::bail!("no input: give mesh files, folders or --list FILE");

@@ -205,9 +205,21 @@ fn with_extension(relative: &str, extension: &str) -> String {
 
 /// Reads a `--list` file: one path per line; blank lines and lines starting
 /// with `#` are skipped, a trailing `\r` is dropped. Relative paths are
-/// relative to the current directory, as on the command line.
-pub fn read_list(path: &Path) -> Result<Vec<PathBuf>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(Some(path.to_path_buf()), e))?;
+/// relative to the current directory, as on the command line. The file is
+/// read as any input is ([`crate::io::read_input`]: a regular file within
+/// `limits.max_alloc`), and must be UTF-8.
+pub fn read_list(path: &Path, limits: &crate::limits::Limits) -> Result<Vec<PathBuf>> {
+    // Bounded like every input (`max_alloc`, regular files only): a list
+    // that is /dev/zero or a sparse terabyte is an error, not a hang.
+    let bytes = crate::io::read_input(path, limits)?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        Error::format(
+            crate::error::Position::byte(e.utf8_error().valid_up_to() as u64),
+            None,
+            "the list is not UTF-8 text",
+        )
+        .with_path(path)
+    })?;
     Ok(text
         .lines()
         .map(|l| l.strip_suffix('\r').unwrap_or(l))
