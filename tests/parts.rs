@@ -207,7 +207,6 @@ fn l_bracket_of_two_one_percent_plates() {
 }
 
 #[test]
-#[ignore = "measured 16 Dec 2026 (branch corpus): recall@0.02 0.814, precision@0.01 0.589, 112 primitives (124 with the share-only stray default). Cause: the 1 % wall is 1.27 voxels of the 160 cap, so the grid has some inside voxels, the part gets no shell (PartReport.shell None), and the fit fragments the wall into slivers"]
 fn thin_walled_cup() {
     // Outer radius 0.5, height 1, wall and bottom 1 % of the height.
     let w = 0.01;

@@ -248,6 +248,8 @@ pub struct Summary {
     per_type: std::collections::BTreeMap<String, usize>,
     pub(crate) bytes: u64,
     seconds: std::collections::BTreeMap<String, f64>,
+    /// Wall seconds of every pipeline stage, in pipeline order.
+    stages: Vec<(String, f64)>,
     fidelity: std::collections::BTreeMap<String, String>,
     parts: Vec<prim::import::PartReport>,
     matching: Vec<prim::import::MatchRecord>,
@@ -399,6 +401,7 @@ pub fn import_file(
         per_type,
         bytes: written,
         seconds,
+        stages: import.stages.iter().map(|(n, t)| (n.to_string(), *t)).collect(),
         fidelity: figures,
         parts: import.parts,
         matching: import.matching,

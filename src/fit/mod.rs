@@ -49,6 +49,7 @@ pub(crate) mod region;
 mod report;
 pub(crate) mod sq;
 
+pub(crate) use em::voxel_hash;
 pub use options::{Distance, FitMode, FitOptions, Init, ScaleLimit, Sigma2Init};
 pub(crate) use region::symmetric_eigen;
 pub use report::{FitReport, RegionReport, RoundReport};

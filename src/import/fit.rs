@@ -45,6 +45,11 @@ pub fn needs_shell(grid: &Tsdf, opts: &ImportOptions) -> bool {
     grid.values().iter().filter(|&&v| v < 0.0).count() < min
 }
 
+/// The part's thickness in voxels of an `n`-point grid over it.
+pub fn thickness_voxels(part: &Part, n: usize, opts: &ImportOptions) -> f64 {
+    part.thickness / spacing(part, n, opts)
+}
+
 /// Voxel spacing of an `n`-point grid over `part`, input units.
 fn spacing(part: &Part, n: usize, opts: &ImportOptions) -> f64 {
     let (lo, hi) = part.bounds;
@@ -87,7 +92,8 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             let mut fitted = fit(grid, &fit_opts)?;
             let mut replaced = None;
             if fitted.primitives.is_empty() && part.shell.is_none() && opts.shell_voxels.is_some() {
-                let (g, h) = shell_grid(part, grid.n(), opts)?;
+                // At N₀ as in the grid stage (`grid.rs`).
+                let (g, h) = shell_grid(part, grid.n().min(opts.tsdf.resolution), opts)?;
                 fitted = fit(&g, &fit_opts)?;
                 replaced = Some((g, h));
             }

@@ -20,16 +20,29 @@
 //! With `max_resolution` `None` every part uses N₀ (`--resolution N`).
 //!
 //! A flat part keeps N₀: it gets its bounding-box primitive (`fit.rs`).
-//! A part whose grid has no interior region the fit could find (fewer
-//! inside voxels than the fit's smallest region) gets the shell grid of
-//! `fit.rs` instead.
+//!
+//! # Thin parts: the shell
+//! A part whose thickness still spans fewer than
+//! [`ImportOptions::shell_below_voxels`] (2) voxels of its grid, and a part
+//! whose grid has no interior region the fit could find (fewer inside
+//! voxels than the fit's smallest region), get the shell grid of `fit.rs`
+//! instead, at N₀: the shell is at least three voxels thick by construction,
+//! so a finer grid buys it no interior. Why the first test: a wall of one
+//! or two voxels has inside voxels only in patches, and the fit broke it
+//! into slivers. Measured (16–17 Dec 2026, `tests/parts.rs`, the cup with a
+//! 1 % wall, 1.27 voxels at the cap): solid grid 116 primitives, recall@0.02
+//! 0.816; shell at the cap 61, 0.993; shell at N₀ 34, 0.989, in a third of
+//! the time. The tea set (ten thin-walled cups, a pot, a tray): recall
+//! 0.853 → 1.000, CD-L2 0.148 → 0.007 ×10⁻³; the homecart frame (44 rods,
+//! a shell at the cap before): 13.9 → 2.1 s of CPU, 29 → 12 primitives
+//! (docs/bench-import.md).
 
-use super::fit::{is_flat, needs_shell, shell_grid};
+use super::fit::{is_flat, needs_shell, shell_grid, thickness_voxels};
 use super::options::ImportOptions;
-use super::state::State;
+use super::state::{Part, State};
 use super::Stage;
 use crate::error::{Error, Result};
-use crate::sdf::{compute_tsdf, TsdfOptions};
+use crate::sdf::compute_tsdf;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -48,6 +61,16 @@ pub fn resolution_for(longest: f64, thickness: f64, opts: &ImportOptions) -> usi
     } else {
         cap
     }
+}
+
+/// True when `part` (not flat, of measured thickness) is thinner than
+/// [`ImportOptions::shell_below_voxels`] voxels of its `n`-point grid, so
+/// that it is fitted to its shell (module docs).
+fn is_thin(part: &Part, n: usize, opts: &ImportOptions) -> bool {
+    opts.shell_voxels.is_some()
+        && part.thickness > 0.0
+        && !is_flat(part, opts)
+        && thickness_voxels(part, n, opts) < opts.shell_below_voxels
 }
 
 /// Scales `ns` evenly until Σ N³ ≤ `budget` (no N below 16, nor above what it was).
@@ -76,6 +99,12 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     if !(opts.feature_voxels.is_finite() && opts.feature_voxels > 0.0) {
         return Err(Error::parameter("feature_voxels", "must be positive and finite"));
     }
+    if !(opts.shell_below_voxels.is_finite() && opts.shell_below_voxels >= 0.0) {
+        return Err(Error::parameter(
+            "shell_below_voxels",
+            "must be finite and not negative",
+        ));
+    }
     let mut ns: Vec<usize> = state
         .parts
         .iter()
@@ -101,12 +130,18 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
         .par_iter()
         .zip(&ns)
         .map(|(part, &n)| {
-            let tsdf: TsdfOptions = opts.tsdf.with_resolution(n);
-            let grid = compute_tsdf(&part.mesh, &tsdf)?;
-            let out = if needs_shell(&grid, opts) && !is_flat(part, opts) {
-                shell_grid(part, n, opts)?
+            // A shell is at least three voxels thick by construction, so a
+            // grid finer than N₀ buys it no interior: shells use N₀.
+            let shell_n = n.min(opts.tsdf.resolution);
+            let out = if is_thin(part, n, opts) {
+                shell_grid(part, shell_n, opts)?
             } else {
-                (grid, None)
+                let grid = compute_tsdf(&part.mesh, &opts.tsdf.with_resolution(n))?;
+                if needs_shell(&grid, opts) && !is_flat(part, opts) {
+                    shell_grid(part, shell_n, opts)?
+                } else {
+                    (grid, None)
+                }
             };
             progress(Stage::Tsdf, done.fetch_add(1, Ordering::Relaxed) + 1, total);
             Ok(out)

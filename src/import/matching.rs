@@ -44,6 +44,7 @@
 
 use crate::error::Result;
 use crate::fit::sq::{matmul, rodrigues};
+use crate::fit::voxel_hash;
 use crate::model::kernel::LANES;
 use crate::model::{
     euler_from_matrix, rotation_matrix, sign, Combine, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH,
@@ -880,51 +881,107 @@ pub(super) struct Shell {
 
 /// Grid voxels within the band of `src`'s surface, evenly thinned to at
 /// most `max_samples` in index order.
+///
+/// How: a large primitive's box holds far more band voxels than the cap
+/// (a body half the grid wide: some 50 000 for 2 000 kept), and every voxel
+/// of the box used to get an exact distance before the thinning threw most
+/// away. Now a first pass takes the distances of the voxels whose
+/// [`voxel_hash`] lies in the lowest 1/[`PRESAMPLE`] of its range only, which
+/// estimates the band's size. When the band is larger than
+/// [`SAMPLE_SLACK`] × the cap, only the voxels below a hash threshold chosen
+/// to keep about that many are scanned (a subset of the first pass, or a
+/// second pass); otherwise the whole box is, as before. Either way the
+/// samples are then evenly thinned to the cap in index order. The hash is
+/// of the voxel's grid index, so the subsample is the same whatever the
+/// thread count and from one call to the next for the same primitive.
 pub(super) fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
     let band = opts.band * grid.truncation();
     let gauge = src.gauge();
     // World AABB of the source's oriented box, dilated by the band.
     let (lo, hi) = src.dilated_box(band);
     let [bx, by, bz] = grid.index_box(lo, hi);
-    // Slabs in parallel, concatenated in index order.
-    let slabs: Vec<Vec<([f64; 3], f64, f64)>> = (bx.0..=bx.1)
-        .into_par_iter()
-        .map(|ix| {
-            let mut out = Vec::new();
-            let (mut row, mut values) = (Vec::new(), Vec::new());
-            for iy in by.0..=by.1 {
-                // One row at a time, its distances as vector blocks.
-                row.clear();
-                values.clear();
-                for iz in bz.0..=bz.1 {
-                    let v = grid.get(ix, iy, iz) as f64;
-                    if v.is_finite() {
-                        row.push(grid.point(ix, iy, iz));
-                        values.push(v);
+    let n = grid.n();
+    // The box's band voxels whose hash is below `threshold`; slabs in
+    // parallel, concatenated in index order.
+    let scan = |threshold: u64| -> Vec<Sample> {
+        let slabs: Vec<Vec<Sample>> = (bx.0..=bx.1)
+            .into_par_iter()
+            .map(|ix| {
+                let mut out = Vec::new();
+                let (mut row, mut values, mut index) = (Vec::new(), Vec::new(), Vec::new());
+                for iy in by.0..=by.1 {
+                    // One row at a time, its distances as vector blocks.
+                    row.clear();
+                    values.clear();
+                    index.clear();
+                    for iz in bz.0..=bz.1 {
+                        let g = (ix * n + iy) * n + iz;
+                        if threshold != u64::MAX && voxel_hash(g) >= threshold {
+                            continue;
+                        }
+                        let v = grid.get(ix, iy, iz) as f64;
+                        if v.is_finite() {
+                            row.push(grid.point(ix, iy, iz));
+                            values.push(v);
+                            index.push(g);
+                        }
                     }
+                    src.for_distances(&gauge, &row, opts.first_order, |i, d| {
+                        if d.abs() <= band {
+                            out.push((index[i], row[i], values[i], d));
+                        }
+                    });
                 }
-                src.for_distances(&gauge, &row, opts.first_order, |i, d| {
-                    if d.abs() <= band {
-                        out.push((row[i], values[i], d));
-                    }
-                });
+                out
+            })
+            .collect();
+        slabs.concat()
+    };
+    let voxels = (bx.1 + 1 - bx.0) * (by.1 + 1 - by.0) * (bz.1 + 1 - bz.0);
+    let want = SAMPLE_SLACK * opts.max_samples;
+    let mut all = if voxels <= PRESAMPLE * want {
+        // Too small a box for the estimate to pay.
+        scan(u64::MAX)
+    } else {
+        let first_threshold = u64::MAX / PRESAMPLE as u64;
+        let first = scan(first_threshold);
+        let estimate = first.len() * PRESAMPLE;
+        if estimate <= want {
+            scan(u64::MAX)
+        } else {
+            let share = want as f64 / estimate as f64;
+            let threshold = (u64::MAX as f64 * share) as u64;
+            if threshold <= first_threshold {
+                let mut kept = first;
+                kept.retain(|v| voxel_hash(v.0) < threshold);
+                kept
+            } else {
+                scan(threshold)
             }
-            out
-        })
-        .collect();
-    let mut all: Vec<([f64; 3], f64, f64)> = slabs.concat();
+        }
+    };
     if all.len() > opts.max_samples {
         // Deterministic even thinning in index order.
         let m = all.len();
         all = (0..opts.max_samples).map(|i| all[i * m / opts.max_samples]).collect();
     }
     Shell {
-        points: all.iter().map(|v| v.0).collect(),
-        sdf: all.iter().map(|v| v.1).collect(),
-        distance: all.iter().map(|v| v.2).collect(),
+        points: all.iter().map(|v| v.1).collect(),
+        sdf: all.iter().map(|v| v.2).collect(),
+        distance: all.iter().map(|v| v.3).collect(),
         region: (lo, hi),
     }
 }
+
+/// A voxel of [`shell`]: grid index, position, TSDF value, distance.
+type Sample = (usize, [f64; 3], f64, f64);
+
+/// The first pass of [`shell`] computes distances for one voxel in this many.
+const PRESAMPLE: usize = 16;
+
+/// [`shell`] scans about this many times the cap of band voxels before the
+/// even thinning, so that the thinned samples still spread over the band.
+const SAMPLE_SLACK: usize = 2;
 
 /// Gathers the residual voxels around a source superquadric (grid frame).
 fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Data {

@@ -91,6 +91,12 @@ pub struct ImportOptions {
     /// Default: `Some(1.5)`: a three-voxel wall, the least the fit's regions
     /// are found in.
     pub shell_voxels: Option<f64>,
+    /// A part (not flat) whose thickness spans fewer voxels of its grid
+    /// than this is fitted to its shell ([`ImportOptions::shell_voxels`])
+    /// even when its grid has some inside voxels: a wall of one or two
+    /// voxels has an interior only in patches, and the fit fragments it
+    /// into slivers (`import/grid.rs`). Default: 2.
+    pub shell_below_voxels: f64,
     /// A part whose principal-axes box is thinner than this share of its
     /// middle extent is *flat* (a quad, a sheet, a disc): it gets its
     /// bounding-box primitive at once (`fit.rs`), at least
@@ -153,6 +159,7 @@ impl ImportOptions {
         feature_voxels: 3.0,
         max_total_voxels: 1 << 24,
         shell_voxels: Some(1.5),
+        shell_below_voxels: 2.0,
         flat_ratio: 0.02,
         min_thickness: 0.005,
         merge_tolerance: None,
