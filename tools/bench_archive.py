@@ -6,6 +6,7 @@ PRIM, PRIM_CORPUS and BENCH_OUT variables.
 
 import csv
 import json
+import multiprocessing
 import os
 import statistics
 import subprocess
@@ -15,6 +16,7 @@ import time
 import DracoPy
 import meshoptimizer
 import numpy as np
+import trimesh
 
 PRIM = os.environ["PRIM"]
 CORPUS = os.environ["PRIM_CORPUS"]
@@ -46,18 +48,15 @@ def corpus_meshes():
     return found
 
 
-def read_obj(path):
-    """Vertices and triangles of an OBJ written by `prim convert` (v and f lines only)."""
-    v, f = [], []
-    with open(path) as fh:
-        for line in fh:
-            if line.startswith("v "):
-                v.append([float(x) for x in line.split()[1:4]])
-            elif line.startswith("f "):
-                idx = [int(p.split("/")[0]) - 1 for p in line.split()[1:]]
-                for k in range(1, len(idx) - 1):
-                    f.append([idx[0], idx[k], idx[k + 1]])
-    return np.array(v, dtype=np.float32).reshape(-1, 3), np.array(f, dtype=np.uint32).reshape(-1, 3)
+def load_mesh(path):
+    """Vertices and triangles of a mesh file, every node's geometry in world coordinates.
+
+    The peers encode this; every candidate is measured against the file itself as `prim eval`
+    reads it, so the full-resolution peers' CD-L2 (at the metric's sampling floor) shows that
+    the two readers agree.
+    """
+    m = trimesh.load(path, force="mesh", process=False)
+    return np.asarray(m.vertices, dtype=np.float32).reshape(-1, 3), np.asarray(m.faces, dtype=np.uint32).reshape(-1, 3)
 
 
 def write_obj(path, v, f):
@@ -134,68 +133,87 @@ def at_budget(v, f, budget, codec):
     return best
 
 
+def bench_mesh(mesh):
+    """Every candidate of one mesh: (rows, import CPU seconds, bytes in, compact bytes), or None."""
+    name = os.path.relpath(mesh, CORPUS) if mesh.startswith(CORPUS) else os.path.basename(mesh)
+    stem = name.replace(os.sep, "_").rsplit(".", 1)[0]
+    work = os.path.join(OUT, stem)
+    os.makedirs(work, exist_ok=True)
+    plain = os.path.join(work, "plain.prim")
+    try:
+        _, cpu = cpu_run([PRIM, "import", mesh, "-o", plain, "--eval"])
+    except subprocess.CalledProcessError as e:
+        print(f"{name}: skipped ({e.stderr.strip().splitlines()[-1] if e.stderr else e})", file=sys.stderr)
+        return None
+    v, f = load_mesh(mesh)
+    rows = []
+    compact_dir = os.path.join(work, "compact")
+    # The compact profile through the batch (archive metadata, RECQ records).
+    run([PRIM, "import", mesh, "-o", compact_dir + "/", "--eval", "--metadata", "archive", "--records", "quantized",
+         "--jobs", "1", "--force"])
+    compact = os.path.join(compact_dir, os.path.basename(mesh).rsplit(".", 1)[0] + ".prim")
+    budget = os.path.getsize(compact)
+    cands = [("prim plain", plain)]
+    for records in ("deflate", "f16"):
+        p = os.path.join(work, f"{records}.prim")
+        run([PRIM, "convert", plain, p, "--records", records])
+        cands.append((f"prim {records}", p))
+    cands.append(("prim compact", compact))
+    measured = {}
+    for label, path in cands:
+        if label == "prim deflate":
+            # RECZ stores the plain records losslessly (spec §7.1): the same figures.
+            cd, f1, iou = measured["prim plain"]
+        else:
+            cd, f1, iou = evaluate(path, mesh)
+        measured[label] = (cd, f1, iou)
+        rows.append(dict(mesh=name, method=label, bytes=os.path.getsize(path), triangles="", cd_l2=cd, f1=f1, iou=iou))
+    peers = {
+        "draco default": lambda v, f: draco(v, f),
+        "draco q11 l7": lambda v, f: draco(v, f, quantization_bits=11, compression_level=7),
+        "meshopt": meshopt,
+    }
+    for label, codec in peers.items():
+        n, dv, df = codec(v, f)
+        path = os.path.join(work, label.replace(" ", "_") + ".obj")
+        write_obj(path, dv, df)
+        cd, f1, iou = evaluate(path, mesh)
+        rows.append(dict(mesh=name, method=label, bytes=n, triangles=len(df), cd_l2=cd, f1=f1, iou=iou))
+        if label == "draco default":
+            continue  # the budgeted Draco runs at q11 / l7, its smallest setting here
+        best = at_budget(v, f, budget, codec)
+        label_b = label + " @budget"
+        if best is None:
+            rows.append(dict(mesh=name, method=label_b, bytes="", triangles=0, cd_l2="", f1="", iou=""))
+            continue
+        n, dv, df, _ = best
+        path = os.path.join(work, label_b.replace(" ", "_").replace("@", "") + ".obj")
+        write_obj(path, dv, df)
+        cd, f1, iou = evaluate(path, mesh)
+        rows.append(dict(mesh=name, method=label_b, bytes=n, triangles=len(df), cd_l2=cd, f1=f1, iou=iou))
+    print(f"{name}: done", file=sys.stderr, flush=True)
+    return rows, cpu, os.path.getsize(mesh), budget
+
+
 def main(argv):
+    jobs = 1
+    if argv[:1] == ["--jobs"] and len(argv) > 1:
+        jobs, argv = int(argv[1]), argv[2:]
     meshes = [m if os.path.exists(m) else os.path.join(CORPUS, m) for m in argv] or corpus_meshes()
     rows = []
     cpu_import, bytes_in, bytes_out = 0.0, 0, 0
-    for mesh in meshes:
-        name = os.path.relpath(mesh, CORPUS) if mesh.startswith(CORPUS) else os.path.basename(mesh)
-        stem = name.replace(os.sep, "_").rsplit(".", 1)[0]
-        work = os.path.join(OUT, stem)
-        os.makedirs(work, exist_ok=True)
-        ref = os.path.join(work, "reference.obj")
-        try:
-            run([PRIM, "convert", mesh, ref])
-            plain = os.path.join(work, "plain.prim")
-            _, cpu = cpu_run([PRIM, "import", mesh, "-o", plain, "--eval"])
-        except subprocess.CalledProcessError as e:
-            print(f"{name}: skipped ({e.stderr.strip().splitlines()[-1] if e.stderr else e})", file=sys.stderr)
-            continue
-        cpu_import += cpu
-        bytes_in += os.path.getsize(mesh)
-        v, f = read_obj(ref)
-        cands = []
-        for records in ("deflate", "f16"):
-            p = os.path.join(work, f"{records}.prim")
-            run([PRIM, "convert", plain, p, "--records", records])
-            cands.append((f"prim {records}", p))
-        cands.insert(0, ("prim plain", plain))
-        compact_dir = os.path.join(work, "compact")
-        # The compact profile through the batch (archive metadata, RECQ records).
-        subprocess.run(
-            [PRIM, "import", mesh, "-o", compact_dir + "/", "--eval", "--metadata", "archive", "--records", "quantized"],
-            check=False, capture_output=True,
-        )
-        compact = os.path.join(compact_dir, os.path.basename(mesh).rsplit(".", 1)[0] + ".prim")
-        cands.append(("prim compact", compact))
-        bytes_out += os.path.getsize(compact)
-        budget = os.path.getsize(compact)
-        for label, path in cands:
-            cd, f1, iou = evaluate(path, ref)
-            rows.append(dict(mesh=name, method=label, bytes=os.path.getsize(path), triangles="", cd_l2=cd, f1=f1, iou=iou))
-        peers = {
-            "draco default": lambda v, f: draco(v, f),
-            "draco q11 l7": lambda v, f: draco(v, f, quantization_bits=11, compression_level=7),
-            "meshopt": meshopt,
-        }
-        for label, codec in peers.items():
-            n, dv, df = codec(v, f)
-            path = os.path.join(work, label.replace(" ", "_") + ".obj")
-            write_obj(path, dv, df)
-            cd, f1, iou = evaluate(path, ref)
-            rows.append(dict(mesh=name, method=label, bytes=n, triangles=len(df), cd_l2=cd, f1=f1, iou=iou))
-            best = at_budget(v, f, budget, codec)
-            label_b = label + " @budget"
-            if best is None:
-                rows.append(dict(mesh=name, method=label_b, bytes="", triangles=0, cd_l2="", f1="", iou=""))
+    # Meshes in parallel (each `prim` process single-threaded per mesh is the batch's default too);
+    # results in corpus order whatever the order they finish in.
+    with multiprocessing.Pool(jobs) as pool:
+        for result in pool.imap(bench_mesh, meshes):
+            if result is None:
                 continue
-            n, dv, df, _ = best
-            path = os.path.join(work, label_b.replace(" ", "_").replace("@", "") + ".obj")
-            write_obj(path, dv, df)
-            cd, f1, iou = evaluate(path, ref)
-            rows.append(dict(mesh=name, method=label_b, bytes=n, triangles=len(df), cd_l2=cd, f1=f1, iou=iou))
-        print(f"{name}: done", file=sys.stderr)
-        write_rows(rows)  # after every mesh, so a long run can be read while it goes
+            r, cpu, n_in, n_out = result
+            rows.extend(r)
+            cpu_import += cpu
+            bytes_in += n_in
+            bytes_out += n_out
+            write_rows(rows)  # after every mesh, so a long run can be read while it goes
 
     write_rows(rows)
     summarize(rows, cpu_import, bytes_in, bytes_out, len({r["mesh"] for r in rows}))
@@ -216,7 +234,7 @@ def summarize(rows, cpu_import, bytes_in, bytes_out, n_meshes):
     methods = ["prim plain", "prim deflate", "prim f16", "prim compact", "draco default", "draco q11 l7",
                "meshopt", "draco q11 l7 @budget", "meshopt @budget"]
     lines = ["| mesh | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
-    ratios, losses, wins = [], [], 0
+    ratios, losses, wins, ties = [], [], 0, []
     for mesh, m in by.items():
         cells = []
         for k in methods:
@@ -229,7 +247,10 @@ def summarize(rows, cpu_import, bytes_in, bytes_out, n_meshes):
         if p and peer_cd:
             best = min(peer_cd)
             ratios.append(float(p["cd_l2"]) / best if best > 0 else float("inf"))
-            if float(p["cd_l2"]) < best:
+            # Equal as printed (3 decimals) is a tie: both at the metric's sampling floor.
+            if round(float(p["cd_l2"]), 3) == round(best, 3):
+                ties.append(mesh)
+            elif float(p["cd_l2"]) < best:
                 wins += 1
             else:
                 losses.append((mesh, float(p["cd_l2"]), best))
@@ -238,7 +259,10 @@ def summarize(rows, cpu_import, bytes_in, bytes_out, n_meshes):
     text = ["Cells: bytes / CD-L2 ×10³ (prim eval, 100k samples a side).", ""] + lines + [""]
     if ratios:
         text.append(f"Compact .prim against the better simplified peer at its byte budget: lower CD-L2 on "
-                    f"{wins} of {len(by)} meshes; median CD-L2 ratio (.prim / peer) {statistics.median(ratios):.2f}.")
+                    f"{wins} of {len(by)} meshes, equal on {len(ties)}, higher on {len(losses)}; median CD-L2 ratio "
+                    f"(.prim / peer) {statistics.median(ratios):.2f}.")
+    for mesh in ties:
+        text.append(f"- equal on {mesh}")
     for mesh, p, b in losses:
         text.append(f"- loses on {mesh}: {p:.3f} against {b:.3f}")
     if n_meshes:

@@ -313,8 +313,20 @@ impl BitWriter {
     }
 }
 
-/// The grid the writer derives from a model's values (§7.6).
-fn grid_for(records: &[RawPrimitive], bits: Bits) -> Grid {
+/// The grid the writer derives from a model's values (spec §7.6.3).
+///
+/// S is the largest semi-axis and `origin` the per-axis minimum of the
+/// centres; both decode to themselves (code M·S/M is S, code 0 is `origin`),
+/// and no code decodes outside them. R is the smallest f32 whose top position
+/// code decodes (§7.6.2, f32 rounding included) to at least the largest
+/// centre coordinate on every axis, found by bisection on the bit patterns of
+/// the non-negative f32s (their order is their bits' order). So R is a fixed
+/// point by construction: the decoded centre on the binding axis is that top
+/// value, no decoded centre lies above the top code's value, and any smaller R
+/// still falls short of it. (R = the smallest f32 not below the extent, the
+/// rule before, is not: when the top value `origin + R` rounds up to an f32,
+/// the decoded extent exceeds R and R grows by an ulp every round.)
+fn grid_for(records: &[RawPrimitive], bits: Bits) -> Result<Grid> {
     let mut size_max = 0f32;
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
@@ -328,25 +340,54 @@ fn grid_for(records: &[RawPrimitive], bits: Bits) -> Grid {
         }
     }
     if records.is_empty() {
-        return Grid {
+        return Ok(Grid {
             bits,
             size_max: 1.0,
             origin: [0.0; 3],
             span: 0.0,
-        };
+        });
     }
-    let span64 = (0..3).map(|i| f64::from(hi[i]) - f64::from(lo[i])).fold(0.0, f64::max);
-    let mut span = span64 as f32;
-    if f64::from(span) < span64 {
-        // The smallest f32 not below the extent: the top code reaches it.
-        span = f32::from_bits(span.to_bits() + 1);
-    }
-    Grid {
+    let mut grid = Grid {
         bits,
         size_max,
         origin: lo,
-        span,
+        span: 0.0,
+    };
+    let top_code = (1u32 << bits.position) - 1;
+    let reaches = |g: &Grid| (0..3).all(|i| g.position(i, top_code) >= hi[i]);
+    // An upper end that reaches: the smallest f32 not below the extent, an
+    // ulp more at a time where the f64 difference itself was rounded down.
+    let extent = (0..3).map(|i| f64::from(hi[i]) - f64::from(lo[i])).fold(0.0, f64::max);
+    grid.span = extent as f32;
+    if f64::from(grid.span) < extent {
+        grid.span = f32::from_bits(grid.span.to_bits() + 1);
     }
+    for _ in 0..4 {
+        if !grid.span.is_finite() || reaches(&grid) {
+            break;
+        }
+        grid.span = f32::from_bits(grid.span.to_bits() + 1);
+    }
+    if !grid.span.is_finite() || !reaches(&grid) {
+        return Err(Error::parameter(
+            "storage",
+            format!(
+                "the centres' extent {extent:e} has no f32 span (spec §7.6.3): the model cannot be stored quantized"
+            ),
+        ));
+    }
+    let (mut below, mut at) = (0u32, grid.span.to_bits());
+    while below < at {
+        let mid = below + (at - below) / 2;
+        grid.span = f32::from_bits(mid);
+        if reaches(&grid) {
+            at = mid;
+        } else {
+            below = mid + 1;
+        }
+    }
+    grid.span = f32::from_bits(at);
+    Ok(grid)
 }
 
 fn nearest(x: f64, top: u32) -> u32 {
@@ -401,18 +442,19 @@ fn codes_for(r: &RawPrimitive, grid: &Grid) -> [u32; 12] {
     c
 }
 
-/// Quantizes `primitives` as the reference writer does (§7.6): the grid and
+/// Quantizes `primitives` as the reference writer does (§7.6.3): the grid and
 /// codes of a fixed point, whose decoded values give themselves again. Fails
 /// with [`crate::ErrorKind::Parameter`] when a decoded record breaks a rule
-/// of §8.10–§8.14 or no fixed point is reached.
+/// of §8.10–§8.14 or the centres span more than an f32 can.
 pub fn quantize(primitives: &[Primitive], bits: Bits) -> Result<(Grid, Vec<[u32; 12]>)> {
-    let mut values: Vec<RawPrimitive> = primitives.iter().map(Primitive::raw).collect();
-    // Two rounds are the rule (the second finds the first's decoded values on
-    // the same grid); more only when the f32 rounding of the origin and span
-    // moves the grid by an ulp.
+    let values: Vec<RawPrimitive> = primitives.iter().map(Primitive::raw).collect();
+    // The grid is a fixed point by construction (`grid_for`); the codes may
+    // need a second round, where the f32 rounding of a decoded value moves it
+    // nearer another code (a grid step finer than the values' ulp), and then
+    // stand: a value decoded from the nearest code to an f32 is that f32.
+    let grid = grid_for(&values, bits)?;
+    let mut codes: Vec<[u32; 12]> = values.iter().map(|r| codes_for(r, &grid)).collect();
     for _ in 0..8 {
-        let grid = grid_for(&values, bits);
-        let codes: Vec<[u32; 12]> = values.iter().map(|r| codes_for(r, &grid)).collect();
         let decoded: Vec<RawPrimitive> = codes.iter().map(|c| grid.record(c)).collect();
         if let Some((i, f)) = decoded
             .iter()
@@ -427,15 +469,19 @@ pub fn quantize(primitives: &[Primitive], bits: Bits) -> Result<(Grid, Vec<[u32;
                 ),
             ));
         }
-        let again = grid_for(&decoded, bits);
-        if again == grid && decoded.iter().zip(&codes).all(|(r, c)| codes_for(r, &grid) == *c) {
+        let again: Vec<[u32; 12]> = decoded.iter().map(|r| codes_for(r, &grid)).collect();
+        if again == codes {
+            if grid_for(&decoded, bits)? != grid {
+                return Err(Error::internal(
+                    "the quantization grid of the decoded records differs from the writer's (spec §7.6.3)",
+                ));
+            }
             return Ok((grid, codes));
         }
-        values = decoded;
+        codes = again;
     }
-    Err(Error::parameter(
-        "storage",
-        "the quantized records reach no fixed point (spec §7.6)",
+    Err(Error::internal(
+        "the quantized codes reach no fixed point (spec §7.6.3)",
     ))
 }
 
@@ -477,25 +523,56 @@ mod tests {
     use crate::model::PrimType;
     use proptest::prelude::*;
 
-    /// A valid primitive of any type, its exponents inside the type's classes.
-    fn primitive() -> impl Strategy<Value = Primitive> {
-        let class = |c: Option<ExponentClass>, u: f32| match c {
+    /// Exponents inside the class `c` (any where the type has none), `u` in [0, 1).
+    fn in_class(c: Option<ExponentClass>, u: f32) -> f32 {
+        match c {
             Some(ExponentClass::Low) => 0.001 + u * 0.49,
             Some(ExponentClass::Mid) => 0.5 + u * 1.5,
             Some(ExponentClass::High) => 2.01 + u * 5.99,
             None => 0.001 + u * 7.999,
-        };
-        (
+        }
+    }
+
+    /// Models of any types at any scale: sizes from 10⁻⁶ to 10⁶, centres spread
+    /// over 10⁻⁶ to 10⁶ around an offset up to 10⁶ (so the grid step falls
+    /// below the centres' ulp), an axis or all of them degenerate (one
+    /// coordinate), any rotation.
+    fn model() -> impl Strategy<Value = Vec<Primitive>> {
+        let one = (
             0u8..10,
-            prop::array::uniform3(0.01f32..10.0),
+            prop::array::uniform3(0.001f32..1.0),
             prop::array::uniform2(0.0f32..1.0),
-            prop::array::uniform3(-100.0f32..100.0),
+            prop::array::uniform3(-1.0f32..1.0),
             prop::array::uniform3(-10.0f32..10.0),
+        );
+        (
+            -6i32..=6,
+            -6i32..=6,
+            prop::array::uniform3(prop_oneof![Just(0.0f32), -1.0f32..1.0]),
+            -3i32..=6,
+            prop::array::uniform3(any::<bool>()),
+            prop::collection::vec(one, 0..12),
         )
-            .prop_map(move |(code, size, u, t, r)| {
-                let kind = PrimType::from_code(code).unwrap_or(PrimType::Superquadric);
-                let (z, xy) = kind.classes().map_or((None, None), |(z, xy)| (Some(z), Some(xy)));
-                Primitive::new(kind, size, [class(z, u[0]), class(xy, u[1])], t, r).unwrap()
+            .prop_map(|(size_exp, spread_exp, offset, offset_exp, flat, items)| {
+                let (scale, spread) = (10f32.powi(size_exp), 10f32.powi(spread_exp));
+                let offset = offset.map(|o| o * 10f32.powi(offset_exp));
+                items
+                    .into_iter()
+                    .map(|(code, size, u, t, r)| {
+                        let kind = PrimType::from_code(code).unwrap_or(PrimType::Superquadric);
+                        let (z, xy) = kind.classes().map_or((None, None), |(z, xy)| (Some(z), Some(xy)));
+                        let centre: [f32; 3] =
+                            std::array::from_fn(|i| offset[i] + if flat[i] { 0.0 } else { t[i] * spread });
+                        Primitive::new(
+                            kind,
+                            size.map(|x| x * scale),
+                            [in_class(z, u[0]), in_class(xy, u[1])],
+                            centre,
+                            r,
+                        )
+                        .unwrap()
+                    })
+                    .collect()
             })
     }
 
@@ -505,22 +582,16 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: 1000, failure_persistence: None, ..ProptestConfig::default() })]
 
         // spec §7.6.3: the writer's output is a fixed point (read and written
         // again it gives the same bytes), and every decoded value is within
-        // one grid step of the value given.
+        // one grid step of the value given. No model of valid primitives is
+        // refused for want of a fixed point.
         #[test]
-        fn fixed_point_within_one_step(ps in prop::collection::vec(primitive(), 0..12)) {
-            // Known limitation (see the closing note of the integration): for
-            // some models the writer's rounding does not settle and `encode`
-            // refuses them with a Parameter error instead of writing bytes that
-            // would not re-encode identically. Every file it does write must
-            // hold the property.
+        fn s7_6_3_fixed_point_within_one_step(ps in model()) {
             let encoded = encode(&ps, Bits::DEFAULT);
-            if let Err(e) = &encoded {
-                prop_assume!(e.kind_name() != "parameter", "refused: {}", e);
-            }
+            prop_assert!(encoded.is_ok(), "refused: {}", encoded.as_ref().err().map(|e| e.to_string()).unwrap_or_default());
             let data = encoded.unwrap();
             let raws = decode(&data, ps.len() as u64).unwrap();
             let decoded: Vec<Primitive> = raws.iter().map(|r| r.validate().unwrap()).collect();
