@@ -580,3 +580,49 @@ fn s7_6_unknown_to_a_1_0_reader() {
     assert_eq!(e.kind_name(), "unsupported", "{e}");
     assert!(e.to_string().contains("§8.9"), "{e}");
 }
+
+/// The model the reference writer refused before §7.6.3 defined R as a fixed point: two
+/// centres whose top value `origin + R` rounded up to the next f32, so R grew by an ulp a round.
+fn ulp_drift_model() -> Model {
+    let sq = |x: f32| Primitive::new(PrimType::Superquadric, [0.01; 3], [0.001; 2], [x, 0.0, 0.0], [0.0; 3]).unwrap();
+    let mut m = Model::new(vec![sq(-6.023351e-5), sq(9.805507e-5)]);
+    m.set_storage(prim::model::RecordStorage::Quantized);
+    m
+}
+
+// spec §7.6.3: "R = the smallest non-negative f32 for which the top position code M_p decodes
+// (§7.6.2, its rounding to f32 included) to at least the largest centre coordinate on every
+// axis ... The grid is a fixed point by construction".
+#[test]
+fn s7_6_3_span_is_a_fixed_point() {
+    let m = ulp_drift_model();
+    let b = format::to_vec(&m, &WriteOptions::DEFAULT).unwrap();
+    let read = format::from_bytes(&b, &ReadOptions::DEFAULT).unwrap();
+    assert_eq!(format::to_vec(&read, &WriteOptions::DEFAULT).unwrap(), b);
+    assert_eq!(&b[40..44], b"RECQ");
+    let at = u64::from_le_bytes(b[48..56].try_into().unwrap()) as usize; // §3: the chunk's offset
+    let data = &b[at..];
+    let origin = f32::from_le_bytes(data[12..16].try_into().unwrap());
+    let span = f32::from_le_bytes(data[24..28].try_into().unwrap());
+    let top = |r: f32| (f64::from(origin) + 4095.0 * f64::from(r) / 4095.0) as f32;
+    assert_eq!(origin, -6.023351e-5);
+    assert!(top(span) >= 9.805507e-5, "the top code reaches the largest centre");
+    assert!(
+        top(f32::from_bits(span.to_bits() - 1)) < 9.805507e-5,
+        "and no smaller R does"
+    );
+    // The largest centre is stored as the top code's value.
+    assert_eq!(read.primitives()[1].translation()[0], top(span));
+}
+
+// spec §7.6.3: "The writer refuses a model ... whose centres are further apart than a finite
+// f32 R reaches": a parameter error, not a file with an infinite span (§8.25).
+#[test]
+fn s7_6_3_refuses_an_extent_beyond_f32() {
+    let c = |x: f32| Primitive::new(PrimType::Cuboid, [1.0; 3], [0.1; 2], [x, 0.0, 0.0], [0.0; 3]).unwrap();
+    let mut m = Model::new(vec![c(-3e38), c(3e38)]);
+    m.set_storage(prim::model::RecordStorage::Quantized);
+    let e = format::to_vec(&m, &WriteOptions::DEFAULT).unwrap_err();
+    assert_eq!(e.kind_name(), "parameter", "{e}");
+    assert!(e.to_string().contains("§7.6.3"), "{e}");
+}

@@ -196,6 +196,13 @@ def bench_mesh(mesh):
 
 
 def main(argv):
+    if argv == ["--summarize"]:
+        # Only the table, the tally and the plot again, from the last run's results.csv.
+        with open(os.path.join(OUT, "results.csv"), newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        summarize(rows, 0.0, 0, 0, 0)
+        plot(rows)
+        return
     jobs = 1
     if argv[:1] == ["--jobs"] and len(argv) > 1:
         jobs, argv = int(argv[1]), argv[2:]
@@ -220,6 +227,11 @@ def main(argv):
     plot(rows)
 
 
+# CD-L2 ×10³ above which full-resolution Draco shows the two readers disagree (the metric's
+# sampling floor is 0.005–0.02 on the corpus).
+READERS_AGREE = 0.1
+
+
 def write_rows(rows):
     with open(os.path.join(OUT, "results.csv"), "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["mesh", "method", "bytes", "triangles", "cd_l2", "f1", "iou"])
@@ -234,7 +246,7 @@ def summarize(rows, cpu_import, bytes_in, bytes_out, n_meshes):
     methods = ["prim plain", "prim deflate", "prim f16", "prim compact", "draco default", "draco q11 l7",
                "meshopt", "draco q11 l7 @budget", "meshopt @budget"]
     lines = ["| mesh | " + " | ".join(methods) + " |", "|---" * (len(methods) + 1) + "|"]
-    ratios, losses, wins, ties = [], [], 0, []
+    ratios, losses, wins, ties, apart, alone = [], [], 0, [], [], []
     for mesh, m in by.items():
         cells = []
         for k in methods:
@@ -242,6 +254,12 @@ def summarize(rows, cpu_import, bytes_in, bytes_out, n_meshes):
             cells.append("—" if not r or r["bytes"] == "" else f"{r['bytes']} B / {float(r['cd_l2']):.3f}")
         lines.append(f"| {mesh} | " + " | ".join(cells) + " |")
         p = m.get("prim compact")
+        full = m.get("draco default")
+        if full and full["cd_l2"] != "" and float(full["cd_l2"]) > READERS_AGREE:
+            # Draco at full resolution is far from the mesh: trimesh read other geometry than
+            # `prim` does (a glTF feature one of them lacks), so the peers do not encode this mesh.
+            apart.append((mesh, float(full["cd_l2"])))
+            continue
         peers = [m.get("draco q11 l7 @budget"), m.get("meshopt @budget")]
         peer_cd = [float(x["cd_l2"]) for x in peers if x and x["cd_l2"] != ""]
         if p and peer_cd:
@@ -255,12 +273,19 @@ def summarize(rows, cpu_import, bytes_in, bytes_out, n_meshes):
             else:
                 losses.append((mesh, float(p["cd_l2"]), best))
         elif p:
-            wins += 1  # no peer fits the budget at all
+            alone.append(mesh)  # no simplified peer fits the budget at all
     text = ["Cells: bytes / CD-L2 ×10³ (prim eval, 100k samples a side).", ""] + lines + [""]
-    if ratios:
-        text.append(f"Compact .prim against the better simplified peer at its byte budget: lower CD-L2 on "
-                    f"{wins} of {len(by)} meshes, equal on {len(ties)}, higher on {len(losses)}; median CD-L2 ratio "
-                    f"(.prim / peer) {statistics.median(ratios):.2f}.")
+    if ratios or alone:
+        compared = len(ratios) + len(alone)
+        text.append(f"Compact .prim against the better simplified peer at its byte budget, on {compared} meshes: "
+                    f"lower CD-L2 on {wins + len(alone)} (on {len(alone)} of them no peer fits the budget at all), "
+                    f"equal on {len(ties)}, higher on {len(losses)}; median CD-L2 ratio (.prim / peer, the "
+                    f"{len(ratios)} meshes with a peer) {statistics.median(ratios) if ratios else float('nan'):.2f}.")
+    for mesh in alone:
+        text.append(f"- no peer fits: {mesh}")
+    for mesh, cd in apart:
+        text.append(f"- not compared: {mesh} (Draco at full resolution {cd:.3f}: the peers' reader, trimesh, "
+                    f"reads other geometry than prim)")
     for mesh in ties:
         text.append(f"- equal on {mesh}")
     for mesh, p, b in losses:

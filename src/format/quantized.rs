@@ -27,13 +27,14 @@
 //! size = q·S/(2^s − 1); ε = 0.001 + q·7.999/(2^e − 1);
 //! t_i = origin_i + q·R/(2^p − 1); angle = −π + q·2π/2^r.
 //!
-//! The writer takes S = the largest semi-axis, origin = the per-axis minimum
-//! of the centres and R = the largest per-axis extent of the centres (the
-//! smallest f32 not below it), rounds each value to the nearest code (sizes
+//! The writer (spec §7.6.3) takes S = the largest semi-axis, origin = the
+//! per-axis minimum of the centres and R = the smallest f32 whose top position
+//! code decodes to at least the largest centre on every axis (a grid the
+//! decoded values give again), rounds each value to the nearest code (sizes
 //! to at least code 1; exponents to the nearest code inside the type's class;
-//! angles after wrapping into [−π, π)), and repeats that on the decoded
-//! values until they are a fixed point, so that a file it wrote reads and
-//! writes back to the same bytes (spec §9.3).
+//! angles after wrapping into [−π, π)), and rounds the decoded values again
+//! until the codes stand, so that a file it wrote reads and writes back to
+//! the same bytes (spec §9.3).
 
 use super::compressed;
 use crate::error::{Error, Result};
