@@ -135,6 +135,14 @@ def at_budget(v, f, budget, codec):
 
 def bench_mesh(mesh):
     """Every candidate of one mesh: (rows, import CPU seconds, bytes in, compact bytes), or None."""
+    try:
+        return bench_one(mesh)
+    except Exception as e:  # one mesh that fails (a reader, a codec) never ends the run
+        print(f"{mesh}: skipped ({type(e).__name__}: {e})", file=sys.stderr, flush=True)
+        return None
+
+
+def bench_one(mesh):
     name = os.path.relpath(mesh, CORPUS) if mesh.startswith(CORPUS) else os.path.basename(mesh)
     stem = name.replace(os.sep, "_").rsplit(".", 1)[0]
     work = os.path.join(OUT, stem)
@@ -206,8 +214,16 @@ def main(argv):
     jobs = 1
     if argv[:1] == ["--jobs"] and len(argv) > 1:
         jobs, argv = int(argv[1]), argv[2:]
+    resume = argv[:1] == ["--resume"]
+    argv = argv[1:] if resume else argv
     meshes = [m if os.path.exists(m) else os.path.join(CORPUS, m) for m in argv] or corpus_meshes()
     rows = []
+    if resume and os.path.exists(os.path.join(OUT, "results.csv")):
+        # Keep the meshes the last run finished; run the others.
+        with open(os.path.join(OUT, "results.csv"), newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        done = {r["mesh"] for r in rows}
+        meshes = [m for m in meshes if (os.path.relpath(m, CORPUS) if m.startswith(CORPUS) else os.path.basename(m)) not in done]
     cpu_import, bytes_in, bytes_out = 0.0, 0, 0
     # Meshes in parallel (each `prim` process single-threaded per mesh is the batch's default too);
     # results in corpus order whatever the order they finish in.
@@ -275,14 +291,14 @@ def summarize(rows, cpu_import, bytes_in, bytes_out, n_meshes):
         elif p:
             alone.append(mesh)  # no simplified peer fits the budget at all
     text = ["Cells: bytes / CD-L2 ×10³ (prim eval, 100k samples a side).", ""] + lines + [""]
-    if ratios or alone:
-        compared = len(ratios) + len(alone)
-        text.append(f"Compact .prim against the better simplified peer at its byte budget, on {compared} meshes: "
-                    f"lower CD-L2 on {wins + len(alone)} (on {len(alone)} of them no peer fits the budget at all), "
-                    f"equal on {len(ties)}, higher on {len(losses)}; median CD-L2 ratio (.prim / peer, the "
-                    f"{len(ratios)} meshes with a peer) {statistics.median(ratios) if ratios else float('nan'):.2f}.")
+    if ratios:
+        text.append(f"Compact .prim against the better simplified peer at its byte budget, on the {len(ratios)} "
+                    f"meshes where a peer fits the budget: lower CD-L2 on {wins}, equal (both at the metric's "
+                    f"floor) on {len(ties)}, higher on {len(losses)}; median CD-L2 ratio (.prim / peer) "
+                    f"{statistics.median(ratios):.2f}.")
     for mesh in alone:
-        text.append(f"- no peer fits: {mesh}")
+        text.append(f"- no peer fits the budget: {mesh} (meshoptimizer's simplifier keeps borders and seams and "
+                    f"stops above it)")
     for mesh, cd in apart:
         text.append(f"- not compared: {mesh} (Draco at full resolution {cd:.3f}: the peers' reader, trimesh, "
                     f"reads other geometry than prim)")
