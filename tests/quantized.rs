@@ -16,7 +16,11 @@ fn s7_6_3_convert_to_quantized_and_back_is_byte_identical() {
         (PrimType::Superquadric, [0.01; 3], [-6.023351e-5, 0.0, 0.0]),
         (PrimType::Superquadric, [0.01; 3], [9.805507e-5, 0.0, 0.0]),
         (PrimType::Cuboid, [2e-4, 3e-4, 1e-4], [1.5e-5, 7.25e-5, -3.0e-6]),
-        (PrimType::SuperellipticCylinder, [5e-3, 5e-3, 8e-3], [4.0e-5, -1.0e-5, 2.0e-5]),
+        (
+            PrimType::SuperellipticCylinder,
+            [5e-3, 5e-3, 8e-3],
+            [4.0e-5, -1.0e-5, 2.0e-5],
+        ),
     ];
     let model = Model::new(
         ps.iter()
