@@ -224,7 +224,7 @@ def main(argv):
             rows = list(csv.DictReader(fh))
         done = {r["mesh"] for r in rows}
         meshes = [m for m in meshes if (os.path.relpath(m, CORPUS) if m.startswith(CORPUS) else os.path.basename(m)) not in done]
-    cpu_import, bytes_in, bytes_out = 0.0, 0, 0
+    cpu_import, bytes_in, bytes_out, ran = 0.0, 0, 0, 0
     # Meshes in parallel (each `prim` process single-threaded per mesh is the batch's default too);
     # results in corpus order whatever the order they finish in.
     with multiprocessing.Pool(jobs) as pool:
@@ -232,6 +232,7 @@ def main(argv):
             if result is None:
                 continue
             r, cpu, n_in, n_out = result
+            ran += 1
             rows.extend(r)
             cpu_import += cpu
             bytes_in += n_in
@@ -239,7 +240,8 @@ def main(argv):
             write_rows(rows)  # after every mesh, so a long run can be read while it goes
 
     write_rows(rows)
-    summarize(rows, cpu_import, bytes_in, bytes_out, len({r["mesh"] for r in rows}))
+    # The throughput line covers the meshes this invocation imported (a resumed run's only).
+    summarize(rows, cpu_import, bytes_in, bytes_out, ran)
     plot(rows)
 
 
