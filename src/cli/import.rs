@@ -68,6 +68,10 @@ pub struct Args {
     /// Keep primitives that cover empty space (no stray rule).
     #[arg(long)]
     no_strays: bool,
+    /// Keep every part a union: do not try concave parts as a difference of
+    /// primitives (format 1.1 negatives).
+    #[arg(long, conflicts_with = "raw")]
+    no_subtract: bool,
     /// Skip the refit of the matched primitives against the whole union's
     /// misfit to the TSDF.
     #[arg(long, conflicts_with = "raw")]
@@ -185,6 +189,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.no_strays {
         options.strays = None;
     }
+    if args.no_subtract {
+        options.subtract = None;
+    }
     options.refine_union = !args.no_union_refit;
     options.prune_in_fit = args.prune_in_fit;
     let settings = ImportSettings {
@@ -227,6 +234,7 @@ pub struct Summary {
     matching: Vec<prim::import::MatchRecord>,
     merge: prim::import::merge::MergeReport,
     strays: Vec<prim::import::StrayRecord>,
+    subtract: Vec<prim::import::SubtractRecord>,
 }
 
 /// Reads `mesh` and imports it; writes `output` atomically when given; shows
@@ -324,7 +332,7 @@ pub fn import_file(
         ));
     } else if let (true, Some(read)) = (settings.eval, &read) {
         let te = Instant::now();
-        let (_, entries) = fidelity(model.primitives(), &read.mesh, &EvalOptions::DEFAULT)
+        let (_, entries) = fidelity(&model, &read.mesh, &EvalOptions::DEFAULT)
             .with_context(|| format!("evaluating against {}", mesh.display()))?;
         for (k, v) in entries {
             model.set_metadata(k.clone(), v.clone())?;
@@ -375,6 +383,7 @@ pub fn import_file(
         matching: import.matching,
         merge: import.merge,
         strays: import.strays.clone(),
+        subtract: import.subtract.clone(),
     };
     Ok((import.model, summary))
 }

@@ -421,7 +421,7 @@ pub fn import_gated(
             model.set_metadata(k.clone(), v.clone())?;
         }
         import.model = model;
-        let (report, entries) = fidelity(import.model.primitives(), mesh, eval)?;
+        let (report, entries) = fidelity(&import.model, mesh, eval)?;
         let shortfall = gate.shortfall(&report);
         let met = shortfall == 0.0;
         let candidate = GatedImport {

@@ -120,6 +120,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             part: i,
             source_cost: 0.0,
             candidates: Vec::new(),
+            negative: false,
         }));
     }
     Ok(())

@@ -7,7 +7,8 @@
 //! thickness), `fit.rs` (Marching-Primitives per part, shells for parts with
 //! no interior), [`matching`] (the nine-type classification and exact-gauge
 //! refits), `prune.rs` (volume and evidence prunes, and the stray rule),
-//! `refine.rs` (the union refit), `merge.rs` (merging touching primitives). [`fidelity`] measures a result against its source so an archive
+//! `refine.rs` (the union refit), `merge.rs` (merging touching primitives),
+//! `subtract.rs` (concave parts as a difference of primitives). [`fidelity`] measures a result against its source so an archive
 //! knows what it kept.
 
 pub mod batch;
@@ -22,6 +23,7 @@ mod prune;
 mod refine;
 mod report;
 pub mod state;
+mod subtract;
 
 pub use grid::resolution_for;
 pub use matching::refine_union;
@@ -30,3 +32,4 @@ pub use parts::components;
 pub use pipeline::{import_grid, import_mesh};
 pub use prune::{prune_redundant, Stray, StrayBound, StrayRecord};
 pub use report::{describe_counts, fidelity, settings_metadata};
+pub use subtract::{SubtractOptions, SubtractRecord};

@@ -3,6 +3,7 @@
 use super::matching::{Candidate, MatchOptions};
 use super::merge::MergeReport;
 use super::prune::{StrayBound, StrayRecord};
+use super::subtract::{SubtractOptions, SubtractRecord};
 use crate::fit::{FitOptions, FitReport};
 use crate::model::Model;
 use crate::sdf::{Tsdf, TsdfOptions};
@@ -111,6 +112,10 @@ pub struct ImportOptions {
     /// turns it off. Default: more than 10 % of a primitive's volume, or its
     /// surface more than one voxel, outside the shape (docs/bench-parsimony.md).
     pub strays: Option<StrayBound>,
+    /// Try each concave part as a difference of primitives (`subtract.rs`,
+    /// spec §7.5); `None` keeps every part a union (`--no-subtract`).
+    /// Default: `Some(SubtractOptions::DEFAULT)`.
+    pub subtract: Option<SubtractOptions>,
 }
 
 impl ImportOptions {
@@ -153,6 +158,7 @@ impl ImportOptions {
             outside_share: 0.1,
             depth: 1.0,
         }),
+        subtract: Some(SubtractOptions::DEFAULT),
     };
 }
 
@@ -223,6 +229,8 @@ pub struct Import {
     /// The primitives the stray rule refitted, shrank or dropped (indices
     /// into the primitives as the stage found them).
     pub strays: Vec<StrayRecord>,
+    /// What the subtraction stage tried, per part it looked at.
+    pub subtract: Vec<SubtractRecord>,
 }
 
 /// One part of an import (`import/parts.rs`) and the grid it was fitted on.

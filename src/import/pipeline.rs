@@ -7,7 +7,7 @@ use std::time::Instant;
 use super::options::{Import, ImportOptions, MatchRecord, StageSeconds};
 use super::report::{parts_metadata, settings_metadata};
 use super::state::State;
-use super::{fit, grid, matching, merge, parts, prune, refine, Stage};
+use super::{fit, grid, matching, merge, parts, prune, refine, subtract, Stage};
 use crate::error::{Error, Result};
 use crate::model::Model;
 
@@ -19,7 +19,7 @@ type Run = fn(&mut State, &ImportOptions) -> Result<()>;
 /// here, not tested for inside another stage.
 fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
     let matched = !opts.raw;
-    let all: [(&'static str, Run, bool); 10] = [
+    let all: [(&'static str, Run, bool); 11] = [
         ("parts", parts::run, true),
         ("grid", grid::run, true),
         ("fit", fit::run, true),
@@ -37,6 +37,7 @@ fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
             prune::by_evidence,
             matched && opts.prune_by_evidence.is_some(),
         ),
+        ("subtract", subtract::run, matched && opts.subtract.is_some()),
         ("max_primitives", prune::keep_largest, opts.max_primitives.is_some()),
     ];
     all.into_iter().filter(|s| s.2).map(|s| (s.0, s.1)).collect()
@@ -139,6 +140,11 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
     let parts = state.part_reports();
     let part_of = state.primitives.iter().map(|p| p.part).collect();
     let mut model = Model::new(state.primitives.iter().map(|p| p.primitive).collect());
+    for (i, p) in state.primitives.iter().enumerate() {
+        if p.negative {
+            model.set_negative(i, true)?;
+        }
+    }
     for (k, v) in settings_metadata(opts).into_iter().chain(parts_metadata(&state)) {
         model.set_metadata(k, v)?;
     }
@@ -174,6 +180,7 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
     let fit = part.fit.ok_or_else(|| Error::internal("a part without fit"))?;
     let merge = std::mem::take(&mut state.merge);
     let strays = std::mem::take(&mut state.strays);
+    let subtract = std::mem::take(&mut state.subtract);
     Ok(Import {
         model,
         grid,
@@ -185,5 +192,6 @@ fn finish(mut state: State, opts: &ImportOptions) -> Result<Import> {
         stages: state.timings,
         merge,
         strays,
+        subtract,
     })
 }

@@ -4,7 +4,7 @@ use super::options::ImportOptions;
 use super::state::State;
 use crate::error::Result;
 use crate::fit::FitOptions;
-use crate::model::{PrimType, Primitive, TriMesh};
+use crate::model::{PrimType, TriMesh};
 use crate::sdf::TsdfOptions;
 
 /// The fit and import settings as `fit.*` / `import.*` metadata (spec §7.2).
@@ -78,6 +78,17 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
             }),
         ));
     }
+    if opts.subtract != ImportOptions::DEFAULT.subtract {
+        out.push((
+            "import.subtract".to_string(),
+            opts.subtract.map_or("off".to_string(), |s| {
+                format!(
+                    "min_primitives {} max_solidity {} tolerance {}",
+                    s.min_primitives, s.max_solidity, s.tolerance
+                )
+            }),
+        ));
+    }
     out
 }
 
@@ -95,17 +106,18 @@ pub fn describe_counts(counts: &[usize; 10]) -> String {
     }
 }
 
-/// Measures `primitives` against the `reference` mesh with the `prim eval`
+/// Measures `model`'s solid (its positives minus its negatives, spec §7.5)
+/// against the `reference` mesh with the `prim eval`
 /// conventions (docs/design.md §7) and returns the figures as the well-known
 /// `fidelity.*` metadata entries of spec §7.2 (CD-L2 ×10³, CD-L1, F1 at the
 /// first τ, NC, IoU), in that order.
 pub fn fidelity(
-    primitives: &[Primitive],
+    model: &crate::model::Model,
     reference: &TriMesh,
     opts: &crate::metrics::EvalOptions,
 ) -> Result<(crate::metrics::EvalReport, Vec<(String, String)>)> {
     use crate::metrics::{evaluate, tess_options_for, EvalShape};
-    let candidate = EvalShape::from_primitives(primitives, &tess_options_for(primitives))?;
+    let candidate = EvalShape::from_solid(model.solid(), &tess_options_for(model.primitives()))?;
     let reference = EvalShape::from_mesh(reference)?;
     let report = evaluate(&candidate, &reference, opts)?;
     // Five significant digits in JSON number syntax (spec §8.18): the

@@ -75,6 +75,9 @@ pub struct Placed {
     pub source_cost: f64,
     /// The matching's candidates (empty before matching).
     pub candidates: Vec<Candidate>,
+    /// True for a subtracted primitive (spec §7.5), set only by the
+    /// subtraction stage (`subtract.rs`).
+    pub negative: bool,
 }
 
 /// The import's state, passed through every stage.
@@ -95,6 +98,8 @@ pub struct State<'a> {
     pub merge: super::merge::MergeReport,
     /// What the stray rule did, indices into the primitives it found.
     pub strays: Vec<super::prune::StrayRecord>,
+    /// What the subtraction stage tried, per part it looked at.
+    pub subtract: Vec<super::subtract::SubtractRecord>,
 }
 
 impl<'a> State<'a> {
@@ -109,6 +114,7 @@ impl<'a> State<'a> {
             metadata: Vec::new(),
             merge: Default::default(),
             strays: Vec::new(),
+            subtract: Vec::new(),
         }
     }
 
