@@ -77,12 +77,22 @@ fn run(mesh: &TriMesh) -> Outcome {
     }
 }
 
-/// The axis-aligned box of a primitive (its local box ±(a, b, c) turned).
+/// The axis-aligned box of a primitive: its local box ±(a, b, c) turned,
+/// or for a cylinder whose profile lies within its ellipse (ε2 ≥ 1) the
+/// turned ellipse's extent √((r₀a)² + (r₁b)²) plus the turned height (a
+/// disc's box does not depend on its turn about its axis).
 fn aabb(p: &Primitive) -> ([f64; 3], [f64; 3]) {
     let r = p.pose().r;
     let s = p.size().map(|v| v as f64);
     let t = p.translation().map(|v| v as f64);
-    let e: [f64; 3] = [0, 1, 2].map(|k| (0..3).map(|j| (r[k][j] * s[j]).abs()).sum());
+    let round = p.kind() == PrimType::SuperellipticCylinder && p.eps()[1] >= 1.0;
+    let e: [f64; 3] = [0, 1, 2].map(|k| {
+        if round {
+            ((r[k][0] * s[0]).powi(2) + (r[k][1] * s[1]).powi(2)).sqrt() + (r[k][2] * s[2]).abs()
+        } else {
+            (0..3).map(|j| (r[k][j] * s[j]).abs()).sum()
+        }
+    });
     ([0, 1, 2].map(|k| t[k] - e[k]), [0, 1, 2].map(|k| t[k] + e[k]))
 }
 
@@ -120,7 +130,6 @@ fn check(name: &str, mesh: &TriMesh) -> Outcome {
 }
 
 #[test]
-#[ignore = "issue 15: fails on branch parts at 5a40f50 (recall or box bound not met yet, see the final report)"]
 fn quadrotor_frame_of_thin_rods_keeps_every_part() {
     // A body, four rods 2 % of the extent thick and four rotor discs.
     let mut prims = vec![cuboid([0.12, 0.12, 0.05], [0.0; 3])];
@@ -145,7 +154,6 @@ fn quadrotor_frame_of_thin_rods_keeps_every_part() {
 }
 
 #[test]
-#[ignore = "issue 15: fails on branch parts at 5a40f50 (recall or box bound not met yet, see the final report)"]
 fn lattice_of_forty_slender_rods() {
     let mut prims = Vec::new();
     for i in 0..20 {
@@ -157,7 +165,6 @@ fn lattice_of_forty_slender_rods() {
 }
 
 #[test]
-#[ignore = "known failure (integration, 16 Dec): the flat quad's bounding cuboid comes out turned by 0.21 rad about z, so it leaves the part's box; the principal axes of a two-triangle quad are not its edges"]
 fn a_flat_quad_is_one_thin_cuboid() {
     let mesh = TriMesh::new(
         vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
@@ -168,16 +175,13 @@ fn a_flat_quad_is_one_thin_cuboid() {
     let prims = out.import.model.primitives();
     assert_eq!(prims.len(), 1, "{prims:?}");
     assert_eq!(prims[0].kind(), PrimType::Cuboid);
-    assert!(
-        out.import.parts[0].shell.is_some(),
-        "the quad must be fitted as a shell"
-    );
+    // A flat part is its bounding box at once (import/fit.rs), no shell fit.
+    assert!(out.import.parts[0].bounding_box, "the quad must be its bounding box");
     let md = out.import.model.metadata();
-    assert!(md.contains_key("import.shells"), "{md:?}");
+    assert!(md.contains_key("import.bounding_box"), "{md:?}");
 }
 
 #[test]
-#[ignore = "issue 15: fails on branch parts at 5a40f50 (recall or box bound not met yet, see the final report)"]
 fn a_flat_disc_is_one_thin_cylinder() {
     let n = 64;
     let mut v = vec![[0.0f32; 3]];
@@ -203,7 +207,7 @@ fn l_bracket_of_two_one_percent_plates() {
 }
 
 #[test]
-#[ignore = "issue 15: fails on branch parts at 5a40f50 (recall or box bound not met yet, see the final report)"]
+#[ignore = "measured 16 Dec 2026 (branch corpus): recall@0.02 0.814, precision@0.01 0.589, 112 primitives (124 with the share-only stray default). Cause: the 1 % wall is 1.27 voxels of the 160 cap, so the grid has some inside voxels, the part gets no shell (PartReport.shell None), and the fit fragments the wall into slivers"]
 fn thin_walled_cup() {
     // Outer radius 0.5, height 1, wall and bottom 1 % of the height.
     let w = 0.01;

@@ -343,3 +343,68 @@ fn thirty_with_ten_negatives_exports_closed() {
     assert!(closed_and_oriented(&direct), "solid_boundary not closed");
     assert!(closed_and_oriented(&read.mesh), "GLB not closed");
 }
+
+// The import's `--eval` figures (`import::fidelity`) measure the difference,
+// as `prim eval` does: a model against its own boundary mesh scores ~1, where
+// the union of its positives would score 0.7 (the negative cuts away the top
+// 30 % of the box).
+#[test]
+fn import_fidelity_measures_the_difference() {
+    let mut m = Model::new(vec![Primitive::new(
+        PrimType::Cuboid,
+        [0.5; 3],
+        [0.1, 0.1],
+        [0.0; 3],
+        [0.0; 3],
+    )
+    .unwrap()]);
+    m.push_negative(Primitive::new(PrimType::Cuboid, [0.6, 0.6, 0.3], [0.1, 0.1], [0.0, 0.0, 0.5], [0.0; 3]).unwrap());
+    let reference = solid_boundary(m.solid(), &TessOptions::DEFAULT).unwrap();
+    let (report, entries) = prim::import::fidelity(&m, &reference, &prim::metrics::EvalOptions::DEFAULT).unwrap();
+    let iou = report.iou.unwrap();
+    assert!(iou > 0.97, "IoU {iou}");
+    assert!(entries.iter().any(|(k, _)| k == "fidelity.iou"));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    // spec §7.5.1: the batched inside test the Python bindings call is the
+    // solid's, point by point; the batched radial distance is negative exactly
+    // inside, and without negatives it is the minimum of the primitives' own
+    // (spec §5.6).
+    #[test]
+    fn s7_5_1_batched_inside_and_distance(
+        m in model_with_negatives(),
+        union in prop::collection::vec(primitive(), 1..=3),
+        pts in prop::collection::vec(prop::array::uniform3(-1.5f64..1.5), 1..200),
+    ) {
+        let union = Model::new(union);
+        for model in [&m, &union] {
+            let inside = model.contains_points(&pts);
+            let d = model.radial_distance_points(&pts);
+            for ((p, inside), d) in pts.iter().zip(&inside).zip(&d) {
+                prop_assert_eq!(*inside, model.contains(*p), "at {:?}", p);
+                // A point within rounding of a surface may fall either way.
+                if d.abs() > 1e-9 {
+                    prop_assert_eq!(*d < 0.0, *inside, "at {:?}: {}", p, d);
+                }
+            }
+        }
+        for (p, d) in pts.iter().zip(union.radial_distance_points(&pts)) {
+            let min = union.primitives().iter().map(|q| q.radial_distance_world(*p)).fold(f64::INFINITY, f64::min);
+            prop_assert_eq!(d, min);
+        }
+    }
+}
+
+// spec §7.5.1: with no positive primitive the solid is empty everywhere.
+#[test]
+fn s7_5_1_batched_distance_of_no_positive_is_infinite() {
+    let ball = Primitive::new(PrimType::Superellipsoid, [1.0; 3], [1.0, 1.0], [0.0; 3], [0.0; 3]).unwrap();
+    let mut m = Model::default();
+    m.push_negative(ball);
+    let d = m.radial_distance_points(&[[0.0; 3], [3.0, 0.0, 0.0]]);
+    assert!(d.iter().all(|d| *d == f64::INFINITY), "{d:?}");
+    assert_eq!(m.contains_points(&[[0.0; 3]]), vec![false]);
+}

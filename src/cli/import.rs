@@ -9,10 +9,9 @@ use super::common::{self, OutputKind};
 use anyhow::Context;
 use prim::fit::FitOptions;
 use prim::import::{describe_counts, fidelity, import_mesh, ImportOptions, Stage};
-use prim::io::{read_mesh, read_mesh_bytes, write_model, MeshReadOptions, WriteOptions};
+use prim::io::{read_mesh_bytes, write_model, WriteOptions};
 use prim::metrics::EvalOptions;
 use prim::model::{Model, RecordStorage};
-use sha2::Digest;
 
 /// Arguments of `prim import`.
 #[derive(clap::Args, Debug)]
@@ -72,6 +71,11 @@ pub struct Args {
     /// primitives (format 1.1 negatives).
     #[arg(long, conflicts_with = "raw")]
     no_subtract: bool,
+    /// The stray rule's bound, `SHARE,VOXELS`: a primitive may have at most
+    /// this share of its volume, and its surface at most this many voxels,
+    /// outside the shape (default 0.1,inf: no depth bound).
+    #[arg(long, value_name = "SHARE,VOXELS", conflicts_with = "no_strays")]
+    stray_bound: Option<String>,
     /// Skip the refit of the matched primitives against the whole union's
     /// misfit to the TSDF.
     #[arg(long, conflicts_with = "raw")]
@@ -97,6 +101,8 @@ pub struct Args {
     batch: super::batch::BatchArgs,
     #[command(flatten)]
     views: super::fuse::FuseFlags,
+    #[command(flatten)]
+    resources: super::args::ResourceArgs,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -115,6 +121,8 @@ pub struct ImportSettings {
     pub storage: RecordStorage,
     /// How a `transforms.json` input's depth maps are read.
     pub views: super::fuse::FuseFlags,
+    /// Where a `.gltf` input's buffers may come from.
+    pub resources: super::args::ResourceArgs,
 }
 
 impl ImportSettings {
@@ -125,6 +133,7 @@ impl ImportSettings {
             eval: false,
             storage: RecordStorage::Plain,
             views: super::fuse::FuseFlags::default(),
+            resources: super::args::ResourceArgs::default(),
         }
     }
 }
@@ -192,6 +201,22 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.no_subtract {
         options.subtract = None;
     }
+    if let Some(b) = &args.stray_bound {
+        let parsed = b
+            .split_once(',')
+            .and_then(|(a, d)| Some((a.trim().parse::<f64>().ok()?, d.trim().parse::<f64>().ok()?)));
+        match parsed {
+            Some((share, depth)) if (0.0..=1.0).contains(&share) && depth >= 0.0 => {
+                options.strays = Some(prim::import::StrayBound {
+                    outside_share: share,
+                    depth,
+                });
+            }
+            _ => anyhow::bail!(
+                "--stray-bound takes SHARE,VOXELS with SHARE in [0, 1] and VOXELS ≥ 0 (inf: no depth bound), got {b:?}"
+            ),
+        }
+    }
     options.refine_union = !args.no_union_refit;
     options.prune_in_fit = args.prune_in_fit;
     let settings = ImportSettings {
@@ -203,6 +228,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             RecordStorage::Plain
         },
         views: args.views,
+        resources: args.resources,
     };
     if batch {
         return super::batch::run(args.inputs, &args.output, settings, &args.batch, args.json);
@@ -253,18 +279,21 @@ pub fn import_file(
             mesh.display()
         );
     }
+    // Bounded like every input: a link to /dev/zero named transforms.json is refused.
+    let read_bytes = |path: &Path| common::context(prim::io::read_input(path, &prim::Limits::DEFAULT), "reading", path);
     let (read, bytes) = if views_input {
-        let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
+        let bytes = read_bytes(mesh)?;
         (None, bytes)
     } else if common::is_dash(mesh) {
         let bytes = common::read_stdin()?;
         let format = prim::io::guess_format(&bytes)
             .ok_or_else(|| anyhow::anyhow!("reading stdin: not a mesh format prim reads (OBJ, STL, glTF, GLB)"))?;
-        let read = read_mesh_bytes(&bytes, format, None, &MeshReadOptions::DEFAULT).context("reading stdin")?;
+        let read =
+            read_mesh_bytes(&bytes, format, None, &settings.resources.read_options()).context("reading stdin")?;
         (Some(read), bytes)
     } else {
-        let read = common::context(read_mesh(mesh, &MeshReadOptions::DEFAULT), "reading", mesh)?;
-        let bytes = std::fs::read(mesh).with_context(|| format!("reading {}", mesh.display()))?;
+        let read = common::context(settings.resources.read_mesh(mesh), "reading", mesh)?;
+        let bytes = read_bytes(mesh)?;
         (Some(read), bytes)
     };
     if let (true, Some(read)) = (interactive, &read) {
@@ -295,7 +324,7 @@ pub fn import_file(
     let imported = match &read {
         Some(read) => import_mesh(&read.mesh, &settings.options, &progress),
         None => {
-            let views = settings.views.read(mesh)?;
+            let views = settings.views.read(mesh, &settings.resources)?;
             let tf = Instant::now();
             let fuse = prim::sdf::FuseOptions::DEFAULT
                 .with_resolution(settings.options.tsdf.resolution)
@@ -332,7 +361,7 @@ pub fn import_file(
         ));
     } else if let (true, Some(read)) = (settings.eval, &read) {
         let te = Instant::now();
-        let (_, entries) = fidelity(&model, &read.mesh, &EvalOptions::DEFAULT)
+        let (_, entries) = fidelity(model, &read.mesh, &EvalOptions::DEFAULT)
             .with_context(|| format!("evaluating against {}", mesh.display()))?;
         for (k, v) in entries {
             model.set_metadata(k.clone(), v.clone())?;
@@ -388,17 +417,8 @@ pub fn import_file(
     Ok((import.model, summary))
 }
 
-/// Records where `model` came from: `source.file` (the file name),
-/// `source.sha256` of `bytes` and `source.triangles` (spec §7.2.1).
-pub(crate) fn stamp_source(model: &mut Model, mesh: &Path, bytes: &[u8], triangles: usize) -> prim::Result<()> {
-    let name = mesh
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    model.set_metadata("source.file", name)?;
-    model.set_metadata("source.sha256", hex(&sha2::Sha256::digest(bytes)))?;
-    model.set_metadata("source.triangles", triangles.to_string())
-}
+// One code path for the `source.*` entries of the CLI, its batch and the bindings.
+pub(crate) use prim::import::stamp_source;
 
 /// Lower-case hexadecimal digits of `bytes`.
 pub(crate) fn hex(bytes: &[u8]) -> String {

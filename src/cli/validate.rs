@@ -3,7 +3,7 @@
 
 use super::info::printable;
 use super::{EXIT_CHECK_FAILED, EXIT_ERROR, EXIT_OK};
-use prim::format::{self, json, ReadOptions};
+use prim::format::ReadOptions;
 use prim::io::FileFormat;
 use prim::{Finding, Report};
 use std::path::{Path, PathBuf};
@@ -43,29 +43,10 @@ fn is_zero(n: &u64) -> bool {
 /// Validates one file: `Ok(report)` (empty = valid) or an I/O / usage error.
 fn check(path: &Path, max_findings: u64) -> Result<Report, String> {
     let opts = ReadOptions::DEFAULT.with_limits(prim::Limits::DEFAULT.with_max_findings(max_findings));
-    let format = FileFormat::from_path(path);
-    let bytes = match format {
-        // Regular files only, read through the size limit (a link to /dev/zero is refused).
-        Some(FileFormat::Prim | FileFormat::PrimJson) => {
-            prim::io::read_input(path, &opts.limits).map_err(|e| format!("{e}"))?
-        }
-        _ => return Err("not a .prim or .prim.json file name".into()),
-    };
-    Ok(if format == Some(FileFormat::Prim) {
-        format::validate(&bytes, &opts)
-    } else {
-        match json::from_slice(&bytes, &opts) {
-            Ok(_) => Report::default(),
-            Err(e) => match e.into_kind() {
-                prim::ErrorKind::Validation(r) => r,
-                kind => {
-                    let mut r = Report::default();
-                    r.add(format::error_finding(&prim::Error::new(kind)));
-                    r
-                }
-            },
-        }
-    })
+    if !FileFormat::from_path(path).is_some_and(FileFormat::is_prim) {
+        return Err("not a .prim or .prim.json file name".into());
+    }
+    prim::io::validate_file(path, &opts).map_err(|e| format!("{e}"))
 }
 
 /// Runs `prim validate`: exit 0 when every file is valid, 1 when any is

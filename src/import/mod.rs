@@ -12,6 +12,7 @@
 //! knows what it kept.
 
 pub mod batch;
+mod files;
 mod fit;
 mod grid;
 pub mod matching;
@@ -25,6 +26,7 @@ mod report;
 pub mod state;
 mod subtract;
 
+pub use files::stamp_source;
 pub use grid::resolution_for;
 pub use matching::refine_union;
 pub use options::{Import, ImportOptions, MatchRecord, PartReport, Stage, StageSeconds};
