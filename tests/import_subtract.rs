@@ -171,3 +171,28 @@ fn a_ring_with_a_square_hole_imports_as_two_primitives() {
 fn a_bowl_imports_as_at_most_four_primitives() {
     check("bowl", bowl(), 4);
 }
+
+/// The NaN primitive the subtraction stage once met (its carved region's
+/// field was shallower than the fit's threshold): a grid imported alone
+/// whose inside the fit finds no region in has no mesh to take a bounding
+/// box from. It is the `Parameter` error "no primitive", not a primitive
+/// of NaN semi-axes (a §8.10 / §8.11 `Validation` error).
+#[test]
+fn a_grid_with_nothing_to_fit_is_a_parameter_error_not_a_nan_primitive() {
+    use prim::sdf::{Normalization, Tsdf};
+    let n = 40;
+    let h = 2.0 / (n - 1) as f64;
+    let mu = 1.2 * h;
+    // A field 0.2 voxel deep at its deepest: inside, but shallower than the
+    // marching loop's last threshold (0.3 truncation).
+    let values: Vec<f32> = (0..n * n * n)
+        .map(|i| {
+            let p = [i / (n * n), (i / n) % n, i % n].map(|k| -1.0 + k as f64 * h);
+            let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            (r - 0.5).clamp(-0.2 * h, mu) as f32
+        })
+        .collect();
+    let grid = Tsdf::new(n, -1.0, 1.0, mu, Normalization::IDENTITY, values).unwrap();
+    let err = prim::import::import_grid(grid, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap_err();
+    assert!(matches!(err.kind(), prim::ErrorKind::Parameter { .. }), "{err:?}");
+}

@@ -92,7 +92,10 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
                 replaced = Some((g, h));
             }
             let mut fallback = false;
-            if fitted.primitives.is_empty() {
+            // A part with no triangles is a grid imported alone
+            // (`import_grid`): it has no box to fall back on (its box of no
+            // vertices was NaN), so the import reports that it found nothing.
+            if fitted.primitives.is_empty() && part.mesh.triangle_count() > 0 {
                 let half = replaced
                     .as_ref()
                     .and_then(|r| r.1)
@@ -257,6 +260,11 @@ fn principal_box_area(part: &Part) -> ([f64; 3], [f64; 3], [[f64; 3]; 3], f64) {
 /// fills about π/4 of its box's face (a disc), else a cuboid. With `raw`,
 /// the same shapes as type-0 superquadrics.
 pub fn bounding_primitive(part: &Part, min_half: f64, raw: bool) -> Result<Primitive> {
+    if part.mesh.triangle_count() == 0 {
+        return Err(crate::error::Error::internal(
+            "the bounding box of a part with no triangle",
+        ));
+    }
     let (half, centre, mut axes, face) = principal_box_area(part);
     let mut half = half.map(|h| h.max(min_half));
     // Put the thinnest axis on local z (a cyclic permutation keeps det = +1).

@@ -29,11 +29,13 @@
 
 use rayon::prelude::*;
 
+use super::matching::match_primitives;
 use super::options::ImportOptions;
 use super::pipeline::import_grid;
 use super::state::{map_primitive, Placed, State};
 use crate::error::{ErrorKind, Result};
-use crate::model::{Primitive, Solid};
+use crate::fit::symmetric_eigen;
+use crate::model::{euler_from_matrix, rotation_matrix, ExponentClass, Pose, PrimType, Primitive};
 use crate::sdf::Tsdf;
 
 /// Directions of the half-spaces whose intersection stands for the hull.
@@ -52,6 +54,9 @@ pub struct SubtractOptions {
     /// How much voxel IoU the difference may lose against the union and
     /// still replace it. Default: 0.005.
     pub tolerance: f64,
+    /// A negative whose removal lowers the difference's voxel IoU by no
+    /// more than this is dropped. Default: 0.002.
+    pub negative_gain: f64,
 }
 
 impl SubtractOptions {
@@ -60,6 +65,7 @@ impl SubtractOptions {
         min_primitives: 3,
         max_solidity: 0.9,
         tolerance: 0.005,
+        negative_gain: 0.002,
     };
 }
 
@@ -102,63 +108,158 @@ fn directions(k: usize) -> Vec<[f64; 3]> {
 }
 
 /// The hull's field on `grid`'s points (module docs, step 1) for the part's
-/// vertices `points` in the grid's normalized frame.
-fn hull_field(grid: &Tsdf, points: &[[f64; 3]]) -> Result<Tsdf> {
+/// vertices `points` in the grid's normalized frame, unclamped.
+fn hull_field(grid: &Tsdf, points: &[[f64; 3]]) -> Vec<f64> {
     let dirs = directions(DIRECTIONS);
     let support: Vec<f64> = dirs
         .iter()
-        .map(|d| {
-            points
-                .iter()
-                .map(|p| d[0] * p[0] + d[1] * p[1] + d[2] * p[2])
-                .fold(f64::NEG_INFINITY, f64::max)
-        })
+        .map(|d| points.iter().map(|p| dot(d, p)).fold(f64::NEG_INFINITY, f64::max))
         .collect();
+    grid_map(grid, |x| {
+        dirs.iter()
+            .zip(&support)
+            .map(|(d, h)| dot(d, &x) - h)
+            .fold(f64::NEG_INFINITY, f64::max)
+    })
+}
+
+fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `f` at every point of `grid`, in the grid's order (x slabs in parallel).
+fn grid_map(grid: &Tsdf, f: impl Fn([f64; 3]) -> f64 + Sync) -> Vec<f64> {
     let n = grid.n();
-    let mu = grid.truncation();
-    let mut values = vec![0f32; n * n * n];
+    let mut values = vec![0f64; n * n * n];
     values.par_chunks_mut(n * n).enumerate().for_each(|(ix, slab)| {
         for iy in 0..n {
             for iz in 0..n {
-                let x = grid.point(ix, iy, iz);
-                let s = dirs
-                    .iter()
-                    .zip(&support)
-                    .map(|(d, h)| d[0] * x[0] + d[1] * x[1] + d[2] * x[2] - h)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                slab[iy * n + iz] = s.clamp(-mu, mu) as f32;
+                slab[iy * n + iz] = f(grid.point(ix, iy, iz));
             }
         }
     });
-    Tsdf::new(n, grid.lo(), grid.hi(), mu, grid.normalization(), values)
+    values
 }
 
-/// Voxel IoU of `solid` against `grid`'s inside, on every second point per
-/// axis.
-fn voxel_iou(solid: &Solid<'_>, grid: &Tsdf) -> f64 {
-    let n = grid.n();
-    let (inter, union) = (0..n)
+/// A grid like `grid` holding `values` clamped to its truncation.
+fn truncated(grid: &Tsdf, values: &[f64]) -> Result<Tsdf> {
+    let mu = grid.truncation();
+    let v = values.iter().map(|&s| s.clamp(-mu, mu) as f32).collect();
+    Tsdf::new(grid.n(), grid.lo(), grid.hi(), mu, grid.normalization(), v)
+}
+
+/// A box holding `q`: its centre ± |R|·(a, b, c) (every gauge lies in its
+/// unit box, |u|, |v|, |w| ≤ 1).
+fn world_box(q: &Primitive) -> ([f64; 3], [f64; 3]) {
+    let r = rotation_matrix(q.rotation());
+    let s = q.size().map(f64::from);
+    let t = q.translation().map(f64::from);
+    let e = [0, 1, 2].map(|k| (0..3).map(|j| r[k][j].abs() * s[j]).sum::<f64>());
+    ([0, 1, 2].map(|k| t[k] - e[k]), [0, 1, 2].map(|k| t[k] + e[k]))
+}
+
+/// Sums `f(point, inside)` over every `stride`-th point per axis of `grid`
+/// in the box (lo, hi), `inside` when the grid's value there is negative;
+/// x slabs in parallel.
+fn sum_in_box(
+    grid: &Tsdf,
+    (lo, hi): ([f64; 3], [f64; 3]),
+    stride: usize,
+    f: impl Fn([f64; 3], bool) -> [u64; 2] + Sync,
+) -> [u64; 2] {
+    let [(x0, x1), (y0, y1), (z0, z1)] = grid.index_box(lo, hi);
+    let on = |i: usize| i % stride == 0;
+    (x0..=x1)
         .into_par_iter()
-        .step_by(2)
+        .filter(|&i| on(i))
         .map(|ix| {
-            let (mut i, mut u) = (0u64, 0u64);
-            for iy in (0..n).step_by(2) {
-                for iz in (0..n).step_by(2) {
-                    let a = grid.get(ix, iy, iz) < 0.0;
-                    let b = solid.contains(grid.point(ix, iy, iz));
-                    i += u64::from(a && b);
-                    u += u64::from(a || b);
+            let mut acc = [0u64; 2];
+            for iy in (y0..=y1).filter(|&i| on(i)) {
+                for iz in (z0..=z1).filter(|&i| on(i)) {
+                    let c = f(grid.point(ix, iy, iz), grid.get(ix, iy, iz) < 0.0);
+                    acc[0] += c[0];
+                    acc[1] += c[1];
                 }
             }
-            (i, u)
+            acc
         })
-        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-    if union == 0 {
-        1.0
-    } else {
-        inter as f64 / union as f64
+        .reduce(|| [0, 0], |a, b| [a[0] + b[0], a[1] + b[1]])
+}
+
+/// Each primitive with its pose (a pose's rotation costs three `sin_cos`;
+/// the inside tests below run it once per primitive, not per point).
+fn posed(prims: &[Primitive]) -> Vec<(Primitive, Pose)> {
+    prims.iter().map(|p| (*p, p.pose())).collect()
+}
+
+/// The smallest box holding every primitive of `prims`.
+fn boxes(prims: &[Primitive]) -> ([f64; 3], [f64; 3]) {
+    prims
+        .iter()
+        .map(world_box)
+        .fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), (a, b)| {
+            ([0, 1, 2].map(|k| lo[k].min(a[k])), [0, 1, 2].map(|k| hi[k].max(b[k])))
+        })
+}
+
+/// The part's grid and its count of inside points, for voxel IoUs.
+struct Inside<'a> {
+    grid: &'a Tsdf,
+    /// Every `stride`-th point per axis is counted.
+    stride: usize,
+    count: u64,
+}
+
+impl<'a> Inside<'a> {
+    fn new(grid: &'a Tsdf, stride: usize) -> Inside<'a> {
+        let all = ([grid.lo(); 3], [grid.hi(); 3]);
+        let [count, _] = sum_in_box(grid, all, stride, |_, inside| [u64::from(inside), 0]);
+        Inside { grid, stride, count }
+    }
+
+    /// Voxel IoU against the inside points of the solid of `prims`, the
+    /// first `positives` of them positive and the rest negative, on every
+    /// grid point (the solid lies in its positives' box, so only that box
+    /// is visited).
+    fn iou(&self, prims: &[Primitive], positives: usize) -> f64 {
+        let (pos, neg) = prims.split_at(positives.min(prims.len()));
+        let (pp, pn) = (posed(pos), posed(neg));
+        let [inter, solid] = sum_in_box(self.grid, boxes(pos), self.stride, |x, inside| {
+            let s = pp.iter().any(|(p, o)| p.gauge_local(o.to_local(x)) < 1.0)
+                && pn.iter().all(|(q, o)| q.gauge_local(o.to_local(x)) > 1.0);
+            [u64::from(s && inside), u64::from(s)]
+        });
+        let union = self.count + solid - inter;
+        if union == 0 {
+            1.0
+        } else {
+            inter as f64 / union as f64
+        }
+    }
+
+    /// How well `p` covers the inside as the one positive of a difference:
+    /// the inside points it holds less [`OUTSIDE_WEIGHT`] times the outside
+    /// points it holds. Moving a face out past the part's surface then
+    /// costs and moving it in loses more, so the best is the tightest
+    /// cover; a cavity inside `p` costs the same whatever the size of `p`
+    /// and does not pull it in.
+    fn cover(&self, p: &Primitive) -> f64 {
+        let pose = p.pose();
+        let [inside, outside] = sum_in_box(self.grid, world_box(p), self.stride, |x, inside| {
+            let c = u64::from(p.gauge_local(pose.to_local(x)) < 1.0);
+            if inside {
+                [c, 0]
+            } else {
+                [0, c]
+            }
+        });
+        inside as f64 - OUTSIDE_WEIGHT * outside as f64
     }
 }
+
+/// The weight of an outside point in [`Inside::cover`] (below 1, so covering
+/// the whole inside pays).
+const OUTSIDE_WEIGHT: f64 = 0.5;
 
 /// The primitives the import makes of `field` alone (fit, match, the
 /// prunes and the union refit: [`import_grid`] without this stage), in the
@@ -172,6 +273,245 @@ fn import_field(field: Tsdf, opts: &ImportOptions) -> Result<Vec<Primitive>> {
         Err(e) if matches!(e.kind(), ErrorKind::Parameter { .. }) => Ok(Vec::new()),
         Err(e) => Err(e),
     }
+}
+
+/// One primitive of the nine types for a convex body (module docs, step 2):
+/// starts at the principal-axes box of `points` (grid frame) as a cuboid, a
+/// cylinder along each axis and an ellipsoid, each refitted to the hull's
+/// `field` by the matching stage's exact-gauge fit; the best cover of the
+/// part's inside (the first on a tie), its faces then moved to the best
+/// cover ([`tighten`]).
+fn one_primitive(
+    field: &Tsdf,
+    inside: &Inside,
+    points: &[[f64; 3]],
+    opts: &ImportOptions,
+) -> Result<Option<Primitive>> {
+    let inv = 1.0 / points.len() as f64;
+    let mean = [0, 1, 2].map(|k| points.iter().map(|p| p[k]).sum::<f64>() * inv);
+    let mut cov = [[0.0; 3]; 3];
+    for p in points {
+        let d = [0, 1, 2].map(|k| p[k] - mean[k]);
+        for (i, row) in cov.iter_mut().enumerate() {
+            for (j, c) in row.iter_mut().enumerate() {
+                *c += d[i] * d[j] * inv;
+            }
+        }
+    }
+    let (axes, _) = symmetric_eigen(cov);
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in points {
+        for j in 0..3 {
+            let x = (0..3).map(|k| (p[k] - mean[k]) * axes[k][j]).sum::<f64>();
+            lo[j] = lo[j].min(x);
+            hi[j] = hi[j].max(x);
+        }
+    }
+    let floor = field.spacing();
+    let half = [0, 1, 2].map(|j| (0.5 * (hi[j] - lo[j])).max(floor));
+    let centre = [0, 1, 2].map(|k| mean[k] + (0..3).map(|j| axes[k][j] * 0.5 * (hi[j] + lo[j])).sum::<f64>());
+    let mut sources = Vec::new();
+    // Principal axis `z` as local z (a cyclic permutation keeps det = +1).
+    for (z, eps) in [
+        (2, [0.1, 0.1]),
+        (0, [0.1, 1.0]),
+        (1, [0.1, 1.0]),
+        (2, [0.1, 1.0]),
+        (2, [1.0, 1.0]),
+    ] {
+        let order = [(z + 1) % 3, (z + 2) % 3, z];
+        let r: [[f64; 3]; 3] = [0, 1, 2].map(|k| order.map(|j| axes[k][j]));
+        sources.push(Primitive::new(
+            PrimType::Superquadric,
+            order.map(|j| half[j] as f32),
+            eps,
+            centre.map(|v| v as f32),
+            euler_from_matrix(&r).map(|v| v as f32),
+        )?);
+    }
+    let fitted: Vec<Primitive> = sources
+        .par_iter()
+        .map(|s| Ok(match_primitives(std::slice::from_ref(s), field, &opts.matching)?[0].primitive))
+        .collect::<Result<_>>()?;
+    let mut best: Option<(f64, Primitive)> = None;
+    for p in fitted {
+        let s = inside.cover(&p);
+        if best.is_none_or(|(b, _)| s > b) {
+            best = Some((s, p));
+        }
+    }
+    let Some((_, p)) = best else {
+        return Ok(None);
+    };
+    let mut one = vec![p];
+    tighten(&mut one, field.spacing(), |v| inside.cover(&v[0]))?;
+    Ok(Some(one[0]))
+}
+
+/// Coordinate search on the faces of every primitive of `prims`: each face
+/// (local axis, side) moved out or in by a quarter and a half voxel (`h`),
+/// keeping each move that raises `score`, for at most [`TIGHTEN_SWEEPS`]
+/// sweeps. The matching stage's refit to a convex hull's field came back
+/// 0.8 voxel wide of a tube's outside, which cost the tube's wall (5
+/// voxels thick) 0.1 of IoU; a face moved alone (not a semi-axis about the
+/// centre) deepens a pocket without lifting its floor.
+fn tighten(prims: &mut [Primitive], h: f64, score: impl Fn(&[Primitive]) -> f64) -> Result<()> {
+    let mut best = score(prims);
+    for _ in 0..TIGHTEN_SWEEPS {
+        let mut moved = false;
+        for i in 0..prims.len() {
+            for m in 0..MOVES {
+                let mut pick: Option<(f64, Primitive)> = None;
+                let q = prims[i];
+                for step in [-1.0, -0.5, 0.5, 1.0] {
+                    let Some(c) = apply_move(&q, m, step, h)? else {
+                        continue;
+                    };
+                    prims[i] = c;
+                    let s = score(prims);
+                    if s > best && pick.as_ref().is_none_or(|(b, _)| s > *b) {
+                        pick = Some((s, c));
+                    }
+                }
+                prims[i] = q;
+                if let Some((s, c)) = pick {
+                    best = s;
+                    prims[i] = c;
+                    moved = true;
+                }
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// The moves of [`tighten`]: six faces, two exponents, three turns.
+const MOVES: usize = 11;
+
+/// Move `m` of [`tighten`] at `step` (±½, ±1): a face (local axis, side)
+/// moved by `step`·h/2, an exponent changed by `step`·0.04 (a free one, in
+/// its type's interval), a turn by `step`·0.6° about a local axis; `None`
+/// where the move leaves the primitive's valid range or does nothing.
+fn apply_move(q: &Primitive, m: usize, step: f64, h: f64) -> Result<Option<Primitive>> {
+    match m {
+        0..6 => move_face(q, m / 2, if m % 2 == 0 { 1.0 } else { -1.0 }, 0.5 * step * h),
+        6 | 7 => {
+            let mut eps = q.eps();
+            let e = f64::from(eps[m - 6]) + 0.04 * step;
+            eps[m - 6] = e as f32;
+            // An exact class (Rect, Prism) has nothing to move; out of the
+            // type's interval is no move either.
+            let exact = q
+                .kind()
+                .classes()
+                .is_some_and(|c| [c.0, c.1][m - 6] == ExponentClass::Low);
+            if exact {
+                return Ok(None);
+            }
+            Ok(Primitive::new(q.kind(), q.size(), eps, q.translation(), q.rotation()).ok())
+        }
+        _ => {
+            let axis = m - 8;
+            let a = (0.6 * step).to_radians();
+            let (s, c) = a.sin_cos();
+            let mut turn = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            turn[u][u] = c;
+            turn[u][v] = -s;
+            turn[v][u] = s;
+            turn[v][v] = c;
+            let r = rotation_matrix(q.rotation());
+            let rt: [[f64; 3]; 3] = [0, 1, 2].map(|i| [0, 1, 2].map(|j| (0..3).map(|k| r[i][k] * turn[k][j]).sum()));
+            let e = euler_from_matrix(&rt).map(|v| v as f32);
+            Primitive::new(q.kind(), q.size(), q.eps(), q.translation(), e).map(Some)
+        }
+    }
+}
+
+/// Sweeps of [`tighten`].
+const TIGHTEN_SWEEPS: usize = 2;
+
+/// `q` with its face on local axis `axis`, side `side` (±1), moved out by
+/// `d` (in when negative); `None` when the semi-axis would not stay
+/// positive.
+fn move_face(q: &Primitive, axis: usize, side: f64, d: f64) -> Result<Option<Primitive>> {
+    let mut size = q.size();
+    let a = f64::from(size[axis]) + 0.5 * d;
+    if a <= 0.0 {
+        return Ok(None);
+    }
+    size[axis] = a as f32;
+    let r = rotation_matrix(q.rotation());
+    let t = q.translation();
+    let t = [0, 1, 2].map(|k| (f64::from(t[k]) + side * 0.5 * d * r[k][axis]) as f32);
+    Primitive::new(q.kind(), size, q.eps(), t, q.rotation()).map(Some)
+}
+
+/// Grows each negative (grid frame) out of its own faces, a voxel at a time
+/// and at most [`GROW_STEPS`] voxels per face, while a step takes from the
+/// positives at most [`GROW_SHARE`] of what it carves (module docs, step
+/// 4): through an open end the step carves empty space, into a floor or a
+/// wall it carves the part. A step that carves nothing (past the
+/// positives) is free.
+fn grow_negatives(positives: &[Primitive], negatives: &mut [Primitive], grid: &Tsdf) -> Result<()> {
+    let step = grid.spacing();
+    for q in negatives.iter_mut() {
+        for axis in 0..3 {
+            for side in [1.0, -1.0] {
+                for _ in 0..GROW_STEPS {
+                    let Some(grown) = move_face(q, axis, side, step)? else {
+                        break;
+                    };
+                    let (g, o, pp) = (grown.pose(), q.pose(), posed(positives));
+                    let [part, carved] = sum_in_box(grid, world_box(&grown), 1, |x, inside| {
+                        let c = grown.gauge_local(g.to_local(x)) < 1.0
+                            && q.gauge_local(o.to_local(x)) >= 1.0
+                            && pp.iter().any(|(p, po)| p.gauge_local(po.to_local(x)) < 1.0);
+                        [u64::from(c && inside), u64::from(c)]
+                    });
+                    if part as f64 > GROW_SHARE * carved as f64 {
+                        break;
+                    }
+                    *q = grown;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// At most this many voxels a negative grows out of each face.
+const GROW_STEPS: usize = 3;
+
+/// The share of a growth step's carved points that may be the part's.
+const GROW_SHARE: f64 = 0.1;
+
+/// Drops negatives, smallest first, whose removal lowers the difference's
+/// voxel IoU by at most `gain` (`prims`: the positives, then the
+/// negatives).
+fn prune_negatives(prims: &mut Vec<Primitive>, positives: usize, inside: &Inside, gain: f64) {
+    let mut order: Vec<usize> = (positives..prims.len()).collect();
+    order.sort_by(|&a, &b| prims[a].volume().total_cmp(&prims[b].volume()).then(a.cmp(&b)));
+    let mut keep = vec![true; prims.len()];
+    let mut current = inside.iou(prims, positives);
+    for i in order {
+        keep[i] = false;
+        let rest: Vec<Primitive> = (0..prims.len()).filter(|&j| keep[j]).map(|j| prims[j]).collect();
+        let without = inside.iou(&rest, positives);
+        if without >= current - gain {
+            current = without;
+        } else {
+            keep[i] = true;
+        }
+    }
+    let mut j = 0;
+    prims.retain(|_| {
+        j += 1;
+        keep[j - 1]
+    });
 }
 
 /// The difference tried for a part (input coordinates): (positives,
@@ -197,53 +537,59 @@ fn try_part(
     if points.len() < 4 {
         return Ok(None);
     }
-    let hull = hull_field(grid, &points)?;
-    let inside = grid.values().iter().filter(|&&v| v < 0.0).count();
+    let hull = truncated(grid, &hull_field(grid, &points))?;
+    // The searches count every second point per axis (an eighth of the
+    // time); the decision counts every point.
+    let (inside, fine) = (Inside::new(grid, 2), Inside::new(grid, 1));
     let hull_inside = hull.values().iter().filter(|&&v| v < 0.0).count();
-    if hull_inside == 0 || inside as f64 > sub.max_solidity * hull_inside as f64 {
+    if hull_inside == 0 || fine.count as f64 > sub.max_solidity * hull_inside as f64 {
         return Ok(None);
     }
-    // The hull shrunk by a voxel: where the hull's faceted surface runs
-    // along the part's own (every convex face), (inside the hull) ∧
-    // (outside the part) would otherwise be a sliver a fraction of a voxel
-    // thick all over that face, and the fit would tile it.
-    let shrink = grid.spacing() as f32;
-    let mu = grid.truncation() as f32;
-    let carved_values: Vec<f32> = hull
-        .values()
+    let Some(positive) = one_primitive(&hull, &inside, &points, opts)? else {
+        return Ok(None);
+    };
+    // The carved region: inside the positive shrunk by a voxel, outside
+    // the part. Where the positive's surface runs along the part's (every
+    // convex face) the region is then empty instead of a sliver a fraction
+    // of a voxel thick all over that face, which the fit would tile; the
+    // negatives grow back out of the positive afterwards (step 4).
+    let shrink = grid.spacing();
+    let carved_values: Vec<f64> = grid_map(grid, |x| positive.radial_distance_world(x) + shrink)
         .iter()
         .zip(grid.values())
-        .map(|(&h, &g)| (h + shrink).max(-g).clamp(-mu, mu))
+        .map(|(&h, &g)| h.max(-f64::from(g)))
         .collect();
-    let carved = Tsdf::new(grid.n(), grid.lo(), grid.hi(), grid.truncation(), norm, carved_values)?;
-    let positives = import_field(hull, opts)?;
-    let negatives = import_field(carved, opts)?;
-    let union_iou = voxel_iou(&Solid::union(union), grid);
-    let all = positives
-        .iter()
-        .chain(&negatives)
-        .map(|q| map_primitive(q, &norm, true))
-        .collect::<Result<Vec<_>>>()?;
-    let roles: Vec<bool> = (0..all.len()).map(|i| i >= positives.len()).collect();
-    let difference_iou = if positives.is_empty() {
-        0.0
-    } else {
-        voxel_iou(&Solid::new(&all, &roles)?, grid)
-    };
-    let kept = !positives.is_empty()
-        && !negatives.is_empty()
-        && all.len() < union.len()
-        && difference_iou >= union_iou - sub.tolerance;
+    let carved = truncated(grid, &carved_values)?;
+    let mut prims = vec![positive];
+    for q in import_field(carved, opts)? {
+        prims.push(map_primitive(&q, &norm, true)?);
+    }
+    prune_negatives(&mut prims, 1, &inside, sub.negative_gain);
+    if prims.len() > 1 {
+        let (pos, neg) = prims.split_at_mut(1);
+        grow_negatives(pos, neg, grid)?;
+        tighten(&mut prims, grid.spacing(), |v| inside.iou(v, 1))?;
+        prune_negatives(&mut prims, 1, &inside, sub.negative_gain);
+    }
+    let union_iou = fine.iou(union, union.len());
+    let difference_iou = fine.iou(&prims, 1);
+    let negatives = prims.len() - 1;
+    let kept = negatives > 0 && prims.len() < union.len() && difference_iou >= union_iou - sub.tolerance;
     let record = SubtractRecord {
         part,
         union_primitives: union.len(),
         union_iou,
-        positives: positives.len(),
-        negatives: negatives.len(),
+        positives: 1,
+        negatives,
         difference_iou,
         kept,
     };
-    Ok(Some((positives, negatives, record)))
+    let back = |v: &[Primitive]| {
+        v.iter()
+            .map(|q| map_primitive(q, &norm, false))
+            .collect::<Result<Vec<_>>>()
+    };
+    Ok(Some((back(&prims[..1])?, back(&prims[1..])?, record)))
 }
 
 /// The stage (module docs).
