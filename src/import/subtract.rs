@@ -168,7 +168,7 @@ fn sum_in_box(
     f: impl Fn([f64; 3], bool) -> [u64; 2] + Sync,
 ) -> [u64; 2] {
     let [(x0, x1), (y0, y1), (z0, z1)] = grid.index_box(lo, hi);
-    let on = |i: usize| i % stride == 0;
+    let on = |i: usize| i.is_multiple_of(stride);
     (x0..=x1)
         .into_par_iter()
         .filter(|&i| on(i))
@@ -397,7 +397,7 @@ const MOVES: usize = 11;
 /// where the move leaves the primitive's valid range or does nothing.
 fn apply_move(q: &Primitive, m: usize, step: f64, h: f64) -> Result<Option<Primitive>> {
     match m {
-        0..6 => move_face(q, m / 2, if m % 2 == 0 { 1.0 } else { -1.0 }, 0.5 * step * h),
+        0..6 => move_face(q, m / 2, if m.is_multiple_of(2) { 1.0 } else { -1.0 }, 0.5 * step * h),
         6 | 7 => {
             let mut eps = q.eps();
             let e = f64::from(eps[m - 6]) + 0.04 * step;
