@@ -3,14 +3,15 @@
 //! (`tess::solid_boundary`), turned by rotations drawn uniformly over all
 //! orientations (a fixed seed), import as a difference of a few
 //! primitives when that is smaller at no worse voxel IoU; without the stage
-//! (`subtract: None`, `--no-subtract`) they stay a union.
+//! (`subtract: None`, the default; `prim import --subtract` turns it on)
+//! they stay a union.
 //!
 //! Only the tube runs in CI (about 20 s of CPU in release); the others are
 //! ignored with the figure measured when the target is not met yet. Run
 //! them with `cargo test --release --test import_subtract -- --ignored
 //! --nocapture`.
 
-use prim::import::{import_mesh, ImportOptions};
+use prim::import::{import_mesh, ImportOptions, SubtractOptions};
 use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalShape};
 use prim::model::{Model, PrimType, Primitive, TriMesh};
 use prim::tess::{solid_boundary, TessOptions};
@@ -207,7 +208,9 @@ fn die() -> Model {
 fn check(name: &str, shape: Model, seed: u64, max_total: usize, min_iou: f64) {
     let r = random_pose(seed);
     let mesh = mesh_of(&posed(&shape, r));
-    let with = import(&mesh, &ImportOptions::DEFAULT);
+    let mut on = ImportOptions::DEFAULT;
+    on.subtract = Some(SubtractOptions::DEFAULT);
+    let with = import(&mesh, &on);
     eprintln!(
         "{name} at {r:?}: {}+{}−, IoU {:.3}, F1 {:.3}; {:?}",
         with.positives, with.negatives, with.iou, with.f1, with.records

@@ -67,9 +67,12 @@ pub struct Args {
     /// Keep primitives that cover empty space (no stray rule).
     #[arg(long)]
     no_strays: bool,
-    /// Keep every part a union: do not try concave parts as a difference of
-    /// primitives (format 1.1 negatives).
+    /// Try each concave part as a difference of primitives (format 1.1
+    /// negatives), kept where smaller at no worse voxel IoU.
     #[arg(long, conflicts_with = "raw")]
+    subtract: bool,
+    /// Keep every part a union (the default; overrides `--subtract`).
+    #[arg(long)]
     no_subtract: bool,
     /// The stray rule's bound, `SHARE,VOXELS`: a primitive may have at most
     /// this share of its volume, and its surface at most this many voxels,
@@ -197,6 +200,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     if args.no_strays {
         options.strays = None;
+    }
+    if args.subtract {
+        options.subtract = Some(prim::import::SubtractOptions::DEFAULT);
     }
     if args.no_subtract {
         options.subtract = None;

@@ -120,8 +120,10 @@ pub struct ImportOptions {
     /// refits the bloated ones.
     pub strays: Option<StrayBound>,
     /// Try each concave part as a difference of primitives (`subtract.rs`,
-    /// spec §7.5); `None` keeps every part a union (`--no-subtract`).
-    /// Default: `Some(SubtractOptions::DEFAULT)`.
+    /// spec §7.5, `prim import --subtract`); `None` keeps every part a
+    /// union. Default: `None`, off until measured on the corpus: the stage
+    /// costs seconds per concave part, and the tea set ran for over 4 min
+    /// of CPU with it (docs/bench-subtraction.md).
     pub subtract: Option<SubtractOptions>,
 }
 
@@ -165,7 +167,7 @@ impl ImportOptions {
             outside_share: 0.1,
             depth: f64::INFINITY,
         }),
-        subtract: Some(SubtractOptions::DEFAULT),
+        subtract: None,
     };
 }
 
