@@ -123,7 +123,7 @@ pub struct ImportOptions {
     /// spec §7.5, `prim import --subtract`); `None` keeps every part a
     /// union. Default: `None`, off until measured on the corpus: the stage
     /// costs seconds per concave part, and the tea set ran for over 4 min
-    /// of CPU with it (docs/bench-subtraction.md).
+    /// of CPU with it against 62 s without (docs/bench-subtraction.md).
     pub subtract: Option<SubtractOptions>,
 }
 
