@@ -67,6 +67,13 @@ pub struct Args {
     /// Keep primitives that cover empty space (no stray rule).
     #[arg(long)]
     no_strays: bool,
+    /// Try each concave part as a difference of primitives (format 1.1
+    /// negatives), kept where smaller at no worse voxel IoU.
+    #[arg(long, conflicts_with = "raw")]
+    subtract: bool,
+    /// Keep every part a union (the default; overrides `--subtract`).
+    #[arg(long)]
+    no_subtract: bool,
     /// The stray rule's bound, `SHARE,VOXELS`: a primitive may have at most
     /// this share of its volume, and its surface at most this many voxels,
     /// outside the shape (default 0.1,inf: no depth bound).
@@ -194,6 +201,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if args.no_strays {
         options.strays = None;
     }
+    if args.subtract {
+        options.subtract = Some(prim::import::SubtractOptions::DEFAULT);
+    }
+    if args.no_subtract {
+        options.subtract = None;
+    }
     if let Some(b) = &args.stray_bound {
         let parsed = b
             .split_once(',')
@@ -255,6 +268,7 @@ pub struct Summary {
     matching: Vec<prim::import::MatchRecord>,
     merge: prim::import::merge::MergeReport,
     strays: Vec<prim::import::StrayRecord>,
+    subtract: Vec<prim::import::SubtractRecord>,
 }
 
 /// Reads `mesh` and imports it; writes `output` atomically when given; shows
@@ -407,6 +421,7 @@ pub fn import_file(
         matching: import.matching,
         merge: import.merge,
         strays: import.strays.clone(),
+        subtract: import.subtract.clone(),
     };
     Ok((import.model, summary))
 }

@@ -3,6 +3,7 @@
 use super::matching::{Candidate, MatchOptions};
 use super::merge::MergeReport;
 use super::prune::{StrayBound, StrayRecord};
+use super::subtract::{SubtractOptions, SubtractRecord};
 use crate::fit::{FitOptions, FitReport};
 use crate::model::Model;
 use crate::sdf::{Tsdf, TsdfOptions};
@@ -124,6 +125,12 @@ pub struct ImportOptions {
     /// while the share alone changes those models not at all and still
     /// refits the bloated ones.
     pub strays: Option<StrayBound>,
+    /// Try each concave part as a difference of primitives (`subtract.rs`,
+    /// spec §7.5, `prim import --subtract`); `None` keeps every part a
+    /// union. Default: `None`, off until measured on the corpus: the stage
+    /// costs seconds per concave part, and the tea set ran for over 4 min
+    /// of CPU with it against 62 s without (docs/bench-subtraction.md).
+    pub subtract: Option<SubtractOptions>,
 }
 
 impl ImportOptions {
@@ -167,6 +174,7 @@ impl ImportOptions {
             outside_share: 0.1,
             depth: f64::INFINITY,
         }),
+        subtract: None,
     };
 }
 
@@ -237,6 +245,8 @@ pub struct Import {
     /// The primitives the stray rule refitted, shrank or dropped (indices
     /// into the primitives as the stage found them).
     pub strays: Vec<StrayRecord>,
+    /// What the subtraction stage tried, per part it looked at.
+    pub subtract: Vec<SubtractRecord>,
 }
 
 /// One part of an import (`import/parts.rs`) and the grid it was fitted on.

@@ -84,6 +84,17 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
             }),
         ));
     }
+    if opts.subtract != ImportOptions::DEFAULT.subtract {
+        out.push((
+            "import.subtract".to_string(),
+            opts.subtract.map_or("off".to_string(), |s| {
+                format!(
+                    "min_primitives {} max_solidity {} tolerance {}",
+                    s.min_primitives, s.max_solidity, s.tolerance
+                )
+            }),
+        ));
+    }
     out
 }
 

@@ -1,0 +1,314 @@
+//! The importer's subtraction stage (`src/import/subtract.rs`, issue #18
+//! item 4): hollow and concave meshes made by exact booleans of primitives
+//! (`tess::solid_boundary`), turned by rotations drawn uniformly over all
+//! orientations (a fixed seed), import as a difference of a few
+//! primitives when that is smaller at no worse voxel IoU; without the stage
+//! (`subtract: None`, the default; `prim import --subtract` turns it on)
+//! they stay a union.
+//!
+//! Only the tube runs in CI (about 20 s of CPU in release); the others are
+//! ignored with the figure measured when the target is not met yet. Run
+//! them with `cargo test --release --test import_subtract -- --ignored
+//! --nocapture`.
+
+use prim::import::{import_mesh, ImportOptions, SubtractOptions};
+use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalShape};
+use prim::model::{Model, PrimType, Primitive, TriMesh};
+use prim::tess::{solid_boundary, TessOptions};
+
+fn p(kind: PrimType, size: [f32; 3], eps: [f32; 2], t: [f32; 3]) -> Primitive {
+    Primitive::new(kind, size, eps, t, [0.0; 3]).unwrap()
+}
+
+/// `m` with every primitive turned by the XYZ Euler angles `r` about the
+/// origin (a rigid motion of the whole solid).
+fn posed(m: &Model, r: [f32; 3]) -> Model {
+    let rot = prim::model::rotation_matrix(r);
+    let mut out = Model::default();
+    for (i, q) in m.primitives().iter().enumerate() {
+        let t = q.translation().map(f64::from);
+        let t2: [f32; 3] = [0, 1, 2].map(|k| (0..3).map(|j| rot[k][j] * t[j]).sum::<f64>() as f32);
+        let own = prim::model::rotation_matrix(q.rotation());
+        let mut both = [[0.0; 3]; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                both[a][b] = (0..3).map(|k| rot[a][k] * own[k][b]).sum();
+            }
+        }
+        let e = prim::model::euler_from_matrix(&both).map(|v| v as f32);
+        let moved = Primitive::new(q.kind(), q.size(), q.eps(), t2, e).unwrap();
+        if m.is_negative(i) {
+            out.push_negative(moved);
+        } else {
+            out.push(moved);
+        }
+    }
+    out
+}
+
+fn mesh_of(m: &Model) -> TriMesh {
+    solid_boundary(m.solid(), &TessOptions::DEFAULT.with_segments(96)).unwrap()
+}
+
+/// The import's figures: counts, IoU and F1@0.01 of the result against the
+/// mesh (`prim eval`'s conventions), and what the stage recorded.
+struct Outcome {
+    positives: usize,
+    negatives: usize,
+    iou: f64,
+    f1: f64,
+    records: Vec<prim::import::SubtractRecord>,
+}
+
+fn import(mesh: &TriMesh, opts: &ImportOptions) -> Outcome {
+    let out = import_mesh(mesh, opts, &|_, _, _| {}).unwrap();
+    let m = &out.model;
+    let candidate = EvalShape::from_solid(m.solid(), &tess_options_for(m.primitives())).unwrap();
+    let reference = EvalShape::from_mesh(mesh).unwrap();
+    let r = evaluate(&candidate, &reference, &EvalOptions::DEFAULT).unwrap();
+    let negatives = m.negatives().filter(|&b| b).count();
+    Outcome {
+        positives: m.len() - negatives,
+        negatives,
+        iou: r.iou.unwrap(),
+        f1: r.f1[0].f1,
+        records: out.subtract.clone(),
+    }
+}
+
+/// A rotation drawn uniformly over all orientations (Shoemake's unit
+/// quaternion from three uniforms) from a splitmix64 stream, as XYZ Euler
+/// angles.
+fn random_pose(seed: u64) -> [f32; 3] {
+    let mut state = seed;
+    let mut next = || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (u1, u2, u3) = (next(), next(), next());
+    let tau = std::f64::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let (x, y, z, w) = (
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+        b * (tau * u3).cos(),
+    );
+    let r = [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - z * w),
+            2.0 * (x * z + y * w),
+        ],
+        [
+            2.0 * (x * y + z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - x * w),
+        ],
+        [
+            2.0 * (x * z - y * w),
+            2.0 * (y * z + x * w),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ];
+    prim::model::euler_from_matrix(&r).map(|v| v as f32)
+}
+
+fn tube() -> Model {
+    let mut m = Model::new(vec![p(
+        PrimType::SuperellipticCylinder,
+        [0.5, 0.5, 0.8],
+        [0.1, 1.0],
+        [0.0; 3],
+    )]);
+    m.push_negative(p(
+        PrimType::SuperellipticCylinder,
+        [0.38, 0.38, 1.0],
+        [0.1, 1.0],
+        [0.0; 3],
+    ));
+    m
+}
+
+fn pocket() -> Model {
+    let mut m = Model::new(vec![p(PrimType::Cuboid, [0.8, 0.5, 0.4], [0.1, 0.1], [0.0; 3])]);
+    m.push_negative(p(PrimType::Cuboid, [0.55, 0.3, 0.3], [0.1, 0.1], [0.0, 0.0, 0.2]));
+    m
+}
+
+fn ring() -> Model {
+    let mut m = Model::new(vec![p(
+        PrimType::SuperellipticCylinder,
+        [0.8, 0.8, 0.25],
+        [0.1, 1.0],
+        [0.0; 3],
+    )]);
+    m.push_negative(p(PrimType::Cuboid, [0.35, 0.35, 0.4], [0.1, 0.1], [0.0; 3]));
+    m
+}
+
+fn bowl() -> Model {
+    let mut m = Model::new(vec![p(PrimType::Superellipsoid, [0.8, 0.8, 0.8], [1.0, 1.0], [0.0; 3])]);
+    m.push_negative(p(PrimType::Superellipsoid, [0.68, 0.68, 0.68], [1.0, 1.0], [0.0; 3]));
+    m.push_negative(p(PrimType::Cuboid, [1.0, 1.0, 0.5], [0.1, 0.1], [0.0, 0.0, 0.5]));
+    m
+}
+
+/// A mug: a cylinder with a bore, and a handle (a box with a box-shaped
+/// hole) against its side: 4 primitives.
+fn mug() -> Model {
+    let mut m = Model::new(vec![
+        p(PrimType::SuperellipticCylinder, [0.5, 0.5, 0.6], [0.1, 1.0], [0.0; 3]),
+        p(PrimType::Cuboid, [0.25, 0.06, 0.4], [0.1, 0.1], [0.7, 0.0, 0.0]),
+    ]);
+    m.push_negative(p(
+        PrimType::SuperellipticCylinder,
+        [0.42, 0.42, 0.6],
+        [0.1, 1.0],
+        [0.0, 0.0, 0.1],
+    ));
+    m.push_negative(p(PrimType::Cuboid, [0.12, 0.2, 0.27], [0.1, 0.1], [0.72, 0.0, 0.0]));
+    m
+}
+
+/// A die: a rounded cube less 21 spherical pips (1 to 6 on its faces).
+fn die() -> Model {
+    let mut m = Model::new(vec![p(PrimType::Superellipsoid, [0.8; 3], [0.5, 0.5], [0.0; 3])]);
+    let o = 0.35f32;
+    // Pip offsets on a face, for 1 to 6.
+    let faces: [&[[f32; 2]]; 6] = [
+        &[[0.0, 0.0]],
+        &[[-o, -o], [o, o]],
+        &[[-o, -o], [0.0, 0.0], [o, o]],
+        &[[-o, -o], [-o, o], [o, -o], [o, o]],
+        &[[-o, -o], [-o, o], [0.0, 0.0], [o, -o], [o, o]],
+        &[[-o, -o], [-o, 0.0], [-o, o], [o, -o], [o, 0.0], [o, o]],
+    ];
+    for (f, pips) in faces.iter().enumerate() {
+        let (axis, side) = (f % 3, if f < 3 { 1.0 } else { -1.0 });
+        for q in pips.iter() {
+            let mut c = [0.0f32; 3];
+            c[axis] = side * 0.8;
+            c[(axis + 1) % 3] = q[0];
+            c[(axis + 2) % 3] = q[1];
+            m.push_negative(p(PrimType::Superellipsoid, [0.12; 3], [1.0, 1.0], c));
+        }
+    }
+    m
+}
+
+/// Imports `shape` turned by the random rotation of `seed` and checks the
+/// targets: a difference of at most `max_total` primitives, fewer than the
+/// union the import made of the same part, voxel IoU no worse than the
+/// union's by the stage's tolerance, and IoU ≥ `min_iou`, F1@0.01 ≥ 0.95
+/// against the mesh.
+fn check(name: &str, shape: Model, seed: u64, max_total: usize, min_iou: f64) {
+    let r = random_pose(seed);
+    let mesh = mesh_of(&posed(&shape, r));
+    let mut on = ImportOptions::DEFAULT;
+    on.subtract = Some(SubtractOptions::DEFAULT);
+    let with = import(&mesh, &on);
+    eprintln!(
+        "{name} at {r:?}: {}+{}−, IoU {:.3}, F1 {:.3}; {:?}",
+        with.positives, with.negatives, with.iou, with.f1, with.records
+    );
+    let record = with.records.iter().find(|r| r.kept);
+    assert!(
+        record.is_some(),
+        "{name} at {r:?}: no part kept as a difference: {:?}",
+        with.records
+    );
+    assert!(with.negatives >= 1, "{name} at {r:?}: no negative");
+    let total = with.positives + with.negatives;
+    assert!(total <= max_total, "{name} at {r:?}: {total} primitives");
+    assert!(
+        total < record.map_or(0, |r| r.union_primitives),
+        "{name}: not smaller than the union"
+    );
+    assert!(
+        with.iou >= min_iou && with.f1 >= 0.95,
+        "{name} at {r:?}: IoU {} F1 {}",
+        with.iou,
+        with.f1
+    );
+}
+
+/// The seed of the poses.
+const SEED: u64 = 18;
+
+#[test]
+fn a_tube_imports_as_two_primitives() {
+    check("tube", tube(), SEED, 2, 0.95);
+}
+
+#[test]
+fn without_the_stage_a_tube_stays_a_union() {
+    let mesh = mesh_of(&posed(&tube(), random_pose(SEED)));
+    let mut off = ImportOptions::DEFAULT;
+    off.subtract = None;
+    // A coarse grid: this test is about the switch, not the fit.
+    off.max_resolution = None;
+    off.tsdf = off.tsdf.with_resolution(48);
+    let without = import(&mesh, &off);
+    assert_eq!(without.negatives, 0);
+    assert!(without.records.is_empty());
+    assert!(without.positives > 2, "{}", without.positives);
+}
+
+#[test]
+#[ignore = "not met: on two poses the difference (1 cuboid − 1 cuboid) reached voxel IoU 0.990 and 0.988 against the union's 0.9996 with 5 cuboids, so the union was kept (tolerance 0.005)"]
+fn a_box_with_a_pocket_imports_as_two_primitives() {
+    check("pocket", pocket(), SEED, 2, 0.95);
+}
+
+#[test]
+#[ignore = "not met on every pose: 1 cylinder − 1 cuboid was kept at one of two poses (voxel IoU 0.990 against the union's 0.989 with 9) and not at the other (0.982 against 0.990 with 11)"]
+fn a_thick_ring_with_a_square_hole_imports_as_two_primitives() {
+    check("ring", ring(), SEED, 2, 0.95);
+}
+
+#[test]
+#[ignore = "not met: the stage takes one positive per part, and a bowl's hull (a hemisphere) is no one primitive of the nine types; not measured further"]
+fn a_bowl_imports_as_at_most_four_primitives() {
+    check("bowl", bowl(), SEED, 4, 0.95);
+}
+
+#[test]
+#[ignore = "not met: one positive per part cannot hold a body and a handle; not measured further"]
+fn a_mug_with_a_handle_imports_as_at_most_five_primitives() {
+    check("mug", mug(), SEED, 5, 0.95);
+}
+
+#[test]
+#[ignore = "not measured: 21 negatives in one boolean and an import of 100³ take minutes; run with --ignored"]
+fn a_rounded_die_imports_as_at_most_24_primitives() {
+    check("die", die(), SEED, 24, 0.95);
+}
+
+/// The NaN primitive the subtraction stage once met (its carved region's
+/// field was shallower than the fit's threshold): a grid imported alone
+/// whose inside the fit finds no region in has no mesh to take a bounding
+/// box from. It is the `Parameter` error "no primitive", not a primitive
+/// of NaN semi-axes (a §8.10 / §8.11 `Validation` error).
+#[test]
+fn a_grid_with_nothing_to_fit_is_a_parameter_error_not_a_nan_primitive() {
+    use prim::sdf::{Normalization, Tsdf};
+    let n = 40;
+    let h = 2.0 / (n - 1) as f64;
+    let mu = 1.2 * h;
+    // A field 0.2 voxel deep at its deepest: inside, but shallower than the
+    // marching loop's last threshold (0.3 truncation).
+    let values: Vec<f32> = (0..n * n * n)
+        .map(|i| {
+            let p = [i / (n * n), (i / n) % n, i % n].map(|k| -1.0 + k as f64 * h);
+            let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            (r - 0.5).clamp(-0.2 * h, mu) as f32
+        })
+        .collect();
+    let grid = Tsdf::new(n, -1.0, 1.0, mu, Normalization::IDENTITY, values).unwrap();
+    let err = prim::import::import_grid(grid, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap_err();
+    assert!(matches!(err.kind(), prim::ErrorKind::Parameter { .. }), "{err:?}");
+}
