@@ -312,3 +312,42 @@ fn a_grid_with_nothing_to_fit_is_a_parameter_error_not_a_nan_primitive() {
     let err = prim::import::import_grid(grid, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap_err();
     assert!(matches!(err.kind(), prim::ErrorKind::Parameter { .. }), "{err:?}");
 }
+
+/// `prim import --subtract` through the binary: the golden tube (a cylinder
+/// minus a cylinder, `corpus/valid/`) exported as one solid mesh comes back
+/// with a negative primitive, and without the flag as a union only.
+#[test]
+fn the_binary_imports_a_tube_with_a_negative_under_subtract() {
+    let bin = env!("CARGO_BIN_EXE_prim");
+    let dir = tempfile::tempdir().unwrap();
+    let golden =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("corpus/valid/subtract-tube-compressed.prim.json");
+    let obj = dir.path().join("tube.obj");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let out = std::process::Command::new(bin).args(args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    run(&[
+        "export".as_ref(),
+        golden.as_os_str(),
+        "-o".as_ref(),
+        obj.as_os_str(),
+        "--solid".as_ref(),
+    ]);
+    let negatives = |flag: &str| -> usize {
+        let prim = dir.path().join(format!("tube{flag}.prim.json"));
+        let mut args: Vec<&std::ffi::OsStr> = vec!["import".as_ref(), obj.as_os_str(), "-o".as_ref(), prim.as_os_str()];
+        if !flag.is_empty() {
+            args.push(flag.as_ref());
+        }
+        run(&args);
+        let text = std::fs::read_to_string(&prim).unwrap();
+        text.matches("\"subtract\": true").count()
+    };
+    assert!(negatives("--subtract") >= 1);
+    assert_eq!(negatives(""), 0);
+}
