@@ -58,9 +58,13 @@ fn spacing(part: &Part, n: usize, opts: &ImportOptions) -> f64 {
     span / (n.max(2) - 1) as f64 * longest / opts.tsdf.longest_edge
 }
 
-/// The shell grid of `part` at `n` points per axis (module docs) and its
-/// half-thickness, input units.
+/// The shell grid of `part` (module docs) and its half-thickness, input
+/// units. The grid has `n` points per axis, but no more than N₀
+/// (`opts.tsdf.resolution`): the shell is at least three voxels thick by
+/// construction, so a finer grid buys it no interior, only time
+/// (`import/grid.rs`).
 pub fn shell_grid(part: &Part, n: usize, opts: &ImportOptions) -> Result<(Tsdf, Option<f64>)> {
+    let n = n.min(opts.tsdf.resolution);
     let s = spacing(part, n, opts);
     let voxels = opts.shell_voxels.unwrap_or(1.5).max(0.5 * part.thickness / s);
     let grid = compute_tsdf(
@@ -92,8 +96,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             let mut fitted = fit(grid, &fit_opts)?;
             let mut replaced = None;
             if fitted.primitives.is_empty() && part.shell.is_none() && opts.shell_voxels.is_some() {
-                // At N₀ as in the grid stage (`grid.rs`).
-                let (g, h) = shell_grid(part, grid.n().min(opts.tsdf.resolution), opts)?;
+                let (g, h) = shell_grid(part, grid.n(), opts)?;
                 fitted = fit(&g, &fit_opts)?;
                 replaced = Some((g, h));
             }

@@ -66,10 +66,10 @@ pub fn resolution_for(longest: f64, thickness: f64, opts: &ImportOptions) -> usi
 /// True when `part` (not flat, of measured thickness) is thinner than
 /// [`ImportOptions::shell_below_voxels`] voxels of its `n`-point grid, so
 /// that it is fitted to its shell (module docs).
-fn is_thin(part: &Part, n: usize, opts: &ImportOptions) -> bool {
+fn is_thin(part: &Part, flat: bool, n: usize, opts: &ImportOptions) -> bool {
     opts.shell_voxels.is_some()
         && part.thickness > 0.0
-        && !is_flat(part, opts)
+        && !flat
         && thickness_voxels(part, n, opts) < opts.shell_below_voxels
 }
 
@@ -105,13 +105,16 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             "must be finite and not negative",
         ));
     }
+    // Each part's flatness, once: it takes a pass over the part's triangles.
+    let flat: Vec<bool> = state.parts.iter().map(|p| is_flat(p, opts)).collect();
     let mut ns: Vec<usize> = state
         .parts
         .iter()
-        .map(|p| {
+        .zip(&flat)
+        .map(|(p, &flat)| {
             // A flat part gets its bounding-box primitive (`fit.rs`), which
             // no finer grid would improve.
-            if is_flat(p, opts) {
+            if flat {
                 return opts.tsdf.resolution;
             }
             let (lo, hi) = p.bounds;
@@ -129,16 +132,14 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
         .parts
         .par_iter()
         .zip(&ns)
-        .map(|(part, &n)| {
-            // A shell is at least three voxels thick by construction, so a
-            // grid finer than N₀ buys it no interior: shells use N₀.
-            let shell_n = n.min(opts.tsdf.resolution);
-            let out = if is_thin(part, n, opts) {
-                shell_grid(part, shell_n, opts)?
+        .zip(&flat)
+        .map(|((part, &n), &flat)| {
+            let out = if is_thin(part, flat, n, opts) {
+                shell_grid(part, n, opts)?
             } else {
                 let grid = compute_tsdf(&part.mesh, &opts.tsdf.with_resolution(n))?;
-                if needs_shell(&grid, opts) && !is_flat(part, opts) {
-                    shell_grid(part, shell_n, opts)?
+                if needs_shell(&grid, opts) && !flat {
+                    shell_grid(part, n, opts)?
                 } else {
                     (grid, None)
                 }

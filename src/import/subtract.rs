@@ -148,16 +148,6 @@ fn truncated(grid: &Tsdf, values: &[f64]) -> Result<Tsdf> {
     Tsdf::new(grid.n(), grid.lo(), grid.hi(), mu, grid.normalization(), v)
 }
 
-/// A box holding `q`: its centre ± |R|·(a, b, c) (every gauge lies in its
-/// unit box, |u|, |v|, |w| ≤ 1).
-fn world_box(q: &Primitive) -> ([f64; 3], [f64; 3]) {
-    let r = rotation_matrix(q.rotation());
-    let s = q.size().map(f64::from);
-    let t = q.translation().map(f64::from);
-    let e = [0, 1, 2].map(|k| (0..3).map(|j| r[k][j].abs() * s[j]).sum::<f64>());
-    ([0, 1, 2].map(|k| t[k] - e[k]), [0, 1, 2].map(|k| t[k] + e[k]))
-}
-
 /// Sums `f(point, inside)` over every `stride`-th point per axis of `grid`
 /// in the box (lo, hi), `inside` when the grid's value there is negative;
 /// x slabs in parallel.
@@ -196,7 +186,7 @@ fn posed(prims: &[Primitive]) -> Vec<(Primitive, Pose)> {
 fn boxes(prims: &[Primitive]) -> ([f64; 3], [f64; 3]) {
     prims
         .iter()
-        .map(world_box)
+        .map(Primitive::world_aabb)
         .fold(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]), |(lo, hi), (a, b)| {
             ([0, 1, 2].map(|k| lo[k].min(a[k])), [0, 1, 2].map(|k| hi[k].max(b[k])))
         })
@@ -245,7 +235,7 @@ impl<'a> Inside<'a> {
     /// and does not pull it in.
     fn cover(&self, p: &Primitive) -> f64 {
         let pose = p.pose();
-        let [inside, outside] = sum_in_box(self.grid, world_box(p), self.stride, |x, inside| {
+        let [inside, outside] = sum_in_box(self.grid, p.world_aabb(), self.stride, |x, inside| {
             let c = u64::from(p.gauge_local(pose.to_local(x)) < 1.0);
             if inside {
                 [c, 0]
@@ -458,6 +448,7 @@ fn move_face(q: &Primitive, axis: usize, side: f64, d: f64) -> Result<Option<Pri
 /// positives) is free.
 fn grow_negatives(positives: &[Primitive], negatives: &mut [Primitive], grid: &Tsdf) -> Result<()> {
     let step = grid.spacing();
+    let pp = posed(positives);
     for q in negatives.iter_mut() {
         for axis in 0..3 {
             for side in [1.0, -1.0] {
@@ -465,8 +456,8 @@ fn grow_negatives(positives: &[Primitive], negatives: &mut [Primitive], grid: &T
                     let Some(grown) = move_face(q, axis, side, step)? else {
                         break;
                     };
-                    let (g, o, pp) = (grown.pose(), q.pose(), posed(positives));
-                    let [part, carved] = sum_in_box(grid, world_box(&grown), 1, |x, inside| {
+                    let (g, o) = (grown.pose(), q.pose());
+                    let [part, carved] = sum_in_box(grid, grown.world_aabb(), 1, |x, inside| {
                         let c = grown.gauge_local(g.to_local(x)) < 1.0
                             && q.gauge_local(o.to_local(x)) >= 1.0
                             && pp.iter().any(|(p, po)| p.gauge_local(po.to_local(x)) < 1.0);
