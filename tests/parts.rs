@@ -60,6 +60,7 @@ struct Outcome {
     import: Import,
     recall: f64,
     precision: f64,
+    iou: f64,
 }
 
 fn run(mesh: &TriMesh) -> Outcome {
@@ -73,6 +74,7 @@ fn run(mesh: &TriMesh) -> Outcome {
     Outcome {
         recall: report.coverage.recall,
         precision: report.coverage.precision,
+        iou: report.iou.unwrap_or(0.0),
         import,
     }
 }
@@ -219,6 +221,22 @@ fn thin_walled_cup() {
         (0.0, w),
     ];
     check("cup", &revolve(&profile, 96));
+}
+
+#[test]
+fn a_solid_block_with_a_thin_panel_on_it_stays_solid() {
+    // A block and a 1 % panel lying on it: one part, as thin as the panel
+    // (1.6 voxels at the cap). Before the thin and thick components were
+    // split, the whole part went on a shell and the block came back hollow
+    // (grid.rs module docs).
+    let prims = [
+        cuboid([0.4, 0.4, 0.4], [0.0; 3]),
+        cuboid([0.35, 0.35, 0.005], [0.0, 0.0, 0.405]),
+    ];
+    let out = check("block and panel", &mesh_of(&prims));
+    assert_eq!(out.import.parts.len(), 2, "the block and the panel apart");
+    assert!(out.iou >= 0.95, "IoU {}", out.iou);
+    assert!(out.import.model.len() <= 3, "{} primitives", out.import.model.len());
 }
 
 #[test]

@@ -51,7 +51,7 @@ pub fn thickness_voxels(part: &Part, n: usize, opts: &ImportOptions) -> f64 {
 }
 
 /// Voxel spacing of an `n`-point grid over `part`, input units.
-fn spacing(part: &Part, n: usize, opts: &ImportOptions) -> f64 {
+pub(super) fn spacing(part: &Part, n: usize, opts: &ImportOptions) -> f64 {
     let (lo, hi) = part.bounds;
     let longest = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
     let span = opts.tsdf.range[1] - opts.tsdf.range[0];

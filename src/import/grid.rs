@@ -21,6 +21,19 @@
 //!
 //! A flat part keeps N₀: it gets its bounding-box primitive (`fit.rs`).
 //!
+//! # Thin parts with thick components: split first
+//! A part is as thin as its thinnest real piece, so one thin panel put a
+//! whole cabinet (carcass, doors, drawers: one part, since they touch) on
+//! the shell below, and the volume between the panels was lost (IoU
+//! 0.944 → 0.795). So before the grids are made, a part that is thin by
+//! the test below is split into its thin components (thinner than
+//! [`ImportOptions::shell_below_voxels`] voxels of the part's grid) and its
+//! thick ones, each side into touching groups again (`parts.rs`,
+//! `split_thin`), when the thick ones carry at least 5 % of the part's area
+//! and the parts stay within [`ImportOptions::max_parts`]. Each piece then
+//! gets the grid its own thickness asks for: a door over its own, smaller
+//! box may span enough voxels to be fitted solid.
+//!
 //! # Thin parts: the shell
 //! A part whose thickness still spans fewer than
 //! [`ImportOptions::shell_below_voxels`] (2) voxels of its grid, and a part
@@ -37,8 +50,9 @@
 //! a shell at the cap before): 13.9 → 2.1 s of CPU, 29 → 12 primitives
 //! (docs/bench-import.md).
 
-use super::fit::{is_flat, needs_shell, shell_grid, thickness_voxels};
+use super::fit::{is_flat, needs_shell, shell_grid, spacing, thickness_voxels};
 use super::options::ImportOptions;
+use super::parts::split_thin;
 use super::state::{Part, State};
 use super::Stage;
 use crate::error::{Error, Result};
@@ -73,6 +87,48 @@ fn is_thin(part: &Part, flat: bool, n: usize, opts: &ImportOptions) -> bool {
         && thickness_voxels(part, n, opts) < opts.shell_below_voxels
 }
 
+/// The grid points per axis of a part that is not flat (the rule of the module docs).
+fn part_resolution(part: &Part, opts: &ImportOptions) -> usize {
+    let (lo, hi) = part.bounds;
+    let longest = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
+    resolution_for(longest, part.thickness, opts)
+}
+
+/// Replaces every thin part that also holds thick components by its thin
+/// and its thick pieces (`parts.rs`, [`split_thin`]), as long as the parts
+/// stay within [`ImportOptions::max_parts`]; the module docs say why.
+fn split_thin_parts(state: &mut State, opts: &ImportOptions) -> Result<()> {
+    if !opts.split_parts {
+        return Ok(());
+    }
+    let tol = opts.touch_tolerance
+        * state.mesh.bounds().map_or(0.0, |(lo, hi)| {
+            (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
+        });
+    let before = std::mem::take(&mut state.parts);
+    let mut budget = opts.max_parts.saturating_sub(before.len());
+    for part in before {
+        let flat = is_flat(&part, opts);
+        let n = if flat {
+            opts.tsdf.resolution
+        } else {
+            part_resolution(&part, opts)
+        };
+        if is_thin(&part, flat, n, opts) {
+            let s = spacing(&part, n, opts);
+            if let Some(pieces) = split_thin(&part, |t| t < opts.shell_below_voxels * s, tol)? {
+                if pieces.len() - 1 <= budget {
+                    budget -= pieces.len() - 1;
+                    state.parts.extend(pieces);
+                    continue;
+                }
+            }
+        }
+        state.parts.push(part);
+    }
+    Ok(())
+}
+
 /// Scales `ns` evenly until Σ N³ ≤ `budget` (no N below 16, nor above what it was).
 fn fit_budget(ns: &mut [usize], budget: u64) {
     let total = |ns: &[usize]| ns.iter().map(|&n| (n as u64).pow(3)).sum::<u64>();
@@ -105,6 +161,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             "must be finite and not negative",
         ));
     }
+    split_thin_parts(state, opts)?;
     // Each part's flatness, once: it takes a pass over the part's triangles.
     let flat: Vec<bool> = state.parts.iter().map(|p| is_flat(p, opts)).collect();
     let mut ns: Vec<usize> = state
@@ -117,9 +174,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             if flat {
                 return opts.tsdf.resolution;
             }
-            let (lo, hi) = p.bounds;
-            let longest = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max);
-            resolution_for(longest, p.thickness, opts)
+            part_resolution(p, opts)
         })
         .collect();
     if opts.max_resolution.is_some() {

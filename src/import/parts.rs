@@ -61,7 +61,8 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     let groups: Vec<Vec<usize>> = if !opts.split_parts || components.len() > MAX_COMPONENTS {
         vec![(0..components.len()).collect()]
     } else {
-        let joined = join_touching(mesh, &components, opts.touch_tolerance);
+        let tol = opts.touch_tolerance * mesh.bounds().map_or(0.0, |b| diagonal(&b));
+        let joined = join_touching(mesh, &components, tol);
         cap_parts(mesh, &components, joined, opts.max_parts)
     };
     state.parts = groups
@@ -196,21 +197,15 @@ fn probes(mesh: &TriMesh, tris: &[usize]) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// Joins touching or interpenetrating components; returns the groups of
-/// component indices, each sorted, in order of their first component.
-fn join_touching(mesh: &TriMesh, comps: &[Vec<usize>], tolerance: f64) -> Vec<Vec<usize>> {
+/// Joins components that come within `tol` (input units) of each other or
+/// interpenetrate; returns the groups of component indices, each sorted, in
+/// order of their first component.
+fn join_touching(mesh: &TriMesh, comps: &[Vec<usize>], tol: f64) -> Vec<Vec<usize>> {
     let n = comps.len();
     if n < 2 {
         return vec![(0..n).collect()];
     }
     let boxes: Vec<_> = comps.iter().map(|c| bounds_of(mesh, c)).collect();
-    let whole = boxes.iter().skip(1).fold(boxes[0], |acc, b| {
-        (
-            [0, 1, 2].map(|k| acc.0[k].min(b.0[k])),
-            [0, 1, 2].map(|k| acc.1[k].max(b.1[k])),
-        )
-    });
-    let tol = tolerance * diagonal(&whole);
     let pairs: Vec<(usize, usize)> = (0..n)
         .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
         .filter(|&(i, j)| box_gap(&boxes[i], &boxes[j]) <= tol)
@@ -333,6 +328,49 @@ pub fn thickness(mesh: &TriMesh, tris: &[usize]) -> (f64, f64) {
     (2.0 * volume.abs() / total, total)
 }
 
+/// Share of a thin part's area its thick components must carry for
+/// [`split_thin`] to separate them.
+pub const SPLIT_SHARE: f64 = 0.05;
+
+/// The pieces of a thin part (`grid.rs`) with its thin and its thick
+/// components apart: `thin(t)` says whether a component of thickness `t`
+/// (input units) is thin. Each side is split again into touching groups
+/// (tolerance `tol`, input units), since two doors may touch the carcass
+/// between them and not each other. The pieces are ordered by their first
+/// triangle. `None` when every component is of one kind, or the thick ones
+/// carry less than [`SPLIT_SHARE`] of the area (a few stray knobs are not
+/// worth a grid of their own).
+///
+/// Why: a part is as thin as its thinnest real piece (`grid.rs`), so one
+/// thin panel put a whole cabinet, carcass and all, on a shell, and the
+/// volume its panels enclose was lost (IoU 0.944 → 0.795, docs/bench-import.md).
+pub(super) fn split_thin(part: &Part, thin: impl Fn(f64) -> bool, tol: f64) -> Result<Option<Vec<Part>>> {
+    let mesh = &part.mesh;
+    let comps = components(mesh);
+    let measured: Vec<(f64, f64)> = comps.iter().map(|c| thickness(mesh, c)).collect();
+    let total: f64 = measured.iter().map(|m| m.1).sum();
+    let (thin_side, thick_side): (Vec<usize>, Vec<usize>) = (0..comps.len()).partition(|&i| thin(measured[i].0));
+    let thick_area: f64 = thick_side.iter().map(|&i| measured[i].1).sum();
+    if thin_side.is_empty() || thick_side.is_empty() || thick_area < SPLIT_SHARE * total {
+        return Ok(None);
+    }
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for side in [&thick_side, &thin_side] {
+        let sub: Vec<Vec<usize>> = side.iter().map(|&i| comps[i].clone()).collect();
+        groups.extend(
+            join_touching(mesh, &sub, tol)
+                .into_iter()
+                .map(|g| g.into_iter().map(|k| side[k]).collect::<Vec<usize>>()),
+        );
+    }
+    groups.sort_by_key(|g| g.iter().map(|&c| comps[c][0]).min().unwrap_or(usize::MAX));
+    groups
+        .iter()
+        .map(|g| build_part(mesh, &comps, g))
+        .collect::<Result<Vec<_>>>()
+        .map(Some)
+}
+
 fn build_part(mesh: &TriMesh, comps: &[Vec<usize>], group: &[usize]) -> Result<Part> {
     let mut tris: Vec<usize> = group.iter().flat_map(|&c| comps[c].iter().copied()).collect();
     tris.sort_unstable();
@@ -450,6 +488,34 @@ mod tests {
         let cube = boxes(&[([0.0; 3], [1.0; 3])]);
         let (t, a) = thickness(&cube, &all);
         assert!((t - 1.0 / 3.0).abs() < 1e-9 && (a - 6.0).abs() < 1e-9, "{t} {a}");
+    }
+
+    #[test]
+    fn split_thin_separates_thin_from_thick_components() {
+        // A block with a panel on it, and a second panel on its far side:
+        // the panels touch the block, not each other.
+        let mesh = boxes(&[
+            ([0.0; 3], [1.0; 3]),
+            ([0.1, 0.1, 1.0], [0.9, 0.9, 1.01]),
+            ([0.1, 0.1, -0.01], [0.9, 0.9, 0.0]),
+        ]);
+        let mut parts = split(&mesh, &ImportOptions::DEFAULT);
+        assert_eq!(parts.len(), 1);
+        let part = parts.remove(0);
+        let pieces = split_thin(&part, |t| t < 0.05, 1e-3).unwrap().unwrap();
+        assert_eq!(pieces.len(), 3, "block, and each panel on its own");
+        let t: Vec<f64> = pieces.iter().map(|p| p.thickness).collect();
+        assert!((t[0] - 1.0 / 3.0).abs() < 1e-6 && t[1] < 0.01 && t[2] < 0.01, "{t:?}");
+        assert_eq!(pieces.iter().map(|p| p.mesh.triangle_count()).sum::<usize>(), 36);
+        // Every component of one kind: nothing to split.
+        assert!(split_thin(&part, |_| true, 1e-3).unwrap().is_none());
+        assert!(split_thin(&part, |_| false, 1e-3).unwrap().is_none());
+        // Thick pieces below the share are not worth a grid of their own.
+        // (A plate 0.0098 thick by 2V/A, a cube of edge 0.06 on it: 0.02.)
+        let plate = boxes(&[([0.0; 3], [1.0, 1.0, 0.01]), ([0.5, 0.5, 0.01], [0.56, 0.56, 0.07])]);
+        let part = split(&plate, &ImportOptions::DEFAULT).remove(0);
+        assert_eq!(part.components, 2);
+        assert!(split_thin(&part, |t| t < 0.015, 1e-3).unwrap().is_none());
     }
 
     #[test]
