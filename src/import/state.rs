@@ -13,7 +13,9 @@
 //! and interpenetrating components are one part, `parts.rs`), so a union
 //! refit or prune per part sees every primitive that competes for its
 //! grid's voxels; the volume prune, which needs no grid, runs on all
-//! primitives at once.
+//! primitives at once. The one exception: the thin and thick pieces the
+//! grid stage splits a thin part into (`grid.rs`) touch along their seams,
+//! and each is refitted against its own grid.
 
 use std::ops::Range;
 
