@@ -64,7 +64,11 @@ struct Outcome {
 }
 
 fn run(mesh: &TriMesh) -> Outcome {
-    let import = import_mesh(mesh, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap();
+    run_with(mesh, &ImportOptions::DEFAULT)
+}
+
+fn run_with(mesh: &TriMesh, opts: &ImportOptions) -> Outcome {
+    let import = import_mesh(mesh, opts, &|_, _, _| {}).unwrap();
     let prims = import.model.primitives();
     assert!(!prims.is_empty());
     let candidate = EvalShape::from_primitives(prims, &tess_options_for(prims)).unwrap();
@@ -80,17 +84,21 @@ fn run(mesh: &TriMesh) -> Outcome {
 }
 
 /// The axis-aligned box of a primitive: its local box ±(a, b, c) turned,
-/// or for a cylinder whose profile lies within its ellipse (ε2 ≥ 1) the
-/// turned ellipse's extent √((r₀a)² + (r₁b)²) plus the turned height (a
-/// disc's box does not depend on its turn about its axis).
+/// or for a cylinder with an elliptic profile (ε2 ≥ 0.5) the turned
+/// ellipse's extent √((r₀a)² + (r₁b)²), times 2^((1 − ε2)/2) when ε2 < 1
+/// (that superellipse lies within the ellipse so scaled: the ratio is
+/// largest on the diagonal), plus the turned height (a disc's box does not
+/// depend on its turn about its axis).
 fn aabb(p: &Primitive) -> ([f64; 3], [f64; 3]) {
     let r = p.pose().r;
     let s = p.size().map(|v| v as f64);
     let t = p.translation().map(|v| v as f64);
-    let round = p.kind() == PrimType::SuperellipticCylinder && p.eps()[1] >= 1.0;
+    let e2 = f64::from(p.eps()[1]);
+    let round = p.kind() == PrimType::SuperellipticCylinder && e2 >= 0.5;
+    let grow = 2f64.powf(((1.0 - e2) / 2.0).max(0.0));
     let e: [f64; 3] = [0, 1, 2].map(|k| {
         if round {
-            ((r[k][0] * s[0]).powi(2) + (r[k][1] * s[1]).powi(2)).sqrt() + (r[k][2] * s[2]).abs()
+            grow * ((r[k][0] * s[0]).powi(2) + (r[k][1] * s[1]).powi(2)).sqrt() + (r[k][2] * s[2]).abs()
         } else {
             (0..3).map(|j| (r[k][j] * s[j]).abs()).sum()
         }
@@ -237,6 +245,46 @@ fn a_solid_block_with_a_thin_panel_on_it_stays_solid() {
     assert_eq!(out.import.parts.len(), 2, "the block and the panel apart");
     assert!(out.iou >= 0.95, "IoU {}", out.iou);
     assert!(out.import.model.len() <= 3, "{} primitives", out.import.model.len());
+}
+
+#[test]
+fn a_thick_hub_with_a_thin_flange_gets_a_finer_grid() {
+    // One closed surface: a cylinder (radius 0.5, height 1) with a flange
+    // 0.025 thick out to radius 0.8 round its middle. By 2·volume / area
+    // it is 0.22 thick (N₀ = 100, where the flange is 1.2 voxels and
+    // mostly has no inside voxel half a voxel deep); a third of its area is
+    // flange, so the grid is made again at the cap (grid.rs module docs).
+    // Measured 17 Dec 2026: 1 primitive at N₀, recall@0.02 0.68; 2 at the
+    // cap, 1.000.
+    let h = 0.0125;
+    let profile = [
+        (0.0, -0.5),
+        (0.5, -0.5),
+        (0.5, -h),
+        (0.8, -h),
+        (0.8, h),
+        (0.5, h),
+        (0.5, 0.5),
+        (0.0, 0.5),
+    ];
+    let mesh = revolve(&profile, 96);
+    let out = check("hub and flange", &mesh);
+    assert_eq!(out.import.parts.len(), 1);
+    assert_eq!(out.import.parts[0].grid, 160, "refined to the cap");
+    // Without the rule: N₀, and the flange is lost.
+    let mut opts = ImportOptions::DEFAULT;
+    opts.regrid_uncovered = None;
+    let coarse = run_with(&mesh, &opts);
+    eprintln!(
+        "without the regrid: {} primitives, grid {}, recall@0.02 {:.4}",
+        coarse.import.model.len(),
+        coarse.import.parts[0].grid,
+        coarse.recall
+    );
+    assert_eq!(coarse.import.parts[0].grid, 100);
+    assert!(coarse.recall < 0.95, "{}", coarse.recall);
+    let md = coarse.import.model.metadata();
+    assert_eq!(md.get("import.regrid_uncovered").map(String::as_str), Some("off"));
 }
 
 #[test]

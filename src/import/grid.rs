@@ -21,6 +21,23 @@
 //!
 //! A flat part keeps N₀: it gets its bounding-box primitive (`fit.rs`).
 //!
+//! # Thin features on a fat part: regrid at the cap
+//! The thickness 2·volume / area is a mean, and a thin feature on a fat
+//! body hides in it: a plane's wings (3.6 % of its extent, N = 107; recall@0.02
+//! 0.935, the wing tips lost). So after a part's solid grid is made below
+//! the cap, the grid is checked: of [`COVER_SAMPLES`] points spread over
+//! the part's surface by area, the share with no inside voxel at least
+//! [`COVER_DEPTH`] (½) voxel deep among the 4³ grid points around it is
+//! surface the fit cannot reach. Above [`ImportOptions::regrid_uncovered`]
+//! (3 %) the part is gridded again at the cap, in part order while the
+//! grids stay within [`ImportOptions::max_total_voxels`]. Measured on the
+//! corpus (17 Dec 2026): the plane 8.7 % (→ 160: recall 0.999, CD-L2 0.126 →
+//! 0.011 ×10⁻³ at 30 000 points, 16 → 22 primitives, 1.1 → 4.2 s of CPU);
+//! every other solid part at most 2.3 % (CSG's third part; its recall is
+//! already 1.000), most 0. Why 3 %: recall@0.02 ≥ 0.95 leaves 5 % of the
+//! surface to lose, and a grid that already cannot reach 3 % of it puts
+//! that at risk.
+//!
 //! # Thin parts with thick components: split first
 //! A part is as thin as its thinnest real piece, so one thin panel put a
 //! whole cabinet (carcass, doors, drawers: one part, since they touch) on
@@ -56,7 +73,7 @@ use super::parts::split_thin;
 use super::state::{Part, State};
 use super::Stage;
 use crate::error::{Error, Result};
-use crate::sdf::compute_tsdf;
+use crate::sdf::{compute_tsdf, Tsdf};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -129,6 +146,74 @@ fn split_thin_parts(state: &mut State, opts: &ImportOptions) -> Result<()> {
     Ok(())
 }
 
+/// Surface samples [`uncovered_share`] takes.
+pub const COVER_SAMPLES: usize = 4096;
+/// How deep (voxels) an inside voxel near a surface sample must be for the sample to count as covered.
+pub const COVER_DEPTH: f64 = 0.5;
+
+/// The share of `part`'s surface (area-weighted samples, deterministic)
+/// whose grid cell has no inside corner: surface the fit cannot reach,
+/// since a region is made of inside voxels.
+fn uncovered_share(part: &Part, grid: &Tsdf) -> f64 {
+    let mesh = &part.mesh;
+    let areas: Vec<f64> = (0..mesh.triangle_count())
+        .map(|i| {
+            let t = mesh.corners(i);
+            let e1 = [0, 1, 2].map(|k| t[1][k] - t[0][k]);
+            let e2 = [0, 1, 2].map(|k| t[2][k] - t[0][k]);
+            let c = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
+            0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
+        })
+        .collect();
+    let total: f64 = areas.iter().sum();
+    if total.is_nan() || total <= 0.0 {
+        return 0.0;
+    }
+    let n = grid.n();
+    let norm = grid.normalization();
+    let step = total / COVER_SAMPLES as f64;
+    let (mut acc, mut next, mut k) = (0.0, 0.5 * step, 0usize);
+    let (mut drawn, mut uncovered) = (0usize, 0usize);
+    for (i, a) in areas.iter().enumerate() {
+        acc += a;
+        while next <= acc && k < COVER_SAMPLES {
+            next += step;
+            k += 1;
+            // A point of the triangle from a low-discrepancy pair (folded into it).
+            let (mut u, mut v) = (
+                (k as f64 * 0.618_033_988_749_895) % 1.0,
+                (k as f64 * 0.754_877_666_246_693) % 1.0,
+            );
+            if u + v > 1.0 {
+                (u, v) = (1.0 - u, 1.0 - v);
+            }
+            let t = mesh.corners(i);
+            let p = [0, 1, 2].map(|j| t[0][j] + u * (t[1][j] - t[0][j]) + v * (t[2][j] - t[0][j]));
+            let q = norm.forward(p);
+            let cell =
+                q.map(|c| (((c - grid.lo()) / grid.spacing()).floor().max(0.0) as usize).min(n.saturating_sub(2)));
+            let lo = cell.map(|c| c.saturating_sub(1));
+            let hi = cell.map(|c| (c + 2).min(n - 1));
+            let deep = -(COVER_DEPTH * grid.spacing()) as f32;
+            let inside =
+                (lo[0]..=hi[0]).any(|x| (lo[1]..=hi[1]).any(|y| (lo[2]..=hi[2]).any(|z| grid.get(x, y, z) <= deep)));
+            drawn += 1;
+            if !inside {
+                uncovered += 1;
+            }
+        }
+    }
+    if drawn == 0 {
+        0.0
+    } else {
+        uncovered as f64 / drawn as f64
+    }
+}
+
 /// Scales `ns` evenly until Σ N³ ≤ `budget` (no N below 16, nor above what it was).
 fn fit_budget(ns: &mut [usize], budget: u64) {
     let total = |ns: &[usize]| ns.iter().map(|&n| (n as u64).pow(3)).sum::<u64>();
@@ -154,6 +239,9 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     }
     if !(opts.feature_voxels.is_finite() && opts.feature_voxels > 0.0) {
         return Err(Error::parameter("feature_voxels", "must be positive and finite"));
+    }
+    if opts.regrid_uncovered.is_some_and(|s| !(0.0..=1.0).contains(&s)) {
+        return Err(Error::parameter("regrid_uncovered", "must be a share in [0, 1]"));
     }
     if !(opts.shell_below_voxels.is_finite() && opts.shell_below_voxels >= 0.0) {
         return Err(Error::parameter(
@@ -199,13 +287,54 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
                     (grid, None)
                 }
             };
+            // Only a solid grid below the cap can be refined.
+            let refine = out.1.is_none()
+                && !flat
+                && opts.regrid_uncovered.is_some()
+                && opts.max_resolution.is_some_and(|cap| n < cap);
+            let uncovered = if refine { uncovered_share(part, &out.0) } else { 0.0 };
             progress(Stage::Tsdf, done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            Ok(out)
+            Ok((out, uncovered))
         })
         .collect::<Result<_>>()?;
+    let (mut grids, uncovered): (Vec<(Tsdf, Option<f64>)>, Vec<f64>) = grids.into_iter().unzip();
+    refine_uncovered(state, opts, &ns, &uncovered, &mut grids)?;
     for (part, (grid, shell)) in state.parts.iter_mut().zip(grids) {
         part.grid = Some(grid);
         part.shell = shell;
+    }
+    Ok(())
+}
+
+/// Regrids at the cap every part whose solid grid leaves more than
+/// [`ImportOptions::regrid_uncovered`] of its surface uncovered ([`uncovered_share`]), in part
+/// order while the grids stay within [`ImportOptions::max_total_voxels`]
+/// (module docs).
+fn refine_uncovered(
+    state: &State,
+    opts: &ImportOptions,
+    ns: &[usize],
+    uncovered: &[f64],
+    grids: &mut [(Tsdf, Option<f64>)],
+) -> Result<()> {
+    let (Some(cap), Some(limit)) = (opts.max_resolution, opts.regrid_uncovered) else {
+        return Ok(());
+    };
+    let cube = |n: usize| (n as u64).pow(3);
+    let mut room = opts.max_total_voxels.saturating_sub(ns.iter().map(|&n| cube(n)).sum());
+    let mut chosen = Vec::new();
+    for (i, (&n, &share)) in ns.iter().zip(uncovered).enumerate() {
+        if share > limit && cube(cap) - cube(n) <= room {
+            room -= cube(cap) - cube(n);
+            chosen.push(i);
+        }
+    }
+    let finer: Vec<Tsdf> = chosen
+        .par_iter()
+        .map(|&i| compute_tsdf(&state.parts[i].mesh, &opts.tsdf.with_resolution(cap)))
+        .collect::<Result<_>>()?;
+    for (i, g) in chosen.into_iter().zip(finer) {
+        grids[i] = (g, None);
     }
     Ok(())
 }

@@ -98,6 +98,12 @@ pub struct ImportOptions {
     /// voxels has an interior only in patches, and the fit fragments it
     /// into slivers (`import/grid.rs`). Default: 2.
     pub shell_below_voxels: f64,
+    /// A part whose solid grid, below the cap, leaves more than this share
+    /// of its surface with no inside voxel half a voxel deep nearby (a thin
+    /// wing on a fat body: its thickness by 2·volume / area is a mean) is
+    /// gridded again at [`ImportOptions::max_resolution`] (`import/grid.rs`).
+    /// Default: `Some(0.03)`; `None` never regrids.
+    pub regrid_uncovered: Option<f64>,
     /// A part whose principal-axes box is thinner than this share of its
     /// middle extent is *flat* (a quad, a sheet, a disc): it gets its
     /// bounding-box primitive at once (`fit.rs`), at least
@@ -167,6 +173,7 @@ impl ImportOptions {
         max_total_voxels: 1 << 24,
         shell_voxels: Some(1.5),
         shell_below_voxels: 2.0,
+        regrid_uncovered: Some(0.03),
         flat_ratio: 0.02,
         min_thickness: 0.005,
         merge_tolerance: None,

@@ -41,6 +41,12 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
             opts.shell_below_voxels.to_string(),
         ));
     }
+    if opts.regrid_uncovered != ImportOptions::DEFAULT.regrid_uncovered {
+        out.push((
+            "import.regrid_uncovered".to_string(),
+            opts.regrid_uncovered.map_or("off".to_string(), |s| s.to_string()),
+        ));
+    }
     if tsdf.truncation_voxels != d.truncation_voxels {
         out.push((
             "import.truncation_voxels".to_string(),
