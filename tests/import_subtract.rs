@@ -6,7 +6,8 @@
 //! (`subtract: None`, the default; `prim import --subtract` turns it on)
 //! they stay a union.
 //!
-//! Only the tube runs in CI (about 20 s of CPU in release); the others are
+//! The tube (one pose), the box with a pocket and the thick ring (two poses
+//! each) run in CI, about 10 s of CPU each pose in release; the others are
 //! ignored with the figure measured when the target is not met yet. Run
 //! them with `cargo test --release --test import_subtract -- --ignored
 //! --nocapture`.
@@ -258,16 +259,22 @@ fn without_the_stage_a_tube_stays_a_union() {
     assert!(without.positives > 2, "{}", without.positives);
 }
 
+/// A second pose for the shapes whose difference is exact in the family
+/// (the pocket, the ring).
+const SEED_2: u64 = 1;
+
 #[test]
-#[ignore = "not met: on two poses the difference (1 cuboid − 1 cuboid) reached voxel IoU 0.990 and 0.988 against the union's 0.9996 with 5 cuboids, so the union was kept (tolerance 0.005)"]
 fn a_box_with_a_pocket_imports_as_two_primitives() {
-    check("pocket", pocket(), SEED, 2, 0.95);
+    for seed in [SEED, SEED_2] {
+        check("pocket", pocket(), seed, 2, 0.95);
+    }
 }
 
 #[test]
-#[ignore = "not met on every pose: 1 cylinder − 1 cuboid was kept at one of two poses (voxel IoU 0.990 against the union's 0.989 with 9) and not at the other (0.982 against 0.990 with 11)"]
 fn a_thick_ring_with_a_square_hole_imports_as_two_primitives() {
-    check("ring", ring(), SEED, 2, 0.95);
+    for seed in [SEED, SEED_2] {
+        check("ring", ring(), seed, 2, 0.95);
+    }
 }
 
 #[test]

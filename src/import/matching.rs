@@ -184,18 +184,32 @@ struct Data {
     /// primitives at each point; the residual then compares the union's
     /// distance min(d, other) with the TSDF.
     others: Option<Vec<f64>>,
+    /// With [`refine_solid`] on a difference: a lower bound of the solid's
+    /// distance at each point, set by the primitives of the other sign; the
+    /// solid's distance is then max(min(±d, other), floor) (module docs of
+    /// [`refine_solid`]).
+    floor: Option<Vec<f64>>,
+    /// The primitive under refit is a negative one: it meets the solid as
+    /// −d (its outside is the solid's inside).
+    negative: bool,
     /// The world box the samples were drawn from (the source's box dilated by the band).
     region: WorldBox,
 }
 
 impl Data {
     /// The distance that meets sample `i` for a primitive distance `d`: `d`,
-    /// or with the other primitives the union's, min(d, other).
+    /// or with the other primitives the union's, min(d, other), or in a
+    /// difference the solid's, max(min(±d, other), floor).
     #[inline]
-    fn union_distance(&self, i: usize, d: f64) -> f64 {
-        match &self.others {
-            Some(o) => d.min(o[i]),
-            None => d,
+    fn solid_distance(&self, i: usize, d: f64) -> f64 {
+        let e = if self.negative { -d } else { d };
+        let e = match &self.others {
+            Some(o) => e.min(o[i]),
+            None => e,
+        };
+        match &self.floor {
+            Some(f) => e.max(f[i]),
+            None => e,
         }
     }
 
@@ -517,11 +531,12 @@ impl State {
         self.for_residuals(data, |i, r| out[i] = r);
     }
 
-    /// The IoU of the inside of the union (the data's other primitives and
-    /// this one) with the TSDF's inside {TSDF < 0}, counted on the samples.
+    /// The IoU of the inside of the solid (this primitive with the data's
+    /// others, [`Data::solid_distance`]) with the TSDF's inside {TSDF < 0},
+    /// counted on the samples.
     fn sample_iou(&self, data: &Data) -> f64 {
         let (mut inter, mut union) = (0usize, 0usize);
-        self.for_union_distances(data, |i, d| {
+        self.for_solid_distances(data, |i, d| {
             let (a, b) = (d < 0.0, data.sdf[i] < 0.0);
             inter += (a && b) as usize;
             union += (a || b) as usize;
@@ -530,18 +545,19 @@ impl State {
     }
 
     /// Calls `f(i, d)` with the distance at every sample: this primitive's,
-    /// or with the other primitives' in the data the union's, min(d, other).
-    fn for_union_distances(&self, data: &Data, mut f: impl FnMut(usize, f64)) {
+    /// or with the other primitives' in the data the solid's
+    /// ([`Data::solid_distance`]).
+    fn for_solid_distances(&self, data: &Data, mut f: impl FnMut(usize, f64)) {
         let gauge = self.gauge();
         self.for_distances(&gauge, &data.points, data.first_order, |i, d| {
-            f(i, data.union_distance(i, d))
+            f(i, data.solid_distance(i, d))
         });
     }
 
     /// Calls `f(i, r)` with [`Data::residual`] at every sample, d from
-    /// [`State::for_union_distances`].
+    /// [`State::for_solid_distances`].
     fn for_residuals(&self, data: &Data, mut f: impl FnMut(usize, f64)) {
-        self.for_union_distances(data, |i, d| f(i, data.residual(i, d)));
+        self.for_solid_distances(data, |i, d| f(i, data.residual(i, d)));
     }
 }
 
@@ -853,11 +869,17 @@ fn residuals_with_rows(st: &State, param: &Param, data: &Data, r: &mut [f64], ja
                 for (j, (row, rj)) in block.chunks_mut(n).zip(rb.iter_mut()).enumerate() {
                     let i = first + j;
                     let (d, g) = &evals[j];
-                    *rj = data.residual(i, data.union_distance(i, *d));
+                    *rj = data.residual(i, data.solid_distance(i, *d));
                     let other = data.others.as_ref().map_or(f64::INFINITY, |o| o[i]);
-                    // The clip and the union's min pass no derivative where they bind.
-                    let w = data.sqrt_w[i];
-                    if w == 0.0 || *d > other || d.abs() >= t {
+                    let floor = data.floor.as_ref().map_or(f64::NEG_INFINITY, |f| f[i]);
+                    let (e, w) = if data.negative {
+                        (-*d, -data.sqrt_w[i])
+                    } else {
+                        (*d, data.sqrt_w[i])
+                    };
+                    // The clip, the union's min and the difference's max
+                    // pass no derivative where they bind.
+                    if w == 0.0 || e > other || e < floor || d.abs() >= t {
                         row.fill(0.0);
                     } else {
                         param.row(st, g, row);
@@ -1008,6 +1030,8 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
         truncation: trunc,
         first_order: opts.first_order,
         others: None,
+        floor: None,
+        negative: false,
         region: shell.region,
     }
 }
@@ -1028,40 +1052,105 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
 /// primitive already explains costs nothing either way, and interior that no
 /// one covers pulls the closest primitive over it.
 pub fn refine_union(prims: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Vec<Primitive>> {
+    refine_solid(prims, prims.len(), grid, opts, 1)
+}
+
+/// [`refine_union`] generalized to a difference (spec §7.5): the first
+/// `positives` of `prims` are positive, the rest negative, and the misfit is
+/// that of the solid's distance max(min_i d⁺_i, −min_j d⁻_j) to the TSDF
+/// (clipped to ±τ), over at most `sweeps` Gauss–Seidel passes (fewer when a
+/// pass changes nothing). With no negative and one sweep it is
+/// [`refine_union`], bit for bit.
+///
+/// How: primitive k under refit meets the solid as max(min(±d_k, other),
+/// floor), with the others' distances held fixed: for a positive, other =
+/// the other positives' union and floor = −(the negatives' union); for a
+/// negative, the sign is − (its outside is the solid's inside), no other,
+/// and floor = max(the positives' union, −(the other negatives' union)).
+/// The Jacobian row of a sample is then ±∂d_k where neither the min nor the
+/// max binds and 0 where one does.
+///
+/// Why Gauss–Seidel and not one Levenberg–Marquardt over every primitive's
+/// parameters at once: in the non-smooth solid distance each sample's
+/// distance is one primitive's, so each Jacobian row has one non-zero block
+/// and JᵀJ is block diagonal; a joint step is one step per primitive under
+/// a shared damping. Passes that refit each primitive against the others'
+/// latest state do the same, each with its own damping and guard (lower
+/// misfit, in its sampled region, no lower sample IoU), on the solver the
+/// matching stage has.
+pub fn refine_solid(
+    prims: &[Primitive],
+    positives: usize,
+    grid: &Tsdf,
+    opts: &MatchOptions,
+    sweeps: usize,
+) -> Result<Vec<Primitive>> {
     let trunc = grid.truncation();
     let margin = opts.band * trunc;
-    let mut union = Union::new(prims, trunc);
+    let positives = positives.min(prims.len());
+    let mut pos = Union::new(&prims[..positives], trunc);
+    let mut neg = Union::new(&prims[positives..], trunc);
     let mut out = prims.to_vec();
     // Largest first, so that small parts refit against the final state of
     // the parts they sit on; ties in index order.
     let mut order: Vec<usize> = (0..prims.len()).collect();
     let volumes: Vec<f64> = prims.iter().map(Primitive::volume).collect();
     order.sort_by(|&a, &b| volumes[b].total_cmp(&volumes[a]).then(a.cmp(&b)));
-    for i in order {
-        let src = union.states[i];
-        let Shell {
-            points, sdf, region, ..
-        } = shell(&src, grid, opts);
-        if points.is_empty() {
-            continue;
+    for _ in 0..sweeps {
+        let mut changed = false;
+        for &i in &order {
+            let negative = i >= positives;
+            let src = if negative {
+                neg.states[i - positives]
+            } else {
+                pos.states[i]
+            };
+            let Shell {
+                points, sdf, region, ..
+            } = shell(&src, grid, opts);
+            if points.is_empty() {
+                continue;
+            }
+            let (others, floor) = if negative {
+                let p = pos.others_distance(&points, &[], opts.first_order);
+                let o = neg.others_distance(&points, &[i - positives], opts.first_order);
+                (None, Some(p.iter().zip(&o).map(|(p, o)| p.max(-o)).collect()))
+            } else {
+                let o = pos.others_distance(&points, &[i], opts.first_order);
+                let f = (positives < prims.len()).then(|| {
+                    let n = neg.others_distance(&points, &[], opts.first_order);
+                    n.iter().map(|v| -v).collect()
+                });
+                (Some(o), f)
+            };
+            let data = Data {
+                sqrt_w: vec![1.0; points.len()],
+                points,
+                sdf,
+                truncation: trunc,
+                first_order: opts.first_order,
+                others,
+                floor,
+                negative,
+                region,
+            };
+            let before = src.cost(&data);
+            let (s, c) = refit(src, &data, opts, opts.union_iterations);
+            // The sample IoU guard: a lower misfit bought by giving up covered
+            // interior (a thin part thinned further) is refused.
+            if c < before && s.within(&data.region, margin) && s.sample_iou(&data) >= src.sample_iou(&data) {
+                out[i] = s.to_primitive()?;
+                let state = State::from_primitive(&out[i]);
+                if negative {
+                    neg.set(i - positives, state);
+                } else {
+                    pos.set(i, state);
+                }
+                changed = true;
+            }
         }
-        let others = union.others_distance(&points, &[i], opts.first_order);
-        let data = Data {
-            sqrt_w: vec![1.0; points.len()],
-            points,
-            sdf,
-            truncation: trunc,
-            first_order: opts.first_order,
-            others: Some(others),
-            region,
-        };
-        let before = src.cost(&data);
-        let (s, c) = refit(src, &data, opts, opts.union_iterations);
-        // The sample IoU guard: a lower misfit bought by giving up covered
-        // interior (a thin part thinned further) is refused.
-        if c < before && s.within(&data.region, margin) && s.sample_iou(&data) >= src.sample_iou(&data) {
-            out[i] = s.to_primitive()?;
-            union.set(i, State::from_primitive(&out[i]));
+        if !changed {
+            break;
         }
     }
     Ok(out)
@@ -1164,6 +1253,8 @@ pub(super) fn refit_in_union(
         truncation: trunc,
         first_order: opts.first_order,
         others: Some(others.to_vec()),
+        floor: None,
+        negative: false,
         region: (lo, hi),
     };
     let (s, c) = refit(start, &data, opts, iterations);
@@ -1297,7 +1388,8 @@ mod tests {
     /// The refit takes its cost from the pass that also gives the Jacobian
     /// rows, and reuses an accepted trial's rows: the same refit only if that
     /// pass's residuals and cost are [`State::residuals`] and
-    /// [`State::cost`] bit for bit, with and without the others' union.
+    /// [`State::cost`] bit for bit, with and without the others' union, and
+    /// in a difference (a floor; a negative primitive).
     #[test]
     fn the_rows_pass_gives_the_cost_bits() {
         let mut seed = 21u64;
@@ -1309,7 +1401,14 @@ mod tests {
             let sdf: Vec<f64> = (0..m).map(|_| 0.1 * next() - 0.05).collect();
             let sqrt_w: Vec<f64> = (0..m).map(|i| if i % 9 == 0 { 0.0 } else { next() }).collect();
             let others: Vec<f64> = (0..m).map(|_| 0.1 * next() - 0.05).collect();
-            for (first_order, others) in [(true, None), (false, None), (true, Some(others))] {
+            let floor: Vec<f64> = (0..m).map(|_| 0.1 * next() - 0.05).collect();
+            for (first_order, others, floor, negative) in [
+                (true, None, None, false),
+                (false, None, None, false),
+                (true, Some(others.clone()), None, false),
+                (true, Some(others), Some(floor.clone()), false),
+                (true, None, Some(floor), true),
+            ] {
                 let data = Data {
                     points: points.clone(),
                     sdf: sdf.clone(),
@@ -1317,6 +1416,8 @@ mod tests {
                     truncation: 0.04,
                     first_order,
                     others,
+                    floor,
+                    negative,
                     region: ([-1.0; 3], [1.0; 3]),
                 };
                 let param = Param {
@@ -1501,6 +1602,42 @@ mod tests {
             assert!((out[0].translation()[k] - left.translation()[k]).abs() < 0.005);
             assert!((out[0].size()[k] - left.size()[k]).abs() < 0.005);
         }
+    }
+
+    /// The difference refit moves a positive and a negative that were
+    /// fitted a voxel off back onto a box with a pocket (the exact SDF of
+    /// box − box), and with no negative is the union refit.
+    #[test]
+    fn difference_refit_recovers_a_pocket() {
+        let (body, hole) = (([0.0; 3], [0.5, 0.35, 0.3]), ([0.0, 0.0, 0.2], [0.3, 0.2, 0.3]));
+        let sd = |p: [f64; 3], (c, e): ([f64; 3], [f64; 3])| box_sdf([0, 1, 2].map(|k| p[k] - c[k]), e);
+        let grid = crate::testing::grid_from(41, 2.0, |p| sd(p, body).max(-sd(p, hole)));
+        let h = grid.spacing() as f32;
+        // The positive a voxel too wide in x, the negative a voxel too
+        // shallow (its floor a voxel high) and half a voxel narrow in y.
+        let pos = cuboid([0.0; 3], [0.5 + h, 0.35, 0.3]);
+        let neg = cuboid([0.0, 0.0, 0.2 + 0.5 * h], [0.3, 0.2 - 0.5 * h, 0.3 - 0.5 * h]);
+        let out = refine_solid(&[pos, neg], 1, &grid, &MatchOptions::DEFAULT, 3).unwrap();
+        let err = |p: &Primitive, (c, e): ([f64; 3], [f64; 3]), axes: &[usize]| {
+            axes.iter()
+                .map(|&k| {
+                    let (t, s) = (f64::from(p.translation()[k]), f64::from(p.size()[k]));
+                    ((t - s) - (c[k] - e[k])).abs().max(((t + s) - (c[k] + e[k])).abs())
+                })
+                .fold(0.0, f64::max)
+        };
+        // Within a tenth of a voxel on every face the data sees (the
+        // negative's top face lies above the positive: nothing holds it).
+        let tol = 0.1 * grid.spacing();
+        assert!(err(&out[0], body, &[0, 1, 2]) < tol, "{:?}", out[0]);
+        let floor = f64::from(out[1].translation()[2] - out[1].size()[2]);
+        assert!((floor - (hole.0[2] - hole.1[2])).abs() < tol, "{:?}", out[1]);
+        assert!(err(&out[1], hole, &[0, 1]) < tol, "{:?}", out[1]);
+        // All positive and one sweep: the union refit.
+        assert_eq!(
+            refine_solid(&[pos, neg], 2, &grid, &MatchOptions::DEFAULT, 1).unwrap(),
+            refine_union(&[pos, neg], &grid, &MatchOptions::DEFAULT).unwrap()
+        );
     }
 
     #[test]

@@ -13,23 +13,37 @@
 //!    polytope, a lower bound of the distance outside. A part whose inside
 //!    voxels fill more than [`SubtractOptions::max_solidity`] of the hull's
 //!    is convex enough that nothing would be carved: it is left as it is.
-//! 2. **Positives** are fitted to the hull's field and matched to the nine
-//!    types, as the part itself was (`fit.rs`, `matching.rs`).
-//! 3. **Negatives** are fitted and matched the same way to the carved
-//!    region, the field of (inside the hull) ∧ (outside the part):
-//!    `max(hull, −part)`.
-//! 4. **Decision.** The difference replaces the part's union only when it has
+//! 2. **One positive**: five typed starts at the principal-axes box of the
+//!    part's vertices, each refitted to the hull's field by the matching
+//!    stage's exact-gauge fit; the best cover of the part's inside is kept
+//!    and its faces moved to the best cover ([`one_primitive`]).
+//! 3. **Negatives**: the whole import of the carved region's field,
+//!    inside the positive shrunk by a voxel and outside the part,
+//!    `max(d_positive + h, −TSDF)`.
+//! 4. **Grow, search, prune.** Negatives grow out of their faces through
+//!    open ends ([`grow_negatives`]); a coordinate search on every
+//!    primitive's faces, free exponents and small turns raises the voxel
+//!    IoU ([`tighten`]); negatives that do not pay are dropped
+//!    ([`prune_negatives`]).
+//! 5. **Least-squares refit** of the whole difference against the part's
+//!    TSDF: the solid's distance `max(min_i d⁺_i, −min_j d⁻_j)` fitted by
+//!    Levenberg–Marquardt, primitive by primitive against the others'
+//!    latest state, for [`SubtractOptions::refit_sweeps`] passes
+//!    (`matching::refine_solid`, the union refit's solver generalized to a
+//!    difference). The search moves faces by quarter voxels on every second
+//!    grid point; the refit places them to a fraction of a voxel. Kept when
+//!    it does not lower the voxel IoU.
+//! 6. **Decision.** The difference replaces the part's union only when it has
 //!    fewer primitives and its voxel IoU against the part's inside voxels is
 //!    no lower than the union's less [`SubtractOptions::tolerance`]. Both
-//!    IoUs are taken on every second grid point per axis with the exact
-//!    inside tests (`Solid::contains`).
+//!    IoUs are taken on every grid point with the exact inside tests.
 //!
 //! The stage runs after the prunes, which reason about a union: it keeps or
 //! replaces each part's final union whole. `--no-subtract` leaves it out.
 
 use rayon::prelude::*;
 
-use super::matching::match_primitives;
+use super::matching::{match_primitives, refine_solid};
 use super::options::ImportOptions;
 use super::pipeline::import_grid;
 use super::state::{map_primitive, Placed, State};
@@ -57,6 +71,10 @@ pub struct SubtractOptions {
     /// A negative whose removal lowers the difference's voxel IoU by no
     /// more than this is dropped. Default: 0.002.
     pub negative_gain: f64,
+    /// Gauss–Seidel passes of the least-squares refit of the difference
+    /// against the part's TSDF (`matching::refine_solid`); 0 leaves it out.
+    /// Default: 3.
+    pub refit_sweeps: usize,
 }
 
 impl SubtractOptions {
@@ -66,6 +84,7 @@ impl SubtractOptions {
         max_solidity: 0.9,
         tolerance: 0.005,
         negative_gain: 0.002,
+        refit_sweeps: 3,
     };
 }
 
@@ -88,6 +107,9 @@ pub struct SubtractRecord {
     pub positives: usize,
     /// Negatives of the difference tried.
     pub negatives: usize,
+    /// Voxel IoU of the difference after the coordinate search, before
+    /// the least-squares refit.
+    pub search_iou: f64,
     /// Voxel IoU of the difference.
     pub difference_iou: f64,
     /// True when the difference replaced the union.
@@ -562,8 +584,20 @@ fn try_part(
         tighten(&mut prims, grid.spacing(), |v| inside.iou(v, 1))?;
         prune_negatives(&mut prims, 1, &inside, sub.negative_gain);
     }
+    let search_iou = fine.iou(&prims, 1);
+    let mut difference_iou = search_iou;
+    if prims.len() > 1 && sub.refit_sweeps > 0 {
+        // The least-squares refit (module docs, step 5) minimizes the misfit
+        // to the TSDF, not the voxel IoU the decision reads; where it lowers
+        // that IoU, the searched difference stays.
+        let refit = refine_solid(&prims, 1, grid, &opts.matching, sub.refit_sweeps)?;
+        let iou = fine.iou(&refit, 1);
+        if iou >= search_iou {
+            prims = refit;
+            difference_iou = iou;
+        }
+    }
     let union_iou = fine.iou(union, union.len());
-    let difference_iou = fine.iou(&prims, 1);
     let negatives = prims.len() - 1;
     let kept = negatives > 0 && prims.len() < union.len() && difference_iou >= union_iou - sub.tolerance;
     let record = SubtractRecord {
@@ -572,6 +606,7 @@ fn try_part(
         union_iou,
         positives: 1,
         negatives,
+        search_iou,
         difference_iou,
         kept,
     };
