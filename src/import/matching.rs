@@ -1606,7 +1606,8 @@ mod tests {
 
     /// The difference refit moves a positive and a negative that were
     /// fitted a voxel off back onto a box with a pocket (the exact SDF of
-    /// box − box), and with no negative is the union refit.
+    /// box − box), whatever the thread count, and with no negative is the
+    /// union refit.
     #[test]
     fn difference_refit_recovers_a_pocket() {
         let (body, hole) = (([0.0; 3], [0.5, 0.35, 0.3]), ([0.0, 0.0, 0.2], [0.3, 0.2, 0.3]));
@@ -1633,6 +1634,12 @@ mod tests {
         let floor = f64::from(out[1].translation()[2] - out[1].size()[2]);
         assert!((floor - (hole.0[2] - hole.1[2])).abs() < tol, "{:?}", out[1]);
         assert!(err(&out[1], hole, &[0, 1]) < tol, "{:?}", out[1]);
+        // The same bits on one thread and on three.
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let again = pool.install(|| refine_solid(&[pos, neg], 1, &grid, &MatchOptions::DEFAULT, 3));
+            assert_eq!(again.unwrap(), out, "{threads} threads");
+        }
         // All positive and one sweep: the union refit.
         assert_eq!(
             refine_solid(&[pos, neg], 2, &grid, &MatchOptions::DEFAULT, 1).unwrap(),
