@@ -278,13 +278,13 @@ fn a_thick_ring_with_a_square_hole_imports_as_two_primitives() {
 }
 
 #[test]
-#[ignore = "not met: the stage takes one positive per part, and a bowl's hull (a hemisphere) is no one primitive of the nine types; not measured further"]
+#[ignore = "met but slow for CI: 1 sphere − 1 sphere − 1 cut box (voxel IoU 0.996 against the union's 0.905 with 46, IoU 0.996, F1@0.01 1.000 at seed 18) in 108 s of CPU; the plain difference (1 + 14, voxel IoU 0.64) is searched first"]
 fn a_bowl_imports_as_at_most_four_primitives() {
     check("bowl", bowl(), SEED, 4, 0.95);
 }
 
 #[test]
-#[ignore = "not met: one positive per part cannot hold a body and a handle; not measured further"]
+#[ignore = "not met: one positive per part cannot hold a body and a handle: 1 + 12 at voxel IoU 0.884 against the union's 0.970 with 35 (seed 18), so the union was kept"]
 fn a_mug_with_a_handle_imports_as_at_most_five_primitives() {
     check("mug", mug(), SEED, 5, 0.95);
 }

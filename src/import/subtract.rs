@@ -33,7 +33,15 @@
 //!    difference). The search moves faces by quarter voxels on every second
 //!    grid point; the refit places them to a fraction of a voxel. Kept when
 //!    it does not lower the voxel IoU.
-//! 6. **Decision.** The difference replaces the part's union only when it has
+//! 6. **Cut.** When that difference is not kept and the part has a flat
+//!    face in a plane it lies wholly below ([`support_plane`]: a bowl's
+//!    rim), steps 1–5 run again on the part and its mirror image in that
+//!    plane ([`mirrored`]), and a box beyond the plane is added as a last
+//!    negative ([`cut_box`]) before the refit against the part's own grid.
+//!    The nine types are symmetric about their local planes, so a bowl's
+//!    hull (a hemisphere, no one primitive) becomes a sphere cut by a box,
+//!    and its cavity, mirrored, a whole sphere.
+//! 7. **Decision.** The difference replaces the part's union only when it has
 //!    fewer primitives and its voxel IoU against the part's inside voxels is
 //!    no lower than the union's less [`SubtractOptions::tolerance`]. Both
 //!    IoUs are taken on every grid point with the exact inside tests.
@@ -75,6 +83,10 @@ pub struct SubtractOptions {
     /// against the part's TSDF (`matching::refine_solid`); 0 leaves it out.
     /// Default: 3.
     pub refit_sweeps: usize,
+    /// Try a part that has a flat face as its mirror image in that face's
+    /// plane less a box beyond it, when the plain difference is not kept
+    /// (module docs, step 6). Default: true.
+    pub cut: bool,
 }
 
 impl SubtractOptions {
@@ -85,6 +97,7 @@ impl SubtractOptions {
         tolerance: 0.005,
         negative_gain: 0.002,
         refit_sweeps: 3,
+        cut: true,
     };
 }
 
@@ -112,6 +125,9 @@ pub struct SubtractRecord {
     pub search_iou: f64,
     /// Voxel IoU of the difference.
     pub difference_iou: f64,
+    /// True when the difference is that of the part mirrored in a flat
+    /// face's plane, less a box beyond that plane (the last negative).
+    pub cut: bool,
     /// True when the difference replaced the union.
     pub kept: bool,
 }
@@ -147,6 +163,14 @@ fn hull_field(grid: &Tsdf, points: &[[f64; 3]]) -> Vec<f64> {
 
 fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// `f` at every point of `grid`, in the grid's order (x slabs in parallel).
@@ -531,34 +555,27 @@ fn prune_negatives(prims: &mut Vec<Primitive>, positives: usize, inside: &Inside
 /// negatives, record).
 type Tried = (Vec<Primitive>, Vec<Primitive>, SubtractRecord);
 
-fn try_part(
-    state: &State,
-    part: usize,
-    union: &[Primitive],
+/// The difference searched for the part whose grid is `grid` and whose
+/// vertices (grid frame) are `points` (module docs, steps 1–4): the
+/// positive first, then the negatives; `None` when the part is convex
+/// enough or no positive was found.
+fn searched(
+    grid: &Tsdf,
+    points: &[[f64; 3]],
     sub: &SubtractOptions,
     opts: &ImportOptions,
-) -> Result<Option<Tried>> {
-    let p = &state.parts[part];
-    let grid = p.grid()?;
+) -> Result<Option<Vec<Primitive>>> {
     let norm = grid.normalization();
-    let points: Vec<[f64; 3]> = p
-        .mesh
-        .positions()
-        .iter()
-        .map(|v| norm.forward(v.map(f64::from)))
-        .collect();
-    if points.len() < 4 {
-        return Ok(None);
-    }
-    let hull = truncated(grid, &hull_field(grid, &points))?;
+    let hull = truncated(grid, &hull_field(grid, points))?;
     // The searches count every second point per axis (an eighth of the
     // time); the decision counts every point.
-    let (inside, fine) = (Inside::new(grid, 2), Inside::new(grid, 1));
+    let inside = Inside::new(grid, 2);
+    let [count, _] = sum_in_box(grid, ([grid.lo(); 3], [grid.hi(); 3]), 1, |_, i| [u64::from(i), 0]);
     let hull_inside = hull.values().iter().filter(|&&v| v < 0.0).count();
-    if hull_inside == 0 || fine.count as f64 > sub.max_solidity * hull_inside as f64 {
+    if hull_inside == 0 || count as f64 > sub.max_solidity * hull_inside as f64 {
         return Ok(None);
     }
-    let Some(positive) = one_primitive(&hull, &inside, &points, opts)? else {
+    let Some(positive) = one_primitive(&hull, &inside, points, opts)? else {
         return Ok(None);
     };
     // The carved region: inside the positive shrunk by a voxel, outside
@@ -584,12 +601,25 @@ fn try_part(
         tighten(&mut prims, grid.spacing(), |v| inside.iou(v, 1))?;
         prune_negatives(&mut prims, 1, &inside, sub.negative_gain);
     }
+    Ok(Some(prims))
+}
+
+/// `prims` (one positive, then negatives) after the least-squares refit
+/// against `grid` (module docs, step 5), with its voxel IoU before and
+/// after.
+fn refitted(
+    mut prims: Vec<Primitive>,
+    grid: &Tsdf,
+    fine: &Inside,
+    sub: &SubtractOptions,
+    opts: &ImportOptions,
+) -> Result<(Vec<Primitive>, f64, f64)> {
     let search_iou = fine.iou(&prims, 1);
     let mut difference_iou = search_iou;
     if prims.len() > 1 && sub.refit_sweeps > 0 {
-        // The least-squares refit (module docs, step 5) minimizes the misfit
-        // to the TSDF, not the voxel IoU the decision reads; where it lowers
-        // that IoU, the searched difference stays.
+        // The refit minimizes the misfit to the TSDF, not the voxel IoU the
+        // decision reads; where it lowers that IoU, the searched difference
+        // stays.
         let refit = refine_solid(&prims, 1, grid, &opts.matching, sub.refit_sweeps)?;
         let iou = fine.iou(&refit, 1);
         if iou >= search_iou {
@@ -597,17 +627,200 @@ fn try_part(
             difference_iou = iou;
         }
     }
+    Ok((prims, search_iou, difference_iou))
+}
+
+/// A plane `n·x = off` (grid frame, `n` unit) that the part lies below
+/// (every vertex within `tol` of that side) and that holds a flat face of
+/// at least [`CUT_SHARE`] of the part's area: the cut of a bowl's rim, the
+/// open top of a box. The faces are grouped by their plane (normal and
+/// offset rounded); of the [`CUT_CANDIDATES`] largest groups, the largest
+/// that supports the part.
+fn support_plane(mesh: &crate::model::TriMesh, points: &[[f64; 3]], tol: f64) -> Option<([f64; 3], f64)> {
+    let mut groups: std::collections::BTreeMap<[i64; 4], (f64, [f64; 3], f64)> = Default::default();
+    let mut total = 0.0;
+    for t in mesh.triangles() {
+        let [a, b, c] = t.map(|i| points[i as usize]);
+        let (u, v) = ([0, 1, 2].map(|k| b[k] - a[k]), [0, 1, 2].map(|k| c[k] - a[k]));
+        let cross = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let len = dot(&cross, &cross).sqrt();
+        if !len.is_finite() || len <= 0.0 {
+            continue;
+        }
+        let n = cross.map(|x| x / len);
+        let off = dot(&n, &a);
+        total += 0.5 * len;
+        let key = [n[0], n[1], n[2]].map(|x| (x * 50.0).round() as i64);
+        let key = [key[0], key[1], key[2], (off / tol).round() as i64];
+        let g = groups.entry(key).or_insert((0.0, [0.0; 3], 0.0));
+        g.0 += 0.5 * len;
+        g.1 = [0, 1, 2].map(|k| g.1[k] + 0.5 * len * n[k]);
+        g.2 += 0.5 * len * off;
+    }
+    let mut by_area: Vec<(f64, [f64; 3], f64)> = groups.into_values().collect();
+    // Largest first; equal areas by normal, so the order is the same on
+    // every run.
+    by_area.sort_by(|a, b| {
+        b.0.total_cmp(&a.0)
+            .then(a.1.partial_cmp(&b.1).unwrap_or(std::cmp::Ordering::Equal))
+    });
+    by_area
+        .into_iter()
+        .take(CUT_CANDIDATES)
+        .filter(|g| g.0 >= CUT_SHARE * total)
+        .find_map(|(area, sum, off)| {
+            let len = dot(&sum, &sum).sqrt();
+            if !len.is_finite() || len <= 0.0 {
+                return None;
+            }
+            let n = sum.map(|x| x / len);
+            let off = off / area;
+            points.iter().all(|p| dot(&n, p) <= off + tol).then_some((n, off))
+        })
+}
+
+/// The least share of the part's area a cut plane's face holds.
+const CUT_SHARE: f64 = 0.02;
+
+/// Face groups tried as cut planes, largest first.
+const CUT_CANDIDATES: usize = 8;
+
+/// The reflection of `x` in the plane `n·x = off`.
+fn reflect(x: &[f64; 3], (n, off): ([f64; 3], f64)) -> [f64; 3] {
+    let d = 2.0 * (dot(&n, x) - off);
+    [0, 1, 2].map(|k| x[k] - d * n[k])
+}
+
+/// The grid's value at `x` by trilinear interpolation; the truncation
+/// (outside) off the grid.
+fn sample(grid: &Tsdf, x: [f64; 3]) -> f64 {
+    let n = grid.n();
+    let h = grid.spacing();
+    let f = x.map(|v| (v - grid.lo()) / h);
+    if f.iter().any(|v| !(*v >= 0.0 && *v <= (n - 1) as f64)) {
+        return grid.truncation();
+    }
+    let i = f.map(|v| (v.floor() as usize).min(n - 2));
+    let w = [0, 1, 2].map(|k| f[k] - i[k] as f64);
+    let mut out = 0.0;
+    for corner in 0..8 {
+        let b = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
+        let weight: f64 = (0..3).map(|k| if b[k] == 1 { w[k] } else { 1.0 - w[k] }).product();
+        if weight > 0.0 {
+            out += weight * f64::from(grid.get(i[0] + b[0], i[1] + b[1], i[2] + b[2]));
+        }
+    }
+    out
+}
+
+/// The part and its mirror image in the cut plane, as a grid like `grid`
+/// (beyond the plane, the TSDF at the reflected point) and vertices.
+fn mirrored(grid: &Tsdf, points: &[[f64; 3]], cut: ([f64; 3], f64)) -> Result<(Tsdf, Vec<[f64; 3]>)> {
+    let values = grid_map(grid, |x| {
+        if dot(&cut.0, &x) > cut.1 {
+            sample(grid, reflect(&x, cut))
+        } else {
+            sample(grid, x)
+        }
+    });
+    let mut both = points.to_vec();
+    both.extend(points.iter().map(|p| reflect(p, cut)));
+    Ok((truncated(grid, &values)?, both))
+}
+
+/// A cuboid negative that holds everything of `positive` beyond the cut
+/// plane, its bottom face on the plane.
+fn cut_box(positive: &Primitive, (n, off): ([f64; 3], f64)) -> Result<Primitive> {
+    let t = positive.translation().map(f64::from);
+    let s = positive.size().map(f64::from);
+    let r = dot(&s, &s).sqrt();
+    let above = dot(&n, &t) - off;
+    let height = (above + r).max(r * 1e-3);
+    let c = [0, 1, 2].map(|k| t[k] - above * n[k] + 0.5 * height * n[k]);
+    // Local z along n; x, y any orthonormal pair with x × y = n.
+    let k = (0..3).min_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs())).unwrap_or(0);
+    let mut e = [0.0; 3];
+    e[k] = 1.0;
+    let u = [
+        e[1] * n[2] - e[2] * n[1],
+        e[2] * n[0] - e[0] * n[2],
+        e[0] * n[1] - e[1] * n[0],
+    ];
+    let ul = dot(&u, &u).sqrt();
+    let u = u.map(|x| x / ul);
+    let v = [
+        n[1] * u[2] - n[2] * u[1],
+        n[2] * u[0] - n[0] * u[2],
+        n[0] * u[1] - n[1] * u[0],
+    ];
+    let rot: [[f64; 3]; 3] = [0, 1, 2].map(|i| [u[i], v[i], n[i]]);
+    Primitive::new(
+        PrimType::Cuboid,
+        [r as f32, r as f32, (0.5 * height) as f32],
+        [0.1, 0.1],
+        c.map(|x| x as f32),
+        euler_from_matrix(&rot).map(|x| x as f32),
+    )
+}
+
+fn try_part(
+    state: &State,
+    part: usize,
+    union: &[Primitive],
+    sub: &SubtractOptions,
+    opts: &ImportOptions,
+) -> Result<Option<Tried>> {
+    let p = &state.parts[part];
+    let grid = p.grid()?;
+    let norm = grid.normalization();
+    let points: Vec<[f64; 3]> = p
+        .mesh
+        .positions()
+        .iter()
+        .map(|v| norm.forward(v.map(f64::from)))
+        .collect();
+    if points.len() < 4 {
+        return Ok(None);
+    }
+    let Some(plain) = searched(grid, &points, sub, opts)? else {
+        return Ok(None);
+    };
+    let fine = Inside::new(grid, 1);
     let union_iou = fine.iou(union, union.len());
-    let negatives = prims.len() - 1;
-    let kept = negatives > 0 && prims.len() < union.len() && difference_iou >= union_iou - sub.tolerance;
+    let keeps = |(prims, _, iou): &(Vec<Primitive>, f64, f64)| {
+        prims.len() > 1 && prims.len() < union.len() && *iou >= union_iou - sub.tolerance
+    };
+    let mut best = refitted(plain, grid, &fine, sub, opts)?;
+    let mut cut = false;
+    if sub.cut && !keeps(&best) {
+        // Step 6 of the module docs.
+        if let Some(plane) = support_plane(&p.mesh, &points, 0.5 * grid.spacing()) {
+            let (mgrid, mpoints) = mirrored(grid, &points, plane)?;
+            if let Some(mut m) = searched(&mgrid, &mpoints, sub, opts)? {
+                m.push(cut_box(&m[0], plane)?);
+                let tried = refitted(m, grid, &fine, sub, opts)?;
+                if keeps(&tried) || tried.2 > best.2 {
+                    best = tried;
+                    cut = true;
+                }
+            }
+        }
+    }
+    let kept = keeps(&best);
+    let (prims, search_iou, difference_iou) = best;
     let record = SubtractRecord {
         part,
         union_primitives: union.len(),
         union_iou,
         positives: 1,
-        negatives,
+        negatives: prims.len() - 1,
         search_iou,
         difference_iou,
+        cut,
         kept,
     };
     let back = |v: &[Primitive]| {
@@ -666,6 +879,46 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The cut box holds everything of the positive beyond the plane and
+    /// nothing below it; reflecting twice is the identity; the grid's
+    /// sample at a grid point is its value there.
+    #[test]
+    fn the_cut_box_holds_the_positive_beyond_the_plane() {
+        let ball = Primitive::new(
+            PrimType::Superellipsoid,
+            [0.5, 0.4, 0.3],
+            [1.0, 1.0],
+            [0.1, 0.0, -0.1],
+            [0.3, 0.2, 0.1],
+        )
+        .unwrap();
+        let l = 14f64.sqrt();
+        let plane = ([1.0 / l, 2.0 / l, 3.0 / l], 0.05);
+        let cut = cut_box(&ball, plane).unwrap();
+        let (bp, cp) = (ball.pose(), cut.pose());
+        let mut seed = 3u64;
+        let mut next = || crate::testing::lcg(&mut seed);
+        for _ in 0..20_000 {
+            let x = [0, 1, 2].map(|_| 1.4 * next() - 0.7);
+            let side = dot(&plane.0, &x) - plane.1;
+            let in_cut = cut.gauge_local(cp.to_local(x)) < 1.0;
+            if ball.gauge_local(bp.to_local(x)) < 1.0 && side > 1e-4 {
+                assert!(in_cut, "{x:?}");
+            }
+            if side < -1e-4 {
+                assert!(!in_cut, "{x:?}");
+            }
+            let back = reflect(&reflect(&x, plane), plane);
+            assert!((0..3).all(|k| (back[k] - x[k]).abs() < 1e-12));
+        }
+        let grid = crate::testing::grid_from(21, 1.2, |p| dot(&p, &p).sqrt() - 0.5);
+        for (ix, iy, iz) in [(0, 0, 0), (3, 7, 11), (20, 20, 20), (10, 0, 19)] {
+            let v = sample(&grid, grid.point(ix, iy, iz));
+            assert!((v - f64::from(grid.get(ix, iy, iz))).abs() < 1e-6, "{ix} {iy} {iz}");
+        }
+        assert_eq!(sample(&grid, [2.0, 0.0, 0.0]), grid.truncation());
+    }
 
     #[test]
     fn directions_are_unit_and_cover_both_hemispheres() {
