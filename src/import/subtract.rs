@@ -642,16 +642,12 @@ fn support_plane(mesh: &crate::model::TriMesh, points: &[[f64; 3]], tol: f64) ->
     for t in mesh.triangles() {
         let [a, b, c] = t.map(|i| points[i as usize]);
         let (u, v) = ([0, 1, 2].map(|k| b[k] - a[k]), [0, 1, 2].map(|k| c[k] - a[k]));
-        let cross = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
-        let len = dot(&cross, &cross).sqrt();
+        let area_normal = cross(&u, &v);
+        let len = dot(&area_normal, &area_normal).sqrt();
         if !len.is_finite() || len <= 0.0 {
             continue;
         }
-        let n = cross.map(|x| x / len);
+        let n = area_normal.map(|x| x / len);
         let off = dot(&n, &a);
         total += 0.5 * len;
         let key = [n[0], n[1], n[2]].map(|x| (x * 50.0).round() as i64);
@@ -745,18 +741,10 @@ fn cut_box(positive: &Primitive, (n, off): ([f64; 3], f64)) -> Result<Primitive>
     let k = (0..3).min_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs())).unwrap_or(0);
     let mut e = [0.0; 3];
     e[k] = 1.0;
-    let u = [
-        e[1] * n[2] - e[2] * n[1],
-        e[2] * n[0] - e[0] * n[2],
-        e[0] * n[1] - e[1] * n[0],
-    ];
+    let u = cross(&e, &n);
     let ul = dot(&u, &u).sqrt();
     let u = u.map(|x| x / ul);
-    let v = [
-        n[1] * u[2] - n[2] * u[1],
-        n[2] * u[0] - n[0] * u[2],
-        n[0] * u[1] - n[1] * u[0],
-    ];
+    let v = cross(&n, &u);
     let rot: [[f64; 3]; 3] = [0, 1, 2].map(|i| [u[i], v[i], n[i]]);
     Primitive::new(
         PrimType::Cuboid,
