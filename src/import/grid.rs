@@ -69,7 +69,7 @@
 
 use super::fit::{is_flat, needs_shell, shell_grid, spacing, thickness_voxels};
 use super::options::ImportOptions;
-use super::parts::split_thin;
+use super::parts::{area, split_thin};
 use super::state::{Part, State};
 use super::Stage;
 use crate::error::{Error, Result};
@@ -152,23 +152,12 @@ pub const COVER_SAMPLES: usize = 4096;
 pub const COVER_DEPTH: f64 = 0.5;
 
 /// The share of `part`'s surface (area-weighted samples, deterministic)
-/// whose grid cell has no inside corner: surface the fit cannot reach,
-/// since a region is made of inside voxels.
+/// with no inside voxel [`COVER_DEPTH`] deep among the 4³ grid points
+/// around it: surface the fit cannot reach, since a region is made of
+/// inside voxels.
 fn uncovered_share(part: &Part, grid: &Tsdf) -> f64 {
     let mesh = &part.mesh;
-    let areas: Vec<f64> = (0..mesh.triangle_count())
-        .map(|i| {
-            let t = mesh.corners(i);
-            let e1 = [0, 1, 2].map(|k| t[1][k] - t[0][k]);
-            let e2 = [0, 1, 2].map(|k| t[2][k] - t[0][k]);
-            let c = [
-                e1[1] * e2[2] - e1[2] * e2[1],
-                e1[2] * e2[0] - e1[0] * e2[2],
-                e1[0] * e2[1] - e1[1] * e2[0],
-            ];
-            0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
-        })
-        .collect();
+    let areas: Vec<f64> = (0..mesh.triangle_count()).map(|i| area(&mesh.corners(i))).collect();
     let total: f64 = areas.iter().sum();
     if total.is_nan() || total <= 0.0 {
         return 0.0;

@@ -72,7 +72,8 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     Ok(())
 }
 
-fn area(t: &[[f64; 3]; 3]) -> f64 {
+/// The area of a triangle.
+pub(super) fn area(t: &[[f64; 3]; 3]) -> f64 {
     let e1 = sub(t[1], t[0]);
     let e2 = sub(t[2], t[0]);
     0.5 * norm(cross(e1, e2))
