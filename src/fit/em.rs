@@ -37,34 +37,106 @@ impl GridView<'_> {
         self.lo + i as f64 * self.spacing
     }
 
-    /// ROI voxels whose radial distance satisfies `keep`, visiting only the
-    /// voxels within `margin` of the primitive's bounding box (outside it,
-    /// d ≥ distance to the box ≥ margin, because the radial surface point lies in
-    /// the box). Slabs run in parallel and are concatenated in order.
-    pub fn gather(&self, roi: &Roi, sq: &Sq, margin: f64, keep: impl Fn(f64) -> bool + Sync) -> Vec<Voxel> {
-        self.gather_with(roi, sq, margin, None, u64::MAX, keep)
-    }
-
-    /// The unmasked ROI voxels with |d| < `band` (the E-step's active set).
-    /// Exactly [`GridView::gather`] with that test, but it skips masked
-    /// voxels before any distance and, for ε ≤ 2, every voxel whose cheap
-    /// gauge bounds ([`Sq::gauge_bounds`]) already put d outside the band:
-    /// most of a large primitive's inside and its bounding box's corners.
-    /// Only voxels whose [`voxel_hash`] is below `sample` are visited
-    /// (`u64::MAX`: all).
+    /// The unmasked ROI voxels with |d| < `band` (the E-step's active set),
+    /// in grid index order. Visits only the voxels within `band` of the
+    /// primitive's bounding box (outside it, d ≥ distance to the box ≥ band,
+    /// because the radial surface point lies in the box), skips masked
+    /// voxels and those whose [`voxel_hash`] is not below `sample`
+    /// (`u64::MAX`: none) before any geometry, then, for ε ≤ 2, every voxel
+    /// whose cheap gauge bounds ([`Sq::gauge_bounds`]) already put d outside
+    /// the band: most of a large primitive's inside and its bounding box's
+    /// corners. Only the rest get a distance.
     pub fn gather_shell(&self, roi: &Roi, sq: &Sq, band: f64, sample: u64) -> Vec<Voxel> {
-        self.gather_with(roi, sq, band, Some(band), sample, |d| d < band && d > -band)
+        let factors = sq.bound_factors();
+        self.scan(
+            roi,
+            sq,
+            band,
+            true,
+            sample,
+            Pending::<Voxel>::new,
+            |pending, xy, c, out| {
+                let mut skip = [false; LANES];
+                if let Some(k) = &factors {
+                    shell_skip(sq, k, band, &c.l, &mut skip);
+                }
+                for i in (0..c.m).filter(|&i| !skip[i]) {
+                    let v = Voxel {
+                        index: c.index[i],
+                        point: [xy[0], xy[1], c.z[i]],
+                        sdf: c.sdf[i],
+                        d: 0.0,
+                    };
+                    if pending.push(v, c.local(i)) {
+                        pending.flush(sq, self.single, |v, d| keep_band(out, v, d, band));
+                    }
+                }
+            },
+            |pending, out| pending.flush(sq, self.single, |v, d| keep_band(out, v, d, band)),
+        )
     }
 
-    fn gather_with(
+    /// The voxels of the ROI inside the primitive (d ≤ 0) or nearer to it
+    /// than `range` (> 0), masked ones included, in no particular order,
+    /// each with its TSDF value and whether it is inside. For ε ≤ 2 the cheap
+    /// gauge bounds decide most voxels without a distance: a large
+    /// primitive's deep inside (upper bound of g below 1) and everything
+    /// beyond `range` (lower bound of d at least `range`).
+    fn gather_occupancy(&self, roi: &Roi, sq: &Sq, range: f64) -> Vec<(usize, f32, bool)> {
+        let factors = sq.bound_factors();
+        let near = |out: &mut Vec<(usize, f32, bool)>, v: (usize, f32), d: f64| {
+            if d < range || d <= 0.0 {
+                out.push((v.0, v.1, d <= 0.0));
+            }
+        };
+        self.scan(
+            roi,
+            sq,
+            range + 1e-9,
+            false,
+            u64::MAX,
+            Pending::<(usize, f32)>::new,
+            |pending, _, c, out| {
+                let mut class = [Class::Evaluate; LANES];
+                if let Some(k) = &factors {
+                    occupancy_class(sq, k, range, &c.l, &mut class);
+                }
+                for (i, class) in class.iter().enumerate().take(c.m) {
+                    match class {
+                        Class::Beyond => {}
+                        Class::Inside => out.push((c.index[i], c.sdf[i], true)),
+                        Class::Evaluate => {
+                            if pending.push((c.index[i], c.sdf[i]), c.local(i)) {
+                                pending.flush(sq, self.single, |v, d| near(out, v, d));
+                            }
+                        }
+                    }
+                }
+            },
+            |pending, out| pending.flush(sq, self.single, |v, d| near(out, v, d)),
+        )
+    }
+
+    /// Walks the ROI voxels within `margin` of the primitive's oriented box
+    /// by grid rows, slabs of constant x in parallel, and hands `visit`
+    /// blocks of up to [`LANES`] candidates with their local coordinates:
+    /// the voxels that are not masked (when `skip_masked`) and whose
+    /// [`voxel_hash`] is below `sample` (`u64::MAX`: all). Each slab has its
+    /// own state from `init`, closed by `finish`; the slabs' outputs are
+    /// concatenated in order, so the result does not depend on the thread
+    /// count.
+    #[allow(clippy::too_many_arguments)] // one private walker for two gathers
+    fn scan<S, T: Send>(
         &self,
         roi: &Roi,
         sq: &Sq,
         margin: f64,
-        shell: Option<f64>,
+        skip_masked: bool,
         sample: u64,
-        keep: impl Fn(f64) -> bool + Sync,
-    ) -> Vec<Voxel> {
+        init: impl Fn() -> S + Sync,
+        visit: impl Fn(&mut S, [f64; 2], &Candidates, &mut Vec<T>) + Sync,
+        finish: impl Fn(&mut S, &mut Vec<T>) + Sync,
+    ) -> Vec<T> {
         let mut lo = [0usize; 3];
         let mut hi = [0usize; 3];
         let (wlo, whi) = sq.dilated_box(margin);
@@ -80,23 +152,17 @@ impl GridView<'_> {
             }
         }
         let n = self.n;
-        let factors = shell.and_then(|_| sq.bound_factors());
-        let slabs: Vec<Vec<Voxel>> = (lo[0]..=hi[0])
+        let slabs: Vec<Vec<T>> = (lo[0]..=hi[0])
             .into_par_iter()
             .map(|ix| {
                 let mut out = Vec::new();
-                // Candidates wait in a block so their distances run as one
-                // vector evaluation; flushing in order keeps the gather's order.
-                let mut block: Vec<Voxel> = Vec::with_capacity(LANES);
-                let mut local = [[0.0; 3]; LANES];
-                let mut dist = [0.0; LANES];
-                let mut flush = |block: &mut Vec<Voxel>, local: &[[f64; 3]; LANES], out: &mut Vec<Voxel>| {
-                    sq.distance_local_block(&local[..block.len()], self.single, &mut dist);
-                    for (v, &d) in block.drain(..).zip(dist.iter()) {
-                        if keep(d) {
-                            out.push(Voxel { d, ..v });
-                        }
-                    }
+                let mut state = init();
+                let mut c = Candidates {
+                    m: 0,
+                    index: [0; LANES],
+                    z: [0.0; LANES],
+                    sdf: [0.0; LANES],
+                    l: [[0.0; LANES]; 3],
                 };
                 let x = self.coord(ix);
                 for iy in lo[1]..=hi[1] {
@@ -107,47 +173,144 @@ impl GridView<'_> {
                     // Rᵀ(p − t) by rows: the (x, y) part once per row, added
                     // to the z part in to_local's order, so each voxel gets
                     // to_local's bits.
-                    let c = [0, 1, 2].map(|k| sq.r[0][k] * (x - sq.t[0]) + sq.r[1][k] * (y - sq.t[1]));
-                    let mut iz0 = z0;
-                    while iz0 <= z1 {
-                        let m = (z1 + 1 - iz0).min(LANES);
-                        let mut l = [[0.0; LANES]; 3];
-                        for k in 0..3 {
-                            for (i, lk) in l[k][..m].iter_mut().enumerate() {
-                                *lk = c[k] + sq.r[2][k] * (self.coord(iz0 + i) - sq.t[2]);
-                            }
-                        }
-                        let mut skip = [false; LANES];
-                        if let (Some(band), Some(k)) = (shell, &factors) {
-                            shell_skip(sq, k, band, &l, &mut skip);
-                        }
-                        for i in 0..m {
-                            let iz = iz0 + i;
-                            let index = (ix * n + iy) * n + iz;
+                    let cxy = [0, 1, 2].map(|k| sq.r[0][k] * (x - sq.t[0]) + sq.r[1][k] * (y - sq.t[1]));
+                    let row = (ix * n + iy) * n;
+                    let mut iz = z0;
+                    while iz <= z1 {
+                        // The mask and hash tests first: they are cheaper than
+                        // the gauge bounds, and a thinned band rejects most
+                        // voxels by hash.
+                        c.m = 0;
+                        while iz <= z1 && c.m < LANES {
+                            let index = row + iz;
                             let sdf = self.values[index];
-                            if skip[i] || (shell.is_some() && sdf.is_nan()) || voxel_hash(index) >= sample {
+                            iz += 1;
+                            if (skip_masked && sdf.is_nan()) || (sample != u64::MAX && voxel_hash(index) >= sample) {
                                 continue;
                             }
-                            let p = [x, y, self.coord(iz)];
-                            local[block.len()] = [l[0][i], l[1][i], l[2][i]];
-                            block.push(Voxel {
-                                index,
-                                point: p,
-                                sdf,
-                                d: 0.0,
-                            });
-                            if block.len() == LANES {
-                                flush(&mut block, &local, &mut out);
+                            let z = self.coord(index - row);
+                            let i = c.m;
+                            c.index[i] = index;
+                            c.z[i] = z;
+                            c.sdf[i] = sdf;
+                            for (k, l) in c.l.iter_mut().enumerate() {
+                                l[i] = cxy[k] + sq.r[2][k] * (z - sq.t[2]);
                             }
+                            c.m += 1;
                         }
-                        iz0 += m;
+                        if c.m > 0 {
+                            visit(&mut state, [x, y], &c, &mut out);
+                        }
                     }
                 }
-                flush(&mut block, &local, &mut out);
+                finish(&mut state, &mut out);
                 out
             })
             .collect();
-        slabs.concat()
+        slabs.into_iter().flatten().collect()
+    }
+}
+
+/// Up to [`LANES`] voxels of one grid row handed to a gather's visitor
+/// ([`GridView::scan`]); lanes ≥ `m` hold stale values.
+struct Candidates {
+    m: usize,
+    index: [usize; LANES],
+    /// World z of each voxel (x and y are the row's).
+    z: [f64; LANES],
+    sdf: [f32; LANES],
+    /// Local coordinates Rᵀ(p − t), one array per axis.
+    l: [[f64; LANES]; 3],
+}
+
+impl Candidates {
+    #[inline]
+    fn local(&self, i: usize) -> [f64; 3] {
+        [self.l[0][i], self.l[1][i], self.l[2][i]]
+    }
+}
+
+/// Voxels waiting for their distance, so the distances run as one vector
+/// evaluation of [`LANES`] lanes.
+struct Pending<P> {
+    items: Vec<P>,
+    local: [[f64; 3]; LANES],
+}
+
+impl<P> Pending<P> {
+    fn new() -> Self {
+        Pending {
+            items: Vec::with_capacity(LANES),
+            local: [[0.0; 3]; LANES],
+        }
+    }
+
+    /// Queues `item` at local point `x`; true when the block is full.
+    #[inline]
+    fn push(&mut self, item: P, x: [f64; 3]) -> bool {
+        self.local[self.items.len()] = x;
+        self.items.push(item);
+        self.items.len() == LANES
+    }
+
+    /// Computes the queued distances and hands each item with its distance
+    /// to `f`, in queue order.
+    fn flush(&mut self, sq: &Sq, single: bool, mut f: impl FnMut(P, f64)) {
+        let mut dist = [0.0; LANES];
+        sq.distance_local_block(&self.local[..self.items.len()], single, &mut dist);
+        for (v, &d) in self.items.drain(..).zip(dist.iter()) {
+            f(v, d);
+        }
+    }
+}
+
+/// The shell gather's test: |d| < band.
+#[inline]
+fn keep_band(out: &mut Vec<Voxel>, v: Voxel, d: f64, band: f64) {
+    if d < band && d > -band {
+        out.push(Voxel { d, ..v });
+    }
+}
+
+/// What the gauge bounds say about a voxel for the occupancy.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Class {
+    /// Undecided: compute the distance.
+    Evaluate,
+    /// g < 1: inside, so d < 0.
+    Inside,
+    /// d ≥ the mask range: neither inside nor near.
+    Beyond,
+}
+
+/// |x| and the gauge bounds ([`Sq::gauge_bounds`], factors `k`) at lane `i`
+/// of the local points `l`, widened by 10⁻⁵ for the single-precision
+/// rounding of the gauge, so a decision taken on them never changes a set.
+#[inline(always)]
+fn lane_bounds(sq: &Sq, k: &[f64; 4], l: &[[f64; LANES]; 3], i: usize) -> (f64, f64, f64) {
+    let x = [l[0][i], l[1][i], l[2][i]];
+    let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+    let (glo, ghi) = sq.gauge_bounds(x, k);
+    (r, glo * (1.0 - 1e-5), ghi * (1.0 + 1e-5))
+}
+
+/// Classifies the lanes of local points `l` by their gauge bounds
+/// ([`Sq::gauge_bounds`], factors `k`) against the occupancy's `range`,
+/// Compiled
+/// for AVX2 as well and chosen at run time.
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn occupancy_class(sq: &Sq, k: &[f64; 4], range: f64, l: &[[f64; LANES]; 3], class: &mut [Class; LANES]) {
+    for (i, class) in class.iter_mut().enumerate() {
+        let (r, glo, ghi) = lane_bounds(sq, k, l, i);
+        *class = if !(r > 0.0 && glo > 0.0) {
+            Class::Evaluate
+        } else if ghi < 1.0 {
+            Class::Inside
+        } else if glo > 1.0 && r * (1.0 - 1.0 / glo) >= range {
+            Class::Beyond
+        } else {
+            Class::Evaluate
+        };
     }
 }
 
@@ -157,14 +320,9 @@ impl GridView<'_> {
 /// as well and chosen at run time.
 #[multiversion::multiversion(targets("x86_64+avx2"))]
 fn shell_skip(sq: &Sq, k: &[f64; 4], band: f64, l: &[[f64; LANES]; 3], skip: &mut [bool; LANES]) {
-    for i in 0..LANES {
-        let x = [l[0][i], l[1][i], l[2][i]];
-        let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-        let (glo, ghi) = sq.gauge_bounds(x, k);
-        // A margin over rounding (the gauge is single precision), so a skip
-        // never changes the set.
-        let (glo, ghi) = (glo * (1.0 - 1e-5), ghi * (1.0 + 1e-5));
-        skip[i] = r > 0.0 && glo > 0.0 && (r * (1.0 - 1.0 / glo) >= band || r * (1.0 - 1.0 / ghi) <= -band);
+    for (i, skip) in skip.iter_mut().enumerate() {
+        let (r, glo, ghi) = lane_bounds(sq, k, l, i);
+        *skip = r > 0.0 && glo > 0.0 && (r * (1.0 - 1.0 / glo) >= band || r * (1.0 - 1.0 / ghi) <= -band);
     }
 }
 
@@ -761,12 +919,10 @@ fn canonical_dual(view: &GridView, roi: &Roi, sq: &Sq, active: &Active, opts: &F
 /// MP's final occupancy counts and the voxels an accepted fit masks.
 fn occupancy(view: &GridView, roi: &Roi, sq: &Sq, opts: &FitOptions) -> ([usize; 3], Vec<usize>) {
     let range = opts.mask_range * view.spacing;
-    let vox = view.gather(roi, sq, range.max(0.0) + 1e-9, |d| d < range || d <= 0.0);
     let mut counts = [0usize; 3];
     let mut occupied = Vec::new();
-    for v in &vox {
-        let s = v.sdf;
-        if v.d <= 0.0 {
+    for (index, s, inside) in view.gather_occupancy(roi, sq, range.max(0.0)) {
+        if inside {
             if s <= 0.0 || s.is_nan() {
                 counts[0] += 1;
             }
@@ -777,9 +933,95 @@ fn occupancy(view: &GridView, roi: &Roi, sq: &Sq, opts: &FitOptions) -> ([usize;
                 counts[2] += 1;
             }
         }
-        if v.d < range && s <= 0.0 {
-            occupied.push(v.index);
+        // Every voxel gathered is nearer than the range (> 0): inside
+        // voxels have d ≤ 0.
+        if s <= 0.0 {
+            occupied.push(index);
         }
     }
     (counts, occupied)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The distance of one voxel as the gathers compute it.
+    fn distance(view: &GridView, sq: &Sq, index: usize) -> f64 {
+        let [ix, iy, iz] = super::super::region::unflatten(index, view.n);
+        let p = [view.coord(ix), view.coord(iy), view.coord(iz)];
+        let mut d = [0.0; LANES];
+        sq.distance_local_block(&[sq.to_local(p)], view.single, &mut d);
+        d[0]
+    }
+
+    /// Random primitives (ε up to 2.5, past the gauge bounds' range) on a
+    /// grid with masked voxels: the shell gather is every unmasked ROI voxel
+    /// with |d| < band and a hash below the sample, in index order, and the
+    /// occupancy is every ROI voxel with d ≤ 0 or d < range, however many
+    /// of them the box, the row spans and the gauge bounds skip.
+    #[test]
+    fn gathers_are_the_brute_force_sets() {
+        let mut state = 5u64;
+        let mut next = || crate::testing::lcg(&mut state);
+        let n = 24;
+        let spacing = 2.0 / (n - 1) as f64;
+        let values: Vec<f32> = (0..n * n * n)
+            .map(|_| if next() < 0.2 { f32::NAN } else { (next() - 0.5) as f32 })
+            .collect();
+        for round in 0..40 {
+            let sq = Sq {
+                eps: [0.05 + 2.4 * next(), 0.05 + 2.4 * next()],
+                size: [0.1 + 0.5 * next(), 0.1 + 0.5 * next(), 0.1 + 0.5 * next()],
+                r: super::super::sq::rodrigues([4.0 * next() - 2.0, 4.0 * next() - 2.0, 4.0 * next() - 2.0]),
+                t: [0.6 * next() - 0.3, 0.6 * next() - 0.3, 0.6 * next() - 0.3],
+            };
+            let lo: [usize; 3] = std::array::from_fn(|_| (next() * 8.0) as usize);
+            let hi: [usize; 3] = std::array::from_fn(|k| (lo[k] + 8 + (next() * 16.0) as usize).min(n - 1));
+            let roi = Roi { lo, hi };
+            let in_roi = |i: usize| {
+                let c = super::super::region::unflatten(i, n);
+                (0..3).all(|k| c[k] >= lo[k] && c[k] <= hi[k])
+            };
+            for single in [false, true] {
+                let view = GridView {
+                    n,
+                    lo: -1.0,
+                    spacing,
+                    trunc: 1.2 * spacing,
+                    values: &values,
+                    single,
+                };
+                let band = 3.0 * view.trunc;
+                let sample = if round % 2 == 0 { u64::MAX } else { u64::MAX / 3 };
+                let got: Vec<(usize, u64)> = view
+                    .gather_shell(&roi, &sq, band, sample)
+                    .iter()
+                    .map(|v| (v.index, v.d.to_bits()))
+                    .collect();
+                let want: Vec<(usize, u64)> = (0..values.len())
+                    .filter(|&i| in_roi(i) && !values[i].is_nan() && (sample == u64::MAX || voxel_hash(i) < sample))
+                    .map(|i| (i, distance(&view, &sq, i)))
+                    .filter(|&(_, d)| d < band && d > -band)
+                    .map(|(i, d)| (i, d.to_bits()))
+                    .collect();
+                assert_eq!(got, want, "round {round} single {single}: shell gather");
+                let range = 0.5 * spacing;
+                let mut got: Vec<(usize, bool)> = view
+                    .gather_occupancy(&roi, &sq, range)
+                    .iter()
+                    .map(|&(i, _, inside)| (i, inside))
+                    .collect();
+                got.sort_unstable();
+                let want: Vec<(usize, bool)> = (0..values.len())
+                    .filter(|&i| in_roi(i))
+                    .map(|i| (i, distance(&view, &sq, i)))
+                    .filter(|&(_, d)| d < range || d <= 0.0)
+                    .map(|(i, d)| (i, d <= 0.0))
+                    .collect();
+                assert_eq!(got, want, "round {round} single {single}: occupancy");
+                assert!(round > 3 || !want.is_empty(), "round {round}: nothing to gather");
+            }
+        }
+    }
 }

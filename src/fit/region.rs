@@ -41,51 +41,109 @@ pub(crate) fn unflatten(i: usize, n: usize) -> [usize; 3] {
 
 /// Components of `values[i] <= tau` (NaN never qualifies), 26-connected, with at
 /// least `min_voxels` voxels, ordered by their first voxel in index order.
+///
+/// How: the qualifying voxels of each grid row (fixed x, y; z varies) form
+/// runs; two runs in rows at most one step apart in x and in y touch
+/// (26-connectivity) when their z intervals overlap once widened by one
+/// voxel. The runs are joined by union–find, then collected in index order,
+/// so each region's voxels come out ascending. A large part is a few
+/// thousand runs instead of hundreds of thousands of voxel visits with 26
+/// neighbours each.
 pub(crate) fn components(values: &[f32], n: usize, tau: f64, min_voxels: usize) -> Vec<Region> {
-    let total = values.len();
     let tau = tau as f32;
-    // Either visited or not in the set.
-    let mut seen = vec![false; total];
-    let mut out = Vec::new();
-    let mut stack = Vec::new();
-    for start in 0..total {
-        if seen[start] || values[start].is_nan() || values[start] > tau {
-            continue;
+    let qualifies = |v: f32| v <= tau;
+    // Runs (z0, z1 inclusive) of every row in index order; rows[r]..rows[r + 1]
+    // are row r's.
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    let mut rows = vec![0usize; n * n + 1];
+    for (r, row) in values.chunks_exact(n).enumerate().take(n * n) {
+        let mut z = 0;
+        while z < n {
+            if qualifies(row[z]) {
+                let z0 = z;
+                while z < n && qualifies(row[z]) {
+                    z += 1;
+                }
+                runs.push((z0, z - 1));
+            } else {
+                z += 1;
+            }
         }
-        seen[start] = true;
-        stack.push(start);
-        let mut voxels = Vec::new();
-        while let Some(v) = stack.pop() {
-            voxels.push(v);
-            let [x, y, z] = unflatten(v, n);
-            for dx in -1i64..=1 {
-                let nx = x as i64 + dx;
-                if nx < 0 || nx >= n as i64 {
+        rows[r + 1] = runs.len();
+    }
+    let mut parent: Vec<usize> = (0..runs.len()).collect();
+    fn find(parent: &mut [usize], mut a: usize) -> usize {
+        while parent[a] != a {
+            parent[a] = parent[parent[a]];
+            a = parent[a];
+        }
+        a
+    }
+    for x in 0..n {
+        for y in 0..n {
+            let r = x * n + y;
+            if rows[r] == rows[r + 1] {
+                continue;
+            }
+            // The earlier neighbour rows; the later ones join this row when
+            // their turn comes.
+            let earlier = [
+                (x > 0 && y > 0, 1, 1),
+                (x > 0, 1, 0),
+                (x > 0 && y + 1 < n, 1, -1),
+                (y > 0, 0, 1),
+            ];
+            for (ok, dx, dy) in earlier {
+                if !ok {
                     continue;
                 }
-                for dy in -1i64..=1 {
-                    let ny = y as i64 + dy;
-                    if ny < 0 || ny >= n as i64 {
-                        continue;
+                let q = (x - dx) * n + (y as i64 - dy) as usize;
+                let (mut i, mut j) = (rows[r], rows[q]);
+                while i < rows[r + 1] && j < rows[q + 1] {
+                    let (a, b) = (runs[i], runs[j]);
+                    if a.0 <= b.1 + 1 && b.0 <= a.1 + 1 {
+                        let (ra, rb) = (find(&mut parent, i), find(&mut parent, j));
+                        if ra != rb {
+                            parent[ra.max(rb)] = ra.min(rb);
+                        }
                     }
-                    for dz in -1i64..=1 {
-                        let nz = z as i64 + dz;
-                        if nz < 0 || nz >= n as i64 {
-                            continue;
-                        }
-                        let j = (nx as usize * n + ny as usize) * n + nz as usize;
-                        if !seen[j] && values[j] <= tau {
-                            seen[j] = true;
-                            stack.push(j);
-                        }
+                    if a.1 < b.1 {
+                        i += 1;
+                    } else {
+                        j += 1;
                     }
                 }
             }
         }
-        if voxels.len() < min_voxels {
-            continue;
+    }
+    let mut size = vec![0usize; runs.len()];
+    for (i, run) in runs.iter().enumerate() {
+        let root = find(&mut parent, i);
+        size[root] += run.1 + 1 - run.0;
+    }
+    // Region of each kept root, numbered in order of its first voxel.
+    let mut slot = vec![usize::MAX; runs.len()];
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    for r in 0..n * n {
+        for (i, run) in runs.iter().enumerate().take(rows[r + 1]).skip(rows[r]) {
+            let root = find(&mut parent, i);
+            if size[root] < min_voxels {
+                continue;
+            }
+            if slot[root] == usize::MAX {
+                slot[root] = out.len();
+                out.push(Vec::new());
+            }
+            let base = r * n;
+            out[slot[root]].extend(base + run.0..=base + run.1);
         }
-        voxels.sort_unstable();
+    }
+    out.into_iter().map(|voxels| Region::from_voxels(voxels, n)).collect()
+}
+
+impl Region {
+    /// The region of `voxels` (ascending): bounding box and centroid.
+    fn from_voxels(voxels: Vec<usize>, n: usize) -> Region {
         let mut min = [usize::MAX; 3];
         let mut max = [0usize; 3];
         let mut sum = [0f64; 3];
@@ -98,17 +156,14 @@ pub(crate) fn components(values: &[f32], n: usize, tau: f64, min_voxels: usize) 
             }
         }
         let count = voxels.len() as f64;
-        out.push(Region {
+        Region {
             centroid: [sum[0] / count, sum[1] / count, sum[2] / count],
             voxels,
             min,
             max,
-        });
+        }
     }
-    out
-}
 
-impl Region {
     /// MP's start voxel: the voxel at floor(centroid) if it belongs to the
     /// region, else the region voxel nearest to it (first in index order on ties).
     pub fn seed(&self, n: usize) -> [usize; 3] {
@@ -225,6 +280,82 @@ pub(crate) fn symmetric_eigen(mut a: [[f64; 3]; 3]) -> ([[f64; 3]; 3], [f64; 3])
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The components by a voxel flood fill with 26 neighbours (the
+    /// definition, and the algorithm [`components`] replaced).
+    fn flood_fill(values: &[f32], n: usize, tau: f64, min_voxels: usize) -> Vec<Vec<usize>> {
+        let tau = tau as f32;
+        let mut seen = vec![false; values.len()];
+        let mut out = Vec::new();
+        for start in 0..values.len() {
+            if seen[start] || values[start].is_nan() || values[start] > tau {
+                continue;
+            }
+            seen[start] = true;
+            let mut stack = vec![start];
+            let mut voxels = Vec::new();
+            while let Some(v) = stack.pop() {
+                voxels.push(v);
+                let p = unflatten(v, n).map(|c| c as i64);
+                for d in 0..27 {
+                    let q = [p[0] + d / 9 - 1, p[1] + (d / 3) % 3 - 1, p[2] + d % 3 - 1];
+                    if q.iter().any(|&c| c < 0 || c >= n as i64) {
+                        continue;
+                    }
+                    let j = ((q[0] * n as i64 + q[1]) * n as i64 + q[2]) as usize;
+                    if !seen[j] && values[j] <= tau {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+            if voxels.len() >= min_voxels {
+                voxels.sort_unstable();
+                out.push(voxels);
+            }
+        }
+        out
+    }
+
+    /// Random grids of every density, with NaN (masked) voxels and runs that
+    /// touch only diagonally or at their ends: the run-based components are
+    /// the flood fill's, in the same order, with the same boxes and centroids.
+    #[test]
+    fn components_are_the_flood_fill() {
+        let mut state = 11u64;
+        let mut next = || crate::testing::lcg(&mut state);
+        for round in 0..60 {
+            let n = 2 + round % 13;
+            let density = next();
+            let values: Vec<f32> = (0..n * n * n)
+                .map(|_| {
+                    let u = next();
+                    if u < 0.1 {
+                        f32::NAN
+                    } else if u < 0.1 + 0.9 * density {
+                        -1.0
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
+            for min_voxels in [1, 3] {
+                let want = flood_fill(&values, n, -0.5, min_voxels);
+                let got = components(&values, n, -0.5, min_voxels);
+                let got_voxels: Vec<Vec<usize>> = got.iter().map(|r| r.voxels.clone()).collect();
+                assert_eq!(got_voxels, want, "round {round} n {n} min {min_voxels}");
+                for r in &got {
+                    let again = Region::from_voxels(r.voxels.clone(), n);
+                    assert_eq!((r.min, r.max), (again.min, again.max));
+                    let lo: Vec<[usize; 3]> = r.voxels.iter().map(|&v| unflatten(v, n)).collect();
+                    for k in 0..3 {
+                        assert_eq!(r.min[k], lo.iter().map(|c| c[k]).min().unwrap());
+                        assert_eq!(r.max[k], lo.iter().map(|c| c[k]).max().unwrap());
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn jacobi_diagonalizes_a_rotated_matrix() {
