@@ -277,6 +277,54 @@ fn same_output_whatever_the_thread_count() {
     }
 }
 
+/// The default fit (thinned and staged active sets) does not depend on the
+/// thread count either.
+#[test]
+fn default_fit_same_output_whatever_the_thread_count() {
+    let (grid, _) = box_and_sphere();
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| fit(&grid, &FitOptions::DEFAULT).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.primitives, two.primitives);
+    let costs = |f: &Fit| -> Vec<u64> {
+        f.report
+            .rounds
+            .iter()
+            .flat_map(|r| r.regions.iter().map(|x| x.cost.to_bits()))
+            .collect()
+    };
+    assert_eq!(costs(&one), costs(&two));
+}
+
+/// The staged active set (`early_active`) runs its last EM round and the
+/// polish on the full `max_active` set: a sphere of radius 0.5, whose band
+/// holds some 55 000 voxels, ends with about 6 000 active voxels, not the
+/// early 1 500, and comes back as one sphere of the right radius, as it does
+/// without the stage.
+#[test]
+fn staged_active_set_ends_on_the_full_set() {
+    let grid = grid_from(
+        |p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - 0.5,
+        Normalization::IDENTITY,
+    );
+    for early in [Some(1500), None] {
+        let opts = FitOptions::DEFAULT.with_early_active(early);
+        let result = fit(&grid, &opts).unwrap();
+        assert_eq!(result.primitives.len(), 1, "{early:?}\n{}", describe(&result));
+        let region = &result.report.rounds[0].regions[0];
+        assert!(
+            (3000..=9000).contains(&region.active_voxels),
+            "{early:?}: {} active voxels at the end",
+            region.active_voxels
+        );
+        for a in result.primitives[0].size() {
+            assert!((a - 0.5).abs() < 0.01, "{early:?}: semi-axis {a}");
+        }
+    }
+}
+
 #[test]
 fn bad_options_are_parameter_errors() {
     let (grid, _) = box_and_sphere();
@@ -284,6 +332,8 @@ fn bad_options_are_parameter_errors() {
     let err = fit(&grid, &bad).unwrap_err();
     assert_eq!(err.kind_name(), "parameter");
     let bad = FitOptions::DEFAULT.with_eps_max(9.0);
+    assert_eq!(fit(&grid, &bad).unwrap_err().kind_name(), "parameter");
+    let bad = FitOptions::DEFAULT.with_early_active(Some(10));
     assert_eq!(fit(&grid, &bad).unwrap_err().kind_name(), "parameter");
 }
 

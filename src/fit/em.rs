@@ -563,6 +563,20 @@ impl Thinning {
         }
     }
 
+    /// The thinning of a larger cap after this one of `cap`: the threshold
+    /// scaled by their ratio, so the new set holds this one's voxels and
+    /// about `full` / `cap` times as many (re-adjusted by [`Thinning::thin`]
+    /// at the next E-step); an unthinned band stays unthinned.
+    fn widened(&self, cap: usize, full: Option<usize>) -> Thinning {
+        let threshold = match full {
+            Some(f) if self.threshold != u64::MAX => {
+                (self.threshold as f64 * f as f64 / cap as f64).min(u64::MAX as f64) as u64
+            }
+            _ => u64::MAX,
+        };
+        Thinning { cap: full, threshold }
+    }
+
     /// Lowers the threshold, and drops the voxels above it, when the band
     /// holds more than the cap (at the first E-step) or 1.5× the cap (once
     /// thinned, as the primitive grows). Returns `false` when a thinned band
@@ -686,8 +700,14 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
     let mut iterations = 0;
     let mut n_active = 0;
     let mut last = None;
-    let mut thinning = Thinning::new(opts.max_active);
-    for iter in 1..=opts.max_em_iterations {
+    // The staged active set: `early` holds the small cap while the rounds
+    // run on it.
+    let mut early = opts.early_active.filter(|&e| opts.max_active.is_none_or(|m| e < m));
+    let mut thinning = Thinning::new(early.or(opts.max_active));
+    let mut budget = opts.max_em_iterations;
+    let mut iter = 0;
+    while iter < budget {
+        iter += 1;
         valid = validity(&x, lo, hi, margin);
         // Checked after each M-step, not on the start: a warm start after an
         // ROI growth may still overhang the grown ROI, and stopping there left
@@ -716,6 +736,17 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
         {
             x = x_n;
             last = Some(active);
+            if let Some(cap) = early.take() {
+                // Converged on the small set: one more round on the full
+                // one, then the polish (also on the full set). Letting the
+                // full set run to its own convergence cost 40 % more rounds
+                // on openscad_example001 and saved nothing.
+                thinning = thinning.widened(cap, opts.max_active);
+                cost = cost_n;
+                sigma2 = sigma2_n;
+                budget = iter + 1;
+                continue;
+            }
             break;
         }
         if relative < opts.switch_tolerance && iter != 1 && switched < opts.max_switch {
@@ -751,6 +782,10 @@ fn em(view: &GridView, roi: &Roi, start: Sq, opts: &FitOptions) -> EmRun {
             x = x_n;
         }
         last = Some(active);
+    }
+    if let Some(cap) = early {
+        // The rounds ran out on the small set: the polish sees the full one.
+        thinning = thinning.widened(cap, opts.max_active);
     }
     if !escaped(&valid) && opts.polish_iterations > 0 {
         // Polish: MP's stops (average cost < 1e-6, diluted by the many clipped

@@ -139,6 +139,14 @@ pub struct FitOptions {
     /// residuals than a large part's tens of thousands of band voxels; the
     /// acceptance and the masks still see every voxel.
     pub max_active: Option<usize>,
+    /// A staged active set: the EM rounds fit on about this many active
+    /// voxels (a subset of [`FitOptions::max_active`]'s: the same hash order,
+    /// a lower threshold) until they converge, then go on with the full
+    /// `max_active` set, which the last rounds, the polish and the dual's
+    /// refit see. `None` (as MP): every round on the full set. Most rounds
+    /// only walk the primitive towards its place; eleven parameters need far
+    /// fewer residuals for that than for the final precision.
+    pub early_active: Option<usize>,
     /// The upper bound on the semi-axes during a region's fit (MP: [`ScaleLimit::Mp`]).
     pub scale_limit: ScaleLimit,
     /// Lower bound on ε1, ε2. MP uses 0, which overflows 2/ε; default 0.01.
@@ -213,6 +221,7 @@ impl FitOptions {
         single_precision: false,
         max_roi_growths: None,
         max_active: None,
+        early_active: None,
         scale_limit: ScaleLimit::Mp,
         eps_min: 0.01,
         eps_max: 2.0,
@@ -276,6 +285,9 @@ impl FitOptions {
         // 13 docs/design.md §8 meshes (plane CD-L2 0.210 → 0.096 ×10⁻³, ketchup 3.9 → 1.1 s).
         max_roi_growths: Some(2),
         max_active: Some(6000),
+        // A quarter of the full set until EM converges: the fit's CPU time
+        // falls by about a third at unchanged fidelity (docs/bench-fit-speed.md).
+        early_active: Some(1500),
         // MP's mean-corner bound is why a turned ellipsoid came back as
         // three primitives (see `ScaleLimit::Mp`; tests/parsimony.rs).
         scale_limit: ScaleLimit::Reach,
@@ -328,6 +340,11 @@ impl FitOptions {
     /// Sets [`FitOptions::max_active`].
     pub const fn with_max_active(mut self, cap: Option<usize>) -> Self {
         self.max_active = cap;
+        self
+    }
+    /// Sets [`FitOptions::early_active`].
+    pub const fn with_early_active(mut self, cap: Option<usize>) -> Self {
+        self.early_active = cap;
         self
     }
     /// Sets [`FitOptions::max_roi_growths`].
@@ -455,6 +472,9 @@ impl FitOptions {
         }
         if self.max_active.is_some_and(|m| m < 64) {
             return Err(Error::parameter("max_active", "at least 64 voxels"));
+        }
+        if self.early_active.is_some_and(|m| m < 64) {
+            return Err(Error::parameter("early_active", "at least 64 voxels"));
         }
         if let Some(t) = self.prune_iou_tolerance {
             unit("prune_iou_tolerance", t, false)?;
