@@ -277,25 +277,28 @@ fn same_output_whatever_the_thread_count() {
     }
 }
 
-/// The default fit (thinned and staged active sets) does not depend on the
-/// thread count either.
+/// The default fit (a thinned active set), and the same with the staged
+/// active set, do not depend on the thread count either.
 #[test]
 fn default_fit_same_output_whatever_the_thread_count() {
     let (grid, _) = box_and_sphere();
-    let run = |threads| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| fit(&grid, &FitOptions::DEFAULT).unwrap())
-    };
-    let (one, two) = (run(1), run(2));
-    assert_eq!(one.primitives, two.primitives);
-    let costs = |f: &Fit| -> Vec<u64> {
-        f.report
-            .rounds
-            .iter()
-            .flat_map(|r| r.regions.iter().map(|x| x.cost.to_bits()))
-            .collect()
-    };
-    assert_eq!(costs(&one), costs(&two));
+    for early in [None, Some(1500)] {
+        let opts = FitOptions::DEFAULT.with_early_active(early);
+        let run = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| fit(&grid, &opts).unwrap())
+        };
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one.primitives, two.primitives, "{early:?}");
+        let costs = |f: &Fit| -> Vec<u64> {
+            f.report
+                .rounds
+                .iter()
+                .flat_map(|r| r.regions.iter().map(|x| x.cost.to_bits()))
+                .collect()
+        };
+        assert_eq!(costs(&one), costs(&two), "{early:?}");
+    }
 }
 
 /// The staged active set (`early_active`) runs its last EM round and the

@@ -142,10 +142,14 @@ pub struct FitOptions {
     /// A staged active set: the EM rounds fit on about this many active
     /// voxels (a subset of [`FitOptions::max_active`]'s: the same hash order,
     /// a lower threshold) until they converge, then go on with the full
-    /// `max_active` set, which the last rounds, the polish and the dual's
-    /// refit see. `None` (as MP): every round on the full set. Most rounds
-    /// only walk the primitive towards its place; eleven parameters need far
-    /// fewer residuals for that than for the final precision.
+    /// `max_active` set for one more round, which that round, the polish
+    /// and the dual's refit see. `None` (the default, and MP): every round
+    /// on the full set. Most rounds only walk the primitive towards its
+    /// place, and eleven parameters need far fewer residuals for that than
+    /// for the final precision; but with 1 500 the fit took about a quarter
+    /// less CPU and moved openscad_CSG's CD-L2 from 0.006 to 0.029 ×10⁻³
+    /// and the teapot's and Duck's F1@0.01 by 0.02–0.03, so it stays off
+    /// (docs/bench-fit-speed.md).
     pub early_active: Option<usize>,
     /// The upper bound on the semi-axes during a region's fit (MP: [`ScaleLimit::Mp`]).
     pub scale_limit: ScaleLimit,
@@ -285,9 +289,6 @@ impl FitOptions {
         // 13 docs/design.md §8 meshes (plane CD-L2 0.210 → 0.096 ×10⁻³, ketchup 3.9 → 1.1 s).
         max_roi_growths: Some(2),
         max_active: Some(6000),
-        // A quarter of the full set until EM converges: the fit's CPU time
-        // falls by about a third at unchanged fidelity (docs/bench-fit-speed.md).
-        early_active: Some(1500),
         // MP's mean-corner bound is why a turned ellipsoid came back as
         // three primitives (see `ScaleLimit::Mp`; tests/parsimony.rs).
         scale_limit: ScaleLimit::Reach,
