@@ -139,6 +139,18 @@ pub struct FitOptions {
     /// residuals than a large part's tens of thousands of band voxels; the
     /// acceptance and the masks still see every voxel.
     pub max_active: Option<usize>,
+    /// A staged active set: the EM rounds fit on about this many active
+    /// voxels (a subset of [`FitOptions::max_active`]'s: the same hash order,
+    /// a lower threshold) until they converge, then go on with the full
+    /// `max_active` set for one more round, which that round, the polish
+    /// and the dual's refit see. `None` (the default, and MP): every round
+    /// on the full set. Most rounds only walk the primitive towards its
+    /// place, and eleven parameters need far fewer residuals for that than
+    /// for the final precision; but with 1 500 the fit took about a quarter
+    /// less CPU and moved openscad_CSG's CD-L2 from 0.006 to 0.029 ×10⁻³
+    /// and the teapot's and Duck's F1@0.01 by 0.02–0.03, so it stays off
+    /// (docs/bench-fit-speed.md).
+    pub early_active: Option<usize>,
     /// The upper bound on the semi-axes during a region's fit (MP: [`ScaleLimit::Mp`]).
     pub scale_limit: ScaleLimit,
     /// Lower bound on ε1, ε2. MP uses 0, which overflows 2/ε; default 0.01.
@@ -213,6 +225,7 @@ impl FitOptions {
         single_precision: false,
         max_roi_growths: None,
         max_active: None,
+        early_active: None,
         scale_limit: ScaleLimit::Mp,
         eps_min: 0.01,
         eps_max: 2.0,
@@ -328,6 +341,11 @@ impl FitOptions {
     /// Sets [`FitOptions::max_active`].
     pub const fn with_max_active(mut self, cap: Option<usize>) -> Self {
         self.max_active = cap;
+        self
+    }
+    /// Sets [`FitOptions::early_active`].
+    pub const fn with_early_active(mut self, cap: Option<usize>) -> Self {
+        self.early_active = cap;
         self
     }
     /// Sets [`FitOptions::max_roi_growths`].
@@ -455,6 +473,9 @@ impl FitOptions {
         }
         if self.max_active.is_some_and(|m| m < 64) {
             return Err(Error::parameter("max_active", "at least 64 voxels"));
+        }
+        if self.early_active.is_some_and(|m| m < 64) {
+            return Err(Error::parameter("early_active", "at least 64 voxels"));
         }
         if let Some(t) = self.prune_iou_tolerance {
             unit("prune_iou_tolerance", t, false)?;
