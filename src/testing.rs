@@ -25,3 +25,25 @@ pub(crate) fn grid_from(n: usize, voxels: f64, sdf: impl Fn([f64; 3]) -> f64) ->
     }
     crate::sdf::Tsdf::new(n, -1.0, 1.0, trunc, crate::sdf::Normalization::IDENTITY, values).unwrap()
 }
+
+/// An axis-aligned box as 8 vertices and 12 outward triangles.
+pub(crate) fn cube(lo: [f32; 3], hi: [f32; 3]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let v = (0..8)
+        .map(|i| [0, 1, 2].map(|k| if (i >> k) & 1 == 1 { hi[k] } else { lo[k] }))
+        .collect();
+    let t = vec![
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    (v, t)
+}

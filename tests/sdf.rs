@@ -357,6 +357,50 @@ fn tsdf_is_deterministic_across_thread_counts() {
     assert_eq!(a, b);
 }
 
+/// Voxels off the surface (|value| > ½ voxel, |w| not within 0.1 of ½)
+/// whose TSDF sign differs from the exact winding number's |w| ≥ ½.
+fn sign_errors_against_winding(mesh: &TriMesh, tsdf: &Tsdf) -> (usize, usize) {
+    let w = WindingNumber::with_beta(mesh, f64::INFINITY).unwrap();
+    let (n, h, norm) = (tsdf.n(), tsdf.spacing(), tsdf.normalization());
+    let (mut wrong, mut checked) = (0, 0);
+    for ix in 0..n {
+        for iy in 0..n {
+            for iz in 0..n {
+                let v = tsdf.get(ix, iy, iz) as f64;
+                let wi = w.winding(norm.inverse(tsdf.point(ix, iy, iz))).abs();
+                if v.abs() > 0.5 * h && (wi - 0.5).abs() > 0.1 {
+                    checked += 1;
+                    wrong += ((v < 0.0) != (wi >= 0.5)) as usize;
+                }
+            }
+        }
+    }
+    (wrong, checked)
+}
+
+#[test]
+fn tsdf_sign_of_closed_and_open_components_together() {
+    // Closed components are signed by ray crossings, the open box by the
+    // winding number, an inward-wound closed box (w = −1) is still solid:
+    // the sum must be the winding number of the whole mesh.
+    let mut m = uv_sphere([-1.2, 0.0, 0.0], 0.7, 24, 48, false);
+    m.append(&grid_box([0.2, -0.6, -0.6], [1.4, 0.6, 0.6], 3, true))
+        .unwrap();
+    let inward = grid_box([-0.4, 0.9, -0.3], [0.2, 1.5, 0.3], 2, false);
+    let flipped = TriMesh::new(
+        inward.positions().to_vec(),
+        inward.triangles().iter().map(|t| [t[0], t[2], t[1]]).collect(),
+    )
+    .unwrap();
+    m.append(&flipped).unwrap();
+    let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(36)).unwrap();
+    let (wrong, checked) = sign_errors_against_winding(&m, &tsdf);
+    assert!(checked > 30_000, "{checked}");
+    assert_eq!(wrong, 0, "of {checked}");
+    let inside = tsdf.values().iter().filter(|&&v| v < 0.0).count();
+    assert!(inside > 2_000, "{inside}");
+}
+
 // ---------------------------------------------------------------------------
 // Invariance: the normalized grid does not care where the mesh is, how big it
 // is, or (for a sphere) how it is turned.
@@ -396,6 +440,22 @@ proptest! {
         let b = compute_tsdf(&transformed(&m, [0.0; 3], s, t), &o).unwrap();
         // f32 vertex rounding at |t| ≤ 50 is ~4e-6 input units, far below 0.01 voxel.
         prop_assert!(max_diff(&a, &b) < 0.01 * a.spacing(), "max diff {}", max_diff(&a, &b));
+    }
+
+    /// Closed meshes at any orientation and offset (so rows pass through
+    /// edges and vertices in every way) get the winding number's sign.
+    #[test]
+    fn tsdf_sign_of_a_turned_closed_mesh_is_the_winding_numbers(
+        rot in prop::array::uniform3(-3.2f64..3.2),
+        t in prop::array::uniform3(-0.5f64..0.5),
+    ) {
+        let mut m = grid_box([-0.5, -0.3, -0.2], [0.5, 0.3, 0.2], 2, false);
+        m.append(&uv_sphere([0.6, 0.2, 0.1], 0.35, 12, 24, false)).unwrap();
+        let m = transformed(&m, rot, 1.0, t);
+        let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(24)).unwrap();
+        let (wrong, checked) = sign_errors_against_winding(&m, &tsdf);
+        prop_assert!(checked > 5_000, "{}", checked);
+        prop_assert_eq!(wrong, 0);
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //!   Marching-Primitives CSV grid.
 
 mod bvh;
+mod crossings;
 mod file;
 mod fuse;
 mod grid;

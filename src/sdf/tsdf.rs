@@ -14,7 +14,12 @@
 //! 4. **Sign**: negative where the generalized winding number's magnitude is
 //!    ≥ 0.5 (so a closed mesh wound inward still has an inside)
 //!    ([`super::WindingNumber`]), so open, seam-split and soup meshes get the
-//!    right inside. Band voxels are evaluated one by one. Away from the band
+//!    right inside. The winding number is a sum over triangles: the closed
+//!    components' share is an integer, counted exactly for whole grid rows by
+//!    signed ray crossings (`crossings.rs`); when every component is closed
+//!    that is the sign. The open components' share is the hierarchical
+//!    winding number of their triangles only, evaluated where needed: band
+//!    voxels one by one. Away from the band
 //!    the winding number is harmonic (no surface passes between the voxels),
 //!    so the grid is split into blocks of [`SIGN_BLOCK`]³ voxels, each solved
 //!    by recursive bisection: a box without band voxels whose eight corner
@@ -30,6 +35,7 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::bvh::Bvh;
+use super::crossings;
 use super::grid::{Normalization, Tsdf};
 use super::winding::WindingNumber;
 use crate::error::{Error, Result};
@@ -134,8 +140,8 @@ impl TsdfOptions {
 
     fn validate(&self) -> Result<()> {
         // values (f32) + band mask + inside flags + the shared winding memo
-        // (f64) + per-block signs and prefix sums: about 16 bytes a voxel at
-        // the peak.
+        // (f64) + the closed components' crossing counts (i16) + per-block
+        // signs and prefix sums: about 16 bytes a voxel at the peak.
         super::grid::check_grid(
             self.resolution,
             self.truncation_voxels,
@@ -219,9 +225,7 @@ pub fn compute_tsdf_with_progress(
         return shell_field(tris, n, [lo, hi], trunc, s * h, norm, progress);
     }
     let band = band_mask(&tris, n, lo, h, trunc);
-    let bvh = Bvh::from_triangles(tris);
-    let wn = WindingNumber::from_bvh(bvh, options.beta);
-    let signs = sign_field(&wn, &band, n, &coord);
+    let (signs, bvh) = signs(tris, &band, n, options.beta, &coord);
 
     let mut values = vec![0f32; n * n * n];
     let done = std::sync::atomic::AtomicUsize::new(0);
@@ -234,7 +238,7 @@ pub fn compute_tsdf_with_progress(
                 let g = (ix * n + iy) * n + iz;
                 let mag = if band[g] {
                     let p = [x, y, coord(iz)];
-                    wn.bvh().nearest_dist2(p, trunc * trunc).sqrt().min(trunc)
+                    bvh.nearest_dist2(p, trunc * trunc).sqrt().min(trunc)
                 } else {
                     trunc
                 };
@@ -357,8 +361,48 @@ fn band_mask(tris: &[[[f64; 3]; 3]], n: usize, lo: f64, h: f64, trunc: f64) -> V
     band
 }
 
-/// Inside flags (winding number ≥ ½) for every voxel, by blocks (module docs).
-fn sign_field(wn: &WindingNumber, band: &[bool], n: usize, coord: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<bool> {
+/// Inside flags (|winding number| ≥ ½) for every voxel, and the BVH of all
+/// triangles for the distances (module docs, step 4): the closed components
+/// count exactly by ray crossings ([`super::crossings`]); the winding number
+/// of the rest, if any, is added where the blocks need it. Without closed
+/// components, or when their crossings cannot be used, the winding number of
+/// every triangle signs every voxel.
+fn signs(
+    tris: Vec<[[f64; 3]; 3]>,
+    band: &[bool],
+    n: usize,
+    beta: f64,
+    coord: &(dyn Fn(usize) -> f64 + Sync),
+) -> (Vec<bool>, Bvh) {
+    // |w|, as `prim eval` does: a closed mesh wound inward has w = −1
+    // inside, and is still a solid (the CLI warns about it).
+    let (closed, open) = crossings::split_closed(&tris);
+    let counts = if closed.is_empty() {
+        None
+    } else {
+        let closed: Vec<_> = closed.iter().map(|&i| tris[i]).collect();
+        crossings::grid_winding(&closed, n, coord)
+    };
+    match counts {
+        Some(w) if open.is_empty() => (w.par_iter().map(|&v| v != 0).collect(), Bvh::from_triangles(tris)),
+        Some(w) => {
+            let rest = WindingNumber::from_bvh(Bvh::from_triangles(open.iter().map(|&i| tris[i]).collect()), beta);
+            let field = |g: usize, p: [f64; 3]| (f64::from(w[g]) + rest.winding(p)).abs();
+            (sign_field(&field, band, n, coord), Bvh::from_triangles(tris))
+        }
+        None => {
+            let wn = WindingNumber::from_bvh(Bvh::from_triangles(tris), beta);
+            let field = |_: usize, p: [f64; 3]| wn.winding(p).abs();
+            (sign_field(&field, band, n, coord), wn.into_bvh())
+        }
+    }
+}
+
+/// |Winding number| at voxel `g` (its index and its point).
+type Field<'a> = dyn Fn(usize, [f64; 3]) -> f64 + Sync + 'a;
+
+/// Inside flags (|winding number| ≥ ½) for every voxel, by blocks (module docs).
+fn sign_field(wn: &Field, band: &[bool], n: usize, coord: &(dyn Fn(usize) -> f64 + Sync)) -> Vec<bool> {
     let nb = (n - 1).div_ceil(SIGN_BLOCK);
     let blocks: Vec<[usize; 3]> = (0..nb * nb * nb)
         .map(|i| [i / (nb * nb), (i / nb) % nb, i % nb])
@@ -414,7 +458,7 @@ struct Block {
 
 impl Block {
     fn solve(
-        wn: &WindingNumber,
+        wn: &Field,
         band: &[bool],
         memo: &[AtomicU64],
         n: usize,
@@ -460,22 +504,15 @@ impl Block {
         self.sign[self.local([0, 1, 2].map(|k| g[k] - self.lo[k]))] == 1
     }
 
-    fn winding(
-        &self,
-        wn: &WindingNumber,
-        memo: &[AtomicU64],
-        coord: &(dyn Fn(usize) -> f64 + Sync),
-        p: [usize; 3],
-    ) -> f64 {
+    fn winding(&self, wn: &Field, memo: &[AtomicU64], coord: &(dyn Fn(usize) -> f64 + Sync), p: [usize; 3]) -> f64 {
         let g = [0, 1, 2].map(|k| self.lo[k] + p[k]);
-        let slot = &memo[(g[0] * self.n + g[1]) * self.n + g[2]];
+        let index = (g[0] * self.n + g[1]) * self.n + g[2];
+        let slot = &memo[index];
         let known = slot.load(Ordering::Relaxed);
         if known != NOT_YET {
             return f64::from_bits(known);
         }
-        // |w|, as `prim eval` does: a closed mesh wound inward has w = −1
-        // inside, and is still a solid (the CLI warns about it).
-        let w = wn.winding(g.map(coord)).abs();
+        let w = wn(index, g.map(coord));
         slot.store(w.to_bits(), Ordering::Relaxed);
         w
     }
@@ -496,7 +533,7 @@ impl Block {
 
     fn recurse(
         &mut self,
-        wn: &WindingNumber,
+        wn: &Field,
         memo: &[AtomicU64],
         coord: &(dyn Fn(usize) -> f64 + Sync),
         a: [usize; 3],

@@ -97,8 +97,9 @@ impl WindingNumber {
         self.bvh.nearest_dist2(p, max * max).sqrt()
     }
 
-    pub(crate) fn bvh(&self) -> &Bvh {
-        &self.bvh
+    /// Gives the BVH back (for distance queries after the signs are known).
+    pub(crate) fn into_bvh(self) -> Bvh {
+        self.bvh
     }
 
     fn build(bvh: Bvh, beta: f64) -> WindingNumber {
