@@ -380,9 +380,10 @@ fn sign_errors_against_winding(mesh: &TriMesh, tsdf: &Tsdf) -> (usize, usize) {
 
 #[test]
 fn tsdf_sign_of_closed_and_open_components_together() {
-    // Closed components are signed by ray crossings, the open box by the
-    // winding number, an inward-wound closed box (w = −1) is still solid:
-    // the sum must be the winding number of the whole mesh.
+    // Closed components are signed by ray crossings, the open box by its
+    // closing cone's crossings minus the cone's winding number, an
+    // inward-wound closed box (w = −1) is still solid: the sum must be the
+    // winding number of the whole mesh.
     let mut m = uv_sphere([-1.2, 0.0, 0.0], 0.7, 24, 48, false);
     m.append(&grid_box([0.2, -0.6, -0.6], [1.4, 0.6, 0.6], 3, true))
         .unwrap();
@@ -393,6 +394,16 @@ fn tsdf_sign_of_closed_and_open_components_together() {
     )
     .unwrap();
     m.append(&flipped).unwrap();
+    // And a soup of loose triangles (more boundary edges than triangles:
+    // summed by the winding number as they are, not closed by a cone).
+    let soup: Vec<[f32; 3]> = (0..30)
+        .flat_map(|i| {
+            let x = -1.6 + 0.1 * i as f32;
+            [[x, -1.2, -0.5], [x + 0.08, -1.2, -0.5], [x, -1.0, 0.4]]
+        })
+        .collect();
+    m.append(&TriMesh::new(soup, (0..30).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect()).unwrap())
+        .unwrap();
     let tsdf = compute_tsdf(&m, &TsdfOptions::DEFAULT.with_resolution(36)).unwrap();
     let (wrong, checked) = sign_errors_against_winding(&m, &tsdf);
     assert!(checked > 30_000, "{checked}");

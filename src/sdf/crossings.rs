@@ -48,26 +48,44 @@ use robust::{orient2d, Coord};
 /// of many large overlapping triangles) the winding number is cheaper.
 pub const WORK_PER_VOXEL: u64 = 4;
 
+/// A triangle's corners.
+pub type Tri = [[f64; 3]; 3];
+
 /// Budget of 2D tests in one x slab of the grid, per voxel of the slab: it
 /// bounds the slab's list of crossings (16 bytes each) while it is sorted.
 pub const SLAB_WORK_PER_VOXEL: u64 = 16;
 
-/// Splits triangles into those of closed components and the rest (indices
-/// into `tris`, increasing). A component is a set of triangles sharing
-/// welded vertices (bit-identical coordinates); it is closed when every
-/// directed edge `u → v` occurs as often as `v → u`.
-pub fn split_closed(tris: &[[[f64; 3]; 3]]) -> (Vec<usize>, Vec<usize>) {
+/// Splits the winding number of `tris` into an exactly countable part and
+/// a rest: returns `(closed, rest)` with `closed` a closed surface (a
+/// 2-cycle) and `w(tris) = w(closed) + w(rest)` everywhere.
+///
+/// A component (triangles sharing welded vertices, bit-identical
+/// coordinates) is closed when every directed edge `u → v` occurs as often as
+/// `v → u`; it goes to `closed` as it is. An open component's boundary (its
+/// edges that do not cancel) is closed by a cone: the triangles `[O, u, v]`
+/// over its boundary edges `u → v`, `O` the mean of their starts, whose own
+/// boundary is the component's. The component and the cone reversed are a
+/// closed surface (`closed`), and the cone goes to `rest`. A component with
+/// more boundary edges than triangles (a soup) goes to `rest` whole
+/// instead, as its cone would be larger. Deterministic: the cone's
+/// triangles follow the vertices' first use.
+pub fn split_closed(tris: &[Tri]) -> (Vec<Tri>, Vec<Tri>) {
     let mut ids: HashMap<[u64; 3], u32> = HashMap::with_capacity(tris.len());
+    let mut pos: Vec<[f64; 3]> = Vec::new();
     let vert: Vec<[u32; 3]> = tris
         .iter()
         .map(|t| {
             t.map(|p| {
                 let next = ids.len() as u32;
-                *ids.entry(p.map(f64::to_bits)).or_insert(next)
+                let id = *ids.entry(p.map(f64::to_bits)).or_insert(next);
+                if id == next {
+                    pos.push(p);
+                }
+                id
             })
         })
         .collect();
-    let mut parent: Vec<u32> = (0..ids.len() as u32).collect();
+    let mut parent: Vec<u32> = (0..pos.len() as u32).collect();
     for v in &vert {
         union(&mut parent, v[0], v[1]);
         union(&mut parent, v[0], v[2]);
@@ -81,22 +99,51 @@ pub fn split_closed(tris: &[[[f64; 3]; 3]]) -> (Vec<usize>, Vec<usize>) {
             }
         }
     }
-    let mut open_root = vec![false; parent.len()];
-    for (&(a, _), &c) in &net {
-        if c != 0 {
-            let r = find(&mut parent, a) as usize;
-            open_root[r] = true;
+    // The boundary edges, by component, in a fixed order.
+    let mut boundary: Vec<(u32, u32, u32)> = Vec::new();
+    for (&(a, b), &c) in &net {
+        let (u, v) = if c > 0 { (a, b) } else { (b, a) };
+        let root = find(&mut parent, a);
+        for _ in 0..c.unsigned_abs() {
+            boundary.push((root, u, v));
         }
     }
-    let (mut closed, mut open) = (Vec::new(), Vec::new());
-    for (i, v) in vert.iter().enumerate() {
-        if open_root[find(&mut parent, v[0]) as usize] {
-            open.push(i);
+    boundary.sort_unstable();
+    let mut size = vec![0usize; pos.len()];
+    for v in &vert {
+        size[find(&mut parent, v[0]) as usize] += 1;
+    }
+    // Per root: 0 closed, 1 closed by its cone, 2 to the rest whole.
+    let mut fate = vec![0u8; pos.len()];
+    let (mut closed, mut rest) = (Vec::with_capacity(tris.len()), Vec::new());
+    for edges in boundary.chunk_by(|x, y| x.0 == y.0) {
+        let root = edges[0].0 as usize;
+        if edges.len() > size[root] {
+            fate[root] = 2;
+            continue;
+        }
+        fate[root] = 1;
+        let mut o = [0.0; 3];
+        for &(_, u, _) in edges {
+            for k in 0..3 {
+                o[k] += pos[u as usize][k];
+            }
+        }
+        let o = o.map(|c| c / edges.len() as f64);
+        for &(_, u, v) in edges {
+            let (pu, pv) = (pos[u as usize], pos[v as usize]);
+            rest.push([o, pu, pv]);
+            closed.push([o, pv, pu]);
+        }
+    }
+    for (t, v) in tris.iter().zip(&vert) {
+        if fate[find(&mut parent, v[0]) as usize] == 2 {
+            rest.push(*t);
         } else {
-            closed.push(i);
+            closed.push(*t);
         }
     }
-    (closed, open)
+    (closed, rest)
 }
 
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
@@ -297,18 +344,58 @@ mod tests {
     }
 
     #[test]
-    fn a_cube_is_closed_and_a_missing_face_opens_it() {
+    fn a_cube_is_closed_and_a_missing_face_is_capped_by_a_cone() {
         let c = cube(-0.5, 0.5);
-        assert_eq!(split_closed(&c), ((0..12).collect(), vec![]));
-        let (closed, open) = split_closed(&c[..11]);
+        assert_eq!(split_closed(&c), (c.clone(), vec![]));
+        // Without one triangle: the cone over its three edges is the
+        // triangle itself, split at its centroid.
+        let (closed, rest) = split_closed(&c[..11]);
+        assert_eq!(closed.len(), 11 + 3);
+        assert_eq!(rest.len(), 3);
+        let area = |t: &[[f64; 3]; 3]| {
+            let (e1, e2) = (
+                [0, 1, 2].map(|k| t[1][k] - t[0][k]),
+                [0, 1, 2].map(|k| t[2][k] - t[0][k]),
+            );
+            let c = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
+            0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
+        };
+        let cone: f64 = rest.iter().map(area).sum();
+        assert!((cone - area(&c[11])).abs() < 1e-12);
+        // The closed part is closed: every row's crossings cancel.
+        let coord = |i: usize| -1.0 + i as f64 * 2.0 / 16.0;
+        assert!(grid_winding(&closed, 17, &coord).is_some());
+        // A lone triangle (more boundary edges than triangles) goes to the rest whole.
+        let (closed, rest) = split_closed(&c[..1]);
         assert!(closed.is_empty());
-        assert_eq!(open.len(), 11);
-        // A closed cube beside an open one: only the second is open.
-        let mut two = cube(-0.9, -0.6);
-        two.extend(cube(0.1, 0.5)[..10].iter().copied());
-        let (closed, open) = split_closed(&two);
-        assert_eq!(closed, (0..12).collect::<Vec<_>>());
-        assert_eq!(open, (12..22).collect::<Vec<_>>());
+        assert_eq!(rest, c[..1].to_vec());
+    }
+
+    /// An open box (five faces, finely split) and a closed one: the counts of
+    /// the closed part plus the cone's exact winding number are the mesh's.
+    #[test]
+    fn closed_part_plus_cone_is_the_winding_number_of_an_open_box() {
+        let mut tris: Vec<[[f64; 3]; 3]> = cube(-0.6, 0.2);
+        // Drop the bottom (z = lo) face of the first cube: triangles with all z at lo.
+        tris.retain(|t| !t.iter().all(|p| p[2] == -0.6f32 as f64));
+        assert_eq!(tris.len(), 10);
+        tris.extend(cube(0.3, 0.7));
+        let (closed, rest) = split_closed(&tris);
+        assert_eq!(rest.len(), 4);
+        let n = 20;
+        let coord = |i: usize| -1.0 + i as f64 * 2.0 / (n - 1) as f64;
+        let w = grid_winding(&closed, n, &coord).expect("closed");
+        let (mesh, cone) = (mesh_of(&tris), mesh_of(&rest));
+        for (g, &wg) in w.iter().enumerate() {
+            let p = [g / (n * n), (g / n) % n, g % n].map(coord);
+            let want = winding_exact(&mesh, p);
+            let got = f64::from(wg) + winding_exact(&cone, p);
+            assert!((want - got).abs() < 1e-6, "at {p:?}: {want} vs {got}");
+        }
     }
 
     /// Rows through the cube's edges and vertices (grid lines at ±0.5) count

@@ -17,9 +17,11 @@
 //!    right inside. The winding number is a sum over triangles: the closed
 //!    components' share is an integer, counted exactly for whole grid rows by
 //!    signed ray crossings (`crossings.rs`); when every component is closed
-//!    that is the sign. The open components' share is the hierarchical
-//!    winding number of their triangles only, evaluated where needed: band
-//!    voxels one by one. Away from the band
+//!    that is the sign. An open component is closed by a cone over its
+//!    boundary, counted with the closed ones, and the cone's own winding
+//!    number is added back: the hierarchical winding number of the cones
+//!    (and of soups, which are not closed this way), evaluated where needed:
+//!    band voxels one by one. Away from the band
 //!    the winding number is harmonic (no surface passes between the voxels),
 //!    so the grid is split into blocks of [`SIGN_BLOCK`]³ voxels, each solved
 //!    by recursive bisection: a box without band voxels whose eight corner
@@ -362,11 +364,11 @@ fn band_mask(tris: &[[[f64; 3]; 3]], n: usize, lo: f64, h: f64, trunc: f64) -> V
 }
 
 /// Inside flags (|winding number| ≥ ½) for every voxel, and the BVH of all
-/// triangles for the distances (module docs, step 4): the closed components
-/// count exactly by ray crossings ([`super::crossings`]); the winding number
-/// of the rest, if any, is added where the blocks need it. Without closed
-/// components, or when their crossings cannot be used, the winding number of
-/// every triangle signs every voxel.
+/// triangles for the distances (module docs, step 4): the closed components,
+/// and the open ones closed by a cone over their boundary, count exactly by
+/// ray crossings ([`super::crossings`]); the winding number of the rest (the
+/// cones, and soups) is added where the blocks need it. When the crossings
+/// cannot be used, the winding number of every triangle signs every voxel.
 fn signs(
     tris: Vec<[[f64; 3]; 3]>,
     band: &[bool],
@@ -376,17 +378,16 @@ fn signs(
 ) -> (Vec<bool>, Bvh) {
     // |w|, as `prim eval` does: a closed mesh wound inward has w = −1
     // inside, and is still a solid (the CLI warns about it).
-    let (closed, open) = crossings::split_closed(&tris);
+    let (closed, rest) = crossings::split_closed(&tris);
     let counts = if closed.is_empty() {
         None
     } else {
-        let closed: Vec<_> = closed.iter().map(|&i| tris[i]).collect();
         crossings::grid_winding(&closed, n, coord)
     };
     match counts {
-        Some(w) if open.is_empty() => (w.par_iter().map(|&v| v != 0).collect(), Bvh::from_triangles(tris)),
+        Some(w) if rest.is_empty() => (w.par_iter().map(|&v| v != 0).collect(), Bvh::from_triangles(tris)),
         Some(w) => {
-            let rest = WindingNumber::from_bvh(Bvh::from_triangles(open.iter().map(|&i| tris[i]).collect()), beta);
+            let rest = WindingNumber::from_bvh(Bvh::from_triangles(rest), beta);
             let field = |g: usize, p: [f64; 3]| (f64::from(w[g]) + rest.winding(p)).abs();
             (sign_field(&field, band, n, coord), Bvh::from_triangles(tris))
         }
