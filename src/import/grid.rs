@@ -111,39 +111,58 @@ fn part_resolution(part: &Part, opts: &ImportOptions) -> usize {
     resolution_for(longest, part.thickness, opts)
 }
 
+/// What the grid stage measures of a part once: whether it is flat, and
+/// the grid points per axis the resolution rule gives it (N₀ when flat).
+#[derive(Debug, Clone, Copy)]
+struct Measured {
+    flat: bool,
+    n: usize,
+}
+
+/// Measures `part` ([`Measured`]): one pass over its triangles for the
+/// flatness test.
+fn measure(part: &Part, opts: &ImportOptions) -> Measured {
+    let flat = is_flat(part, opts);
+    // A flat part gets its bounding-box primitive (`fit.rs`), which no
+    // finer grid would improve.
+    let n = if flat {
+        opts.tsdf.resolution
+    } else {
+        part_resolution(part, opts)
+    };
+    Measured { flat, n }
+}
+
 /// Replaces every thin part that also holds thick components by its thin
 /// and its thick pieces (`parts.rs`, [`split_thin`]), as long as the parts
 /// stay within [`ImportOptions::max_parts`]; the module docs say why.
-fn split_thin_parts(state: &mut State, opts: &ImportOptions) -> Result<()> {
-    if !opts.split_parts {
-        return Ok(());
-    }
+/// Returns what it measured of each part in the new list: a part that is
+/// kept is measured once, here, and only new pieces are measured besides.
+fn split_thin_parts(state: &mut State, opts: &ImportOptions) -> Result<Vec<Measured>> {
     let tol = opts.touch_tolerance
         * state.mesh.bounds().map_or(0.0, |(lo, hi)| {
             (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
         });
     let before = std::mem::take(&mut state.parts);
     let mut budget = opts.max_parts.saturating_sub(before.len());
+    let mut measured = Vec::with_capacity(before.len());
     for part in before {
-        let flat = is_flat(&part, opts);
-        let n = if flat {
-            opts.tsdf.resolution
-        } else {
-            part_resolution(&part, opts)
-        };
-        if is_thin(&part, flat, n, opts) {
-            let s = spacing(&part, n, opts);
+        let m = measure(&part, opts);
+        if opts.split_parts && is_thin(&part, m.flat, m.n, opts) {
+            let s = spacing(&part, m.n, opts);
             if let Some(pieces) = split_thin(&part, |t| t < opts.shell_below_voxels * s, tol)? {
                 if pieces.len() - 1 <= budget {
                     budget -= pieces.len() - 1;
+                    measured.extend(pieces.iter().map(|p| measure(p, opts)));
                     state.parts.extend(pieces);
                     continue;
                 }
             }
         }
+        measured.push(m);
         state.parts.push(part);
     }
-    Ok(())
+    Ok(measured)
 }
 
 /// Surface samples [`uncovered_share`] takes.
@@ -238,22 +257,11 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             "must be finite and not negative",
         ));
     }
-    split_thin_parts(state, opts)?;
-    // Each part's flatness, once: it takes a pass over the part's triangles.
-    let flat: Vec<bool> = state.parts.iter().map(|p| is_flat(p, opts)).collect();
-    let mut ns: Vec<usize> = state
-        .parts
-        .iter()
-        .zip(&flat)
-        .map(|(p, &flat)| {
-            // A flat part gets its bounding-box primitive (`fit.rs`), which
-            // no finer grid would improve.
-            if flat {
-                return opts.tsdf.resolution;
-            }
-            part_resolution(p, opts)
-        })
-        .collect();
+    // Each part's flatness and resolution, once (each flatness test is a
+    // pass over the part's triangles).
+    let measured = split_thin_parts(state, opts)?;
+    let flat: Vec<bool> = measured.iter().map(|m| m.flat).collect();
+    let mut ns: Vec<usize> = measured.iter().map(|m| m.n).collect();
     if opts.max_resolution.is_some() {
         fit_budget(&mut ns, opts.max_total_voxels);
     }
