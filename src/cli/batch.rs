@@ -11,8 +11,8 @@ use std::sync::mpsc;
 use std::time::Instant;
 
 use prim::import::batch::{
-    discover, import_gated, is_up_to_date, read_list, settings_text, BatchItem, Gate, Rejected, Shard, SETTINGS_KEY,
-    SOURCE_SHA_KEY,
+    discover, import_gated_with_groups, is_up_to_date, read_list, settings_text, BatchItem, Gate, Rejected, Shard,
+    SETTINGS_KEY, SOURCE_SHA_KEY,
 };
 use prim::io::{read_model, write_model, WriteOptions};
 use prim::metrics::EvalOptions;
@@ -434,8 +434,9 @@ fn try_import(item: &BatchItem, job: &Job, t0: Instant) -> anyhow::Result<Row> {
     let evaluate = job.settings.eval || job.gate.is_set();
     let no_progress = |_: prim::import::Stage, _: usize, _: usize| {};
     let mut model = if evaluate {
-        let gated = import_gated(
+        let gated = import_gated_with_groups(
             &read.mesh,
+            &read.groups,
             &job.settings.options,
             job.settings.storage,
             &job.eval,
@@ -464,7 +465,7 @@ fn try_import(item: &BatchItem, job: &Job, t0: Instant) -> anyhow::Result<Row> {
         }
         gated.import.model
     } else {
-        prim::import::import_mesh(&read.mesh, &job.settings.options, &no_progress)
+        prim::import::import_mesh_with_groups(&read.mesh, &read.groups, &job.settings.options, &no_progress)
             .with_context(|| format!("importing {}", source.display()))?
             .model
     };

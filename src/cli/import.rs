@@ -8,7 +8,7 @@ use std::time::Instant;
 use super::common::{self, OutputKind};
 use anyhow::Context;
 use prim::fit::FitOptions;
-use prim::import::{describe_counts, fidelity, import_mesh, ImportOptions, Stage};
+use prim::import::{describe_counts, fidelity, import_mesh_with_groups, ImportOptions, Stage};
 use prim::io::{read_mesh_bytes, write_model, WriteOptions};
 use prim::metrics::EvalOptions;
 use prim::model::{Model, RecordStorage};
@@ -37,6 +37,11 @@ pub struct Args {
     /// Fit the whole mesh on one grid instead of splitting it into parts.
     #[arg(long)]
     no_parts: bool,
+    /// Ignore the file's objects, groups and nodes when splitting into
+    /// parts (by default they split a triangle soup and guide the part cap,
+    /// docs/import.md).
+    #[arg(long)]
+    no_hints: bool,
     /// Fit mode: `default` (measured best) or `mp` (Marching-Primitives as published).
     #[arg(long, value_enum, default_value_t = ModeArg::Default)]
     mode: ModeArg,
@@ -174,6 +179,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         None => options.max_resolution = Some(args.max_resolution),
     }
     options.split_parts = !args.no_parts;
+    options.hints = !args.no_hints;
     options.fit = match args.mode {
         ModeArg::Default => FitOptions::DEFAULT,
         ModeArg::Mp => FitOptions::MP,
@@ -330,7 +336,7 @@ pub fn import_file(
         }
     };
     let imported = match &read {
-        Some(read) => import_mesh(&read.mesh, &settings.options, &progress),
+        Some(read) => import_mesh_with_groups(&read.mesh, &read.groups, &settings.options, &progress),
         None => {
             let views = settings.views.read(mesh, &settings.resources)?;
             let tf = Instant::now();

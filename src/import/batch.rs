@@ -19,7 +19,7 @@
 //!   [`more_capacity`] while a [`Gate`] is missed.
 
 use super::options::{Import, ImportOptions, Stage};
-use super::pipeline::import_mesh;
+use super::pipeline::import_mesh_with_groups;
 use super::report::fidelity;
 use crate::error::{Error, Result};
 use crate::metrics::{EvalOptions, EvalReport};
@@ -410,9 +410,25 @@ pub struct GatedImport {
 /// the figures measure what is stored. The kept model carries `fidelity.*`,
 /// and `import.tries` / `import.gate` (`met` or `missed`) when a gate is set.
 ///
-/// Like [`import_mesh`], the result depends only on the inputs.
+/// Like [`import_mesh`](super::import_mesh), the result depends only on the inputs.
 pub fn import_gated(
     mesh: &TriMesh,
+    opts: &ImportOptions,
+    storage: RecordStorage,
+    eval: &EvalOptions,
+    gate: &Gate,
+    max_tries: u32,
+    progress: &(dyn Fn(Stage, usize, usize) + Sync),
+) -> Result<GatedImport> {
+    import_gated_with_groups(mesh, &[], opts, storage, eval, gate, max_tries, progress)
+}
+
+/// [`import_gated`] with the groups of the mesh's file as hints for the
+/// split into parts, as [`import_mesh_with_groups`] takes them.
+#[allow(clippy::too_many_arguments)]
+pub fn import_gated_with_groups(
+    mesh: &TriMesh,
+    groups: &[crate::io::MeshGroup],
     opts: &ImportOptions,
     storage: RecordStorage,
     eval: &EvalOptions,
@@ -426,7 +442,7 @@ pub fn import_gated(
     for attempt in 0..tries {
         ran = attempt + 1;
         let o = more_capacity(opts, attempt);
-        let mut import = import_mesh(mesh, &o, progress)?;
+        let mut import = import_mesh_with_groups(mesh, groups, &o, progress)?;
         let stored = crate::format::stored_primitives(import.model.primitives(), storage)?;
         let mut model = crate::model::Model::new(stored);
         for (k, v) in import.model.metadata() {

@@ -31,7 +31,7 @@ pub use grid::resolution_for;
 pub use matching::refine_union;
 pub use options::{Import, ImportOptions, MatchRecord, PartReport, Stage, StageSeconds};
 pub use parts::components;
-pub use pipeline::{import_grid, import_mesh};
+pub use pipeline::{import_grid, import_mesh, import_mesh_with_groups};
 pub use prune::{prune_redundant, Stray, StrayBound, StrayRecord};
 pub use report::{describe_counts, fidelity, settings_metadata};
 pub use subtract::{SubtractOptions, SubtractRecord};

@@ -68,6 +68,15 @@ pub struct ImportOptions {
     /// At most this many parts; beyond it the smallest part joins its
     /// nearest neighbour, one at a time. Default: 64.
     pub max_parts: usize,
+    /// Take the file's groups (OBJ objects and groups, glTF nodes' mesh
+    /// primitives: [`MeshGroup`](crate::io::MeshGroup)) as hints for the
+    /// split into parts, when they are passed
+    /// ([`import_mesh_with_groups`](super::import_mesh_with_groups)): a
+    /// triangle soup is split by its groups, and the part cap prefers to
+    /// join parts of one group (`import/parts.rs`). A hint never splits a
+    /// component, nor parts that touch. Default: true; off, the groups
+    /// are ignored (`prim import --no-hints`).
+    pub hints: bool,
     /// Two components closer than this share of the model's bounding-box
     /// diagonal (or one inside the other) are one part. Default: 0.002.
     pub touch_tolerance: f64,
@@ -167,6 +176,7 @@ impl ImportOptions {
         prune_in_fit: false,
         split_parts: true,
         max_parts: 64,
+        hints: true,
         touch_tolerance: 0.002,
         max_resolution: Some(160),
         feature_voxels: 3.0,

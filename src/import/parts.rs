@@ -17,21 +17,42 @@
 //!    grid stages run per part (`state.rs`).
 //! 4. **At most [`ImportOptions::max_parts`]**: while there are more, the
 //!    smallest part (by bounding-box diagonal) joins the part whose box is
-//!    nearest to its own. A mesh of more than [`MAX_COMPONENTS`] components
-//!    (a triangle soup) is one part.
+//!    nearest to its own, preferring a part of the same group (below). A
+//!    mesh of more than [`MAX_COMPONENTS`] components (a triangle soup) is
+//!    one part, unless its groups split it (below).
 //!
 //! With [`ImportOptions::split_parts`] off the whole mesh is one part. The
 //! parts are ordered by their first triangle, so the result does not depend
 //! on the thread count.
 //!
-//! OBJ objects/groups and glTF nodes are not used as hints: the readers
-//! flatten them, and a component is what they delimit in practice.
+//! # The file's groups as hints
+//! The readers keep where each triangle came from ([`MeshGroup`]: an OBJ
+//! object or group, a glTF node's mesh primitive), and
+//! [`import_mesh_with_groups`](super::import_mesh_with_groups) passes them
+//! here. A group is a hint, never a cut: a component whose triangles lie
+//! in several groups stays whole (a closed box split into two OBJ groups at
+//! a seam is one component once welded), and touching or interpenetrating
+//! components are one part whatever their groups (step 3). A hint decides
+//! only where the components alone cannot:
+//! - **A triangle soup** (more than [`MAX_COMPONENTS`] components) is split
+//!   by its groups instead of left whole: groups that share a component are
+//!   one unit, and the units are joined where they touch (step 3, with a
+//!   unit in place of a component) and capped (step 4). Fewer than two
+//!   units, or more than [`MAX_COMPONENTS`], leave the soup one part.
+//! - **The cap** (step 4) joins the smallest part into the nearest part of
+//!   its own group when there is one, else into the nearest: a bolt goes to
+//!   its wheel, not to the body beside it. A part's group is the group that
+//!   holds most of its area (ties: the first group).
+//!
+//! A mesh of one group (an STL file, a glTF of one node) gives the parts it
+//! gave before hints, and so does [`ImportOptions::hints`] off.
 
 use std::collections::HashMap;
 
 use super::options::ImportOptions;
 use super::state::{Part, State};
 use crate::error::{Error, Result};
+use crate::io::MeshGroup;
 use crate::model::TriMesh;
 use crate::sdf::WindingNumber;
 use rayon::prelude::*;
@@ -58,18 +79,139 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
         return Err(Error::parameter("touch_tolerance", "must be finite and ≥ 0"));
     }
     let components = components(mesh);
-    let groups: Vec<Vec<usize>> = if !opts.split_parts || components.len() > MAX_COMPONENTS {
-        vec![(0..components.len()).collect()]
+    let labels = if opts.hints {
+        triangle_groups(mesh, state.groups)?
+    } else {
+        None
+    };
+    let soup = components.len() > MAX_COMPONENTS;
+    // The soup's hinted units stand in for its components; `None` leaves it
+    // one part, as before hints (module docs).
+    let units = match (&labels, soup && opts.split_parts) {
+        (Some(labels), true) => hinted_units(&components, labels),
+        _ => None,
+    };
+    let (items, counts) = match units {
+        Some((units, counts)) => (units, counts),
+        None => {
+            let counts = vec![1; components.len()];
+            (components, counts)
+        }
+    };
+    let groups: Vec<Vec<usize>> = if !opts.split_parts || items.len() > MAX_COMPONENTS {
+        vec![(0..items.len()).collect()]
     } else {
         let tol = opts.touch_tolerance * mesh.bounds().map_or(0.0, |b| diagonal(&b));
-        let joined = join_touching(mesh, &components, tol);
-        cap_parts(mesh, &components, joined, opts.max_parts)
+        let joined = join_touching(mesh, &items, tol);
+        cap_parts(mesh, &items, labels.as_deref(), joined, opts.max_parts)
     };
     state.parts = groups
         .into_iter()
-        .map(|g| build_part(mesh, &components, &g))
+        .map(|g| {
+            let mut part = build_part(mesh, &items, &g)?;
+            part.components = g.iter().map(|&i| counts[i]).sum();
+            Ok(part)
+        })
         .collect::<Result<_>>()?;
     Ok(())
+}
+
+/// The group of every triangle of `mesh` (its index in `groups`; a
+/// triangle in no group gets `groups.len()`), or `None` when the groups
+/// give no hint: fewer than two groups hold triangles. Groups that reach
+/// past the mesh or overlap are a [`Parameter`](crate::ErrorKind::Parameter) error.
+fn triangle_groups(mesh: &TriMesh, groups: &[MeshGroup]) -> Result<Option<Vec<u32>>> {
+    let n = mesh.triangle_count();
+    if groups.len() >= u32::MAX as usize {
+        return Err(Error::parameter("groups", "more groups than triangles can name"));
+    }
+    let none = groups.len() as u32;
+    let mut labels = vec![none; n];
+    for (g, group) in groups.iter().enumerate() {
+        let r = &group.triangles;
+        if r.start > r.end || r.end > n {
+            return Err(Error::parameter(
+                "groups",
+                format!("group {g} spans triangles {r:?} of a mesh of {n}"),
+            ));
+        }
+        for l in &mut labels[r.clone()] {
+            if *l != none {
+                return Err(Error::parameter("groups", format!("group {g} overlaps group {l}")));
+            }
+            *l = g as u32;
+        }
+    }
+    let first = labels.first().copied().unwrap_or(none);
+    Ok(labels.iter().any(|&l| l != first).then_some(labels))
+}
+
+/// A soup's units (module docs): the groups that share a component are one
+/// unit, and a unit is the triangles of its components, sorted. Returns the
+/// units in order of their first triangle with the components each holds,
+/// or `None` when there are fewer than two or more than [`MAX_COMPONENTS`].
+fn hinted_units(comps: &[Vec<usize>], labels: &[u32]) -> Option<(Vec<Vec<usize>>, Vec<usize>)> {
+    let n = labels.iter().copied().max().map_or(0, |m| m as usize + 1);
+    let mut parent: Vec<usize> = (0..n).collect();
+    for c in comps {
+        let first = labels[c[0]] as usize;
+        for &t in &c[1..] {
+            union(&mut parent, first, labels[t] as usize);
+        }
+    }
+    let mut index: HashMap<usize, usize> = HashMap::new();
+    let mut units: Vec<(Vec<usize>, usize)> = Vec::new();
+    for c in comps {
+        let root = find(&mut parent, labels[c[0]] as usize);
+        let next = units.len();
+        let k = *index.entry(root).or_insert(next);
+        if k == units.len() {
+            units.push((Vec::new(), 0));
+        }
+        units[k].0.extend_from_slice(c);
+        units[k].1 += 1;
+    }
+    if !(2..=MAX_COMPONENTS).contains(&units.len()) {
+        return None;
+    }
+    for u in &mut units {
+        u.0.sort_unstable();
+    }
+    units.sort_by_key(|u| u.0[0]);
+    Some(units.into_iter().unzip())
+}
+
+/// The area of `tris` in each group (`labels`, sorted by group; one entry
+/// for group 0 without labels).
+fn label_areas(mesh: &TriMesh, tris: &[usize], labels: Option<&[u32]>) -> Vec<(u32, f64)> {
+    let mut out: Vec<(u32, f64)> = Vec::new();
+    for &t in tris {
+        let l = labels.map_or(0, |ls| ls[t]);
+        let a = area(&mesh.corners(t));
+        match out.binary_search_by_key(&l, |e| e.0) {
+            Ok(i) => out[i].1 += a,
+            Err(i) => out.insert(i, (l, a)),
+        }
+    }
+    out
+}
+
+/// The group holding most of the area (ties: the first group).
+fn main_label(areas: &[(u32, f64)]) -> Option<u32> {
+    areas
+        .iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+        .map(|e| e.0)
+}
+
+/// `a` with `b`'s areas added (both sorted by group).
+fn merge_areas(a: &mut Vec<(u32, f64)>, b: &[(u32, f64)]) {
+    for &(l, x) in b {
+        match a.binary_search_by_key(&l, |e| e.0) {
+            Ok(i) => a[i].1 += x,
+            Err(i) => a.insert(i, (l, x)),
+        }
+    }
 }
 
 /// The area of a triangle.
@@ -261,8 +403,20 @@ fn group_by_root(parent: &mut [usize]) -> Vec<Vec<usize>> {
     out
 }
 
-/// Joins the smallest group into its nearest neighbour until at most `max` remain.
-fn cap_parts(mesh: &TriMesh, comps: &[Vec<usize>], mut groups: Vec<Vec<usize>>, max: usize) -> Vec<Vec<usize>> {
+/// Joins the smallest group into its nearest neighbour until at most `max`
+/// remain, preferring a neighbour of the same main group (`labels`: each
+/// triangle's group, module docs).
+fn cap_parts(
+    mesh: &TriMesh,
+    comps: &[Vec<usize>],
+    labels: Option<&[u32]>,
+    mut groups: Vec<Vec<usize>>,
+    max: usize,
+) -> Vec<Vec<usize>> {
+    let max = max.max(1);
+    if groups.len() <= max {
+        return groups;
+    }
     let merge_box = |a: ([f64; 3], [f64; 3]), b: ([f64; 3], [f64; 3])| {
         (
             [0, 1, 2].map(|k| a.0[k].min(b.0[k])),
@@ -276,24 +430,39 @@ fn cap_parts(mesh: &TriMesh, comps: &[Vec<usize>], mut groups: Vec<Vec<usize>>, 
             bounds_of(mesh, &tris)
         })
         .collect();
-    while groups.len() > max.max(1) {
+    let mut group_areas: Vec<Vec<(u32, f64)>> = groups
+        .iter()
+        .map(|g| {
+            let tris: Vec<usize> = g.iter().flat_map(|&c| comps[c].iter().copied()).collect();
+            label_areas(mesh, &tris, labels)
+        })
+        .collect();
+    let mut main: Vec<Option<u32>> = group_areas.iter().map(|a| main_label(a)).collect();
+    while groups.len() > max {
         let small = (0..groups.len())
             .min_by(|&a, &b| diagonal(&boxes[a]).total_cmp(&diagonal(&boxes[b])).then(b.cmp(&a)))
             .unwrap_or(0);
+        // Another group's part first ranks after every part of the same group.
+        let other = |j: usize| main[j] != main[small];
         let near = (0..groups.len())
             .filter(|&j| j != small)
             .min_by(|&a, &b| {
-                box_gap(&boxes[small], &boxes[a])
-                    .total_cmp(&box_gap(&boxes[small], &boxes[b]))
+                other(a)
+                    .cmp(&other(b))
+                    .then(box_gap(&boxes[small], &boxes[a]).total_cmp(&box_gap(&boxes[small], &boxes[b])))
                     .then(a.cmp(&b))
             })
             .unwrap_or(0);
         let g = groups.remove(small);
         let b = boxes.remove(small);
+        let a = group_areas.remove(small);
+        main.remove(small);
         let near = if near > small { near - 1 } else { near };
         groups[near].extend(g);
         groups[near].sort_unstable();
         boxes[near] = merge_box(boxes[near], b);
+        merge_areas(&mut group_areas[near], &a);
+        main[near] = main_label(&group_areas[near]);
     }
     groups.sort_by_key(|g| g.first().copied().unwrap_or(usize::MAX));
     groups
@@ -432,10 +601,7 @@ mod tests {
     }
 
     fn split(mesh: &TriMesh, opts: &ImportOptions) -> Vec<Part> {
-        let progress = |_: super::super::Stage, _: usize, _: usize| {};
-        let mut state = State::new(mesh, &progress);
-        run(&mut state, opts).unwrap();
-        state.parts
+        split_grouped(mesh, &[], opts).unwrap()
     }
 
     #[test]
@@ -478,6 +644,14 @@ mod tests {
         // The small box is nearer the first.
         assert_eq!(parts[0].components, 2);
         assert_eq!(parts[0].bounds.1[0], f64::from(1.6f32));
+        // In the second box's group, it joins the second: the cap prefers
+        // a part of the same group; with hints off, the nearest again.
+        let groups = ranges(&[0..12, 12..36]);
+        let parts = split_grouped(&mesh, &groups, &opts).unwrap();
+        assert_eq!((parts.len(), parts[1].components), (2, 2));
+        assert_eq!(parts[1].bounds.0[0], f64::from(1.5f32));
+        opts.hints = false;
+        assert_eq!(split_grouped(&mesh, &groups, &opts).unwrap()[0].components, 2);
     }
 
     #[test]
@@ -517,6 +691,99 @@ mod tests {
         let part = split(&plate, &ImportOptions::DEFAULT).remove(0);
         assert_eq!(part.components, 2);
         assert!(split_thin(&part, |t| t < 0.015, 1e-3).unwrap().is_none());
+    }
+
+    fn split_grouped(mesh: &TriMesh, groups: &[MeshGroup], opts: &ImportOptions) -> Result<Vec<Part>> {
+        let progress = |_: super::super::Stage, _: usize, _: usize| {};
+        let mut state = State::new(mesh, &progress);
+        state.groups = groups;
+        run(&mut state, opts)?;
+        Ok(state.parts)
+    }
+
+    fn ranges(list: &[std::ops::Range<usize>]) -> Vec<MeshGroup> {
+        list.iter()
+            .map(|r| MeshGroup {
+                name: None,
+                triangles: r.clone(),
+            })
+            .collect()
+    }
+
+    /// `n` disconnected triangles (no shared vertex) in a row from `x0`.
+    fn soup(n: usize, x0: f32) -> TriMesh {
+        let v: Vec<[f32; 3]> = (0..n)
+            .flat_map(|i| {
+                let x = x0 + 0.01 * i as f32;
+                [[x, 0.0, 0.0], [x + 0.005, 0.0, 0.0], [x, 0.005, 0.0]]
+            })
+            .collect();
+        let t = (0..n as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+        TriMesh::new(v, t).unwrap()
+    }
+
+    #[test]
+    fn a_soup_is_split_by_its_groups() {
+        let mut mesh = soup(2500, 0.0);
+        mesh.append(&soup(2500, 100.0)).unwrap();
+        let two = ranges(&[0..2500, 2500..5000]);
+        let parts = split_grouped(&mesh, &two, &ImportOptions::DEFAULT).unwrap();
+        assert_eq!(parts.len(), 2);
+        assert_eq!((parts[0].components, parts[1].components), (2500, 2500));
+        assert!(parts[1].bounds.0[0] >= 100.0);
+        // No hint: one part, as before hints; and so with hints off, or one group.
+        assert_eq!(split_grouped(&mesh, &[], &ImportOptions::DEFAULT).unwrap().len(), 1);
+        let mut off = ImportOptions::DEFAULT;
+        off.hints = false;
+        assert_eq!(split_grouped(&mesh, &two, &off).unwrap().len(), 1);
+        assert_eq!(
+            split_grouped(&mesh, &ranges(&[0..5000]), &ImportOptions::DEFAULT)
+                .unwrap()
+                .len(),
+            1
+        );
+        // Groups that touch are one part, as components are: the second
+        // group's soup starts where the first ends.
+        let mut touching = soup(2500, 0.0);
+        touching.append(&soup(2500, 25.0)).unwrap();
+        assert_eq!(
+            split_grouped(&touching, &two, &ImportOptions::DEFAULT).unwrap().len(),
+            1
+        );
+    }
+
+    #[test]
+    fn a_closed_box_split_into_two_groups_at_a_seam_stays_one_part() {
+        // A soup far away (so the mesh is past MAX_COMPONENTS and the
+        // groups decide), then a box whose triangles 0..6 and 6..12 are two
+        // groups: its halves share welded vertices, one component.
+        let mut mesh = soup(MAX_COMPONENTS + 10, 100.0);
+        let n = mesh.triangle_count();
+        mesh.append(&boxes(&[([0.0; 3], [1.0; 3])])).unwrap();
+        let groups = ranges(&[0..n, n..n + 6, n + 6..n + 12]);
+        let parts = split_grouped(&mesh, &groups, &ImportOptions::DEFAULT).unwrap();
+        assert_eq!(parts.len(), 2);
+        assert_eq!(parts[1].mesh.triangle_count(), 12, "the box is whole");
+        // Its halves apart (own vertices, one moved by 1e-6): not welded,
+        // but touching, so still one part.
+        let (v, t) = cube([0.0; 3], [1.0; 3]);
+        let mut halves = soup(MAX_COMPONENTS + 10, 100.0);
+        for (k, shift) in [(0..6, 0.0f32), (6..12, 1e-6)] {
+            let vs: Vec<[f32; 3]> = v.iter().map(|p| p.map(|c| c + shift)).collect();
+            halves.append(&TriMesh::new(vs, t[k].to_vec()).unwrap()).unwrap();
+        }
+        let parts = split_grouped(&halves, &groups, &ImportOptions::DEFAULT).unwrap();
+        assert_eq!(parts.len(), 2);
+        assert_eq!(parts[1].mesh.triangle_count(), 12, "the box is whole");
+    }
+
+    #[test]
+    fn groups_past_the_mesh_or_overlapping_are_an_error() {
+        let mesh = boxes(&[([0.0; 3], [1.0; 3])]);
+        for bad in [ranges(&[0..13]), ranges(&[0..8, 6..12])] {
+            let e = split_grouped(&mesh, &bad, &ImportOptions::DEFAULT).unwrap_err();
+            assert_eq!(e.kind_name(), "parameter", "{e}");
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@ use super::report::{parts_metadata, settings_metadata};
 use super::state::State;
 use super::{fit, grid, matching, merge, parts, prune, refine, subtract, Stage};
 use crate::error::{Error, Result};
+use crate::io::MeshGroup;
 use crate::model::Model;
 
 /// A stage: reads what earlier stages left in the state, writes its own part.
@@ -59,10 +60,38 @@ pub fn import_mesh(
     opts: &ImportOptions,
     progress: &(dyn Fn(Stage, usize, usize) + Sync),
 ) -> Result<Import> {
+    import_mesh_with_groups(mesh, &[], opts, progress)
+}
+
+/// [`import_mesh`] with the groups of the mesh's file
+/// ([`MeshRead::groups`](crate::io::MeshRead::groups): OBJ objects and
+/// groups, glTF nodes' mesh primitives) as hints for the split into parts
+/// (docs/import.md, "Parts"; off with [`ImportOptions::hints`]). A hint
+/// never splits a component nor parts that touch; it splits a triangle soup
+/// by its groups, and the part cap prefers to join parts of one group. No
+/// groups, or one, give what [`import_mesh`] gives. Groups that reach past
+/// the mesh or overlap are a [`Parameter`](crate::ErrorKind::Parameter) error.
+///
+/// # Example
+/// ```no_run
+/// use prim::import::{import_mesh_with_groups, ImportOptions};
+/// use prim::io::{read_mesh, MeshReadOptions};
+/// let read = read_mesh("scene.obj".as_ref(), &MeshReadOptions::DEFAULT)?;
+/// let import = import_mesh_with_groups(&read.mesh, &read.groups, &ImportOptions::DEFAULT, &|_, _, _| {})?;
+/// println!("{} parts", import.parts.len());
+/// # Ok::<(), prim::Error>(())
+/// ```
+pub fn import_mesh_with_groups(
+    mesh: &crate::model::TriMesh,
+    groups: &[MeshGroup],
+    opts: &ImportOptions,
+    progress: &(dyn Fn(Stage, usize, usize) + Sync),
+) -> Result<Import> {
     if opts.max_primitives == Some(0) {
         return Err(Error::parameter("max_primitives", "must be at least 1"));
     }
     let mut state = State::new(mesh, progress);
+    state.groups = groups;
     for (name, run) in stages(opts) {
         let t = Instant::now();
         run(&mut state, opts)?;

@@ -35,6 +35,9 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
     if !opts.split_parts {
         out.push(("import.parts".to_string(), "off".to_string()));
     }
+    if !opts.hints {
+        out.push(("import.hints".to_string(), "off".to_string()));
+    }
     if opts.shell_below_voxels != ImportOptions::DEFAULT.shell_below_voxels {
         out.push((
             "import.shell_below_voxels".to_string(),

@@ -24,6 +24,7 @@ use super::options::PartReport;
 use super::Stage;
 use crate::error::Result;
 use crate::fit::FitReport;
+use crate::io::MeshGroup;
 use crate::model::{Primitive, TriMesh};
 use crate::sdf::{Normalization, Tsdf};
 
@@ -86,6 +87,9 @@ pub struct Placed {
 pub struct State<'a> {
     /// The input mesh.
     pub mesh: &'a TriMesh,
+    /// The groups of the input's file, hints for the parts stage
+    /// (`parts.rs`); empty when none were given.
+    pub groups: &'a [MeshGroup],
     /// Progress callback of [`super::import_mesh`].
     pub progress: &'a (dyn Fn(Stage, usize, usize) + Sync),
     /// The parts, set by the parts stage.
@@ -109,6 +113,7 @@ impl<'a> State<'a> {
     pub fn new(mesh: &'a TriMesh, progress: &'a (dyn Fn(Stage, usize, usize) + Sync)) -> State<'a> {
         State {
             mesh,
+            groups: &[],
             progress,
             parts: Vec::new(),
             primitives: Vec::new(),

@@ -23,7 +23,8 @@ pub use mp::{
 };
 pub use prim::{read_model, read_model_with, validate_file, write_model};
 pub use read::{
-    guess_format, read_input, read_mesh, read_mesh_bytes, read_mesh_in, MeshRead, MeshReadOptions, ReadWarning,
+    guess_format, read_input, read_mesh, read_mesh_bytes, read_mesh_in, MeshGroup, MeshRead, MeshReadOptions,
+    ReadWarning,
 };
 
 pub use crate::format::{ReadOptions, Storage, WriteOptions};

@@ -19,6 +19,12 @@
 //!   removes them instead.
 //! - Things skipped on purpose (glTF points and lines, OBJ lines, trailing
 //!   bytes after a binary STL) are reported as warnings.
+//! - Where each triangle came from is kept as [`MeshRead::groups`], ranges
+//!   of the flattened triangles, without changing the triangles or their
+//!   order: an OBJ object or group (each `o` / `g` run with faces, as
+//!   `tobj` splits the file), a glTF node's mesh primitive (one per node
+//!   instance), the whole file for STL. The import takes them as hints
+//!   (`import/parts.rs`).
 //!
 //! # Untrusted input
 //! - Only regular files are read ([`read_input`]): a FIFO, a device such as
@@ -35,6 +41,7 @@
 //!   [`MeshReadOptions::allow_outside_resources`] is set.
 
 use std::fmt;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Position, Result};
@@ -105,11 +112,25 @@ impl fmt::Display for ReadWarning {
     }
 }
 
+/// A run of a mesh file's triangles that the file itself delimits: an OBJ
+/// object or group, one glTF node's mesh primitive, an STL file.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct MeshGroup {
+    /// Its name in the file, when it has one: the OBJ `o` / `g` name, the
+    /// glTF node's name (or its mesh's, for an unnamed node).
+    pub name: Option<String>,
+    /// Its triangles, a range of [`MeshRead::mesh`]'s triangle indices.
+    pub triangles: Range<usize>,
+}
+
 /// A flattened mesh and what the reader had to say about it.
 #[derive(Debug, Clone)]
 pub struct MeshRead {
     /// Every triangle of the file (glTF: of the scene, node transforms applied).
     pub mesh: TriMesh,
+    /// Where the triangles came from (module docs): non-empty ranges in
+    /// triangle order that cover every triangle once.
+    pub groups: Vec<MeshGroup>,
     /// Warnings, in file order.
     pub warnings: Vec<ReadWarning>,
     /// The format that was read.
@@ -362,6 +383,8 @@ pub(crate) struct Soup {
     pub budget: Budget,
     /// External files read (glTF buffers).
     pub resources: Vec<PathBuf>,
+    /// The groups closed so far ([`Soup::close_group`]).
+    pub groups: Vec<MeshGroup>,
 }
 
 impl Soup {
@@ -375,7 +398,26 @@ impl Soup {
             warnings: Vec::new(),
             budget,
             resources: Vec::new(),
+            groups: Vec::new(),
         })
+    }
+    /// Ends a group: the triangles from `start` to the current count, named
+    /// `name`; nothing when that run is empty. Its record comes out of the
+    /// read's budget, so a file of many groups is bounded like any count
+    /// (and there are at most as many groups as triangles).
+    pub fn close_group(&mut self, position: &Position, start: usize, name: Option<&str>) -> Result<()> {
+        let end = self.triangles.len();
+        if end <= start {
+            return Ok(());
+        }
+        let bytes = std::mem::size_of::<MeshGroup>() as u64 + name.map_or(0, |n| n.len() as u64);
+        self.budget
+            .reserve(position.clone(), "read memory (mesh groups)", bytes, 1)?;
+        self.groups.push(MeshGroup {
+            name: name.map(str::to_string),
+            triangles: start..end,
+        });
+        Ok(())
     }
     pub fn warn(&mut self, position: Position, message: impl Into<String>) {
         self.warnings.push(ReadWarning {
@@ -426,6 +468,21 @@ pub(crate) fn finish(mut soup: Soup, format: FileFormat, options: &MeshReadOptio
             n == [0.0; 3]
         })
         .collect();
+    // A reader that delimits nothing (STL) gives the file as one group.
+    if soup.groups.is_empty() {
+        soup.close_group(&Position::default(), 0, None)?;
+    }
+    let covered = soup.groups.iter().map(|g| g.triangles.len()).sum::<usize>();
+    let ordered = soup
+        .groups
+        .windows(2)
+        .all(|w| w[0].triangles.end == w[1].triangles.start);
+    if covered != soup.triangles.len() || !ordered || soup.groups[0].triangles.start != 0 {
+        return Err(Error::internal(format!(
+            "the reader's groups cover {covered} of {} triangles, or not in order",
+            soup.triangles.len()
+        )));
+    }
     let bad = degenerate.iter().filter(|&&d| d).count();
     if bad == soup.triangles.len() {
         return Err(Error::format(
@@ -439,6 +496,7 @@ pub(crate) fn finish(mut soup: Soup, format: FileFormat, options: &MeshReadOptio
         if options.drop_degenerate {
             let mut keep = degenerate.iter().map(|d| !d);
             soup.triangles.retain(|_| keep.next().unwrap_or(true));
+            soup.groups = drop_from_groups(&soup.groups, &degenerate);
             soup.warn(
                 Position::record(first, None),
                 format!("dropped {bad} zero-area triangle(s); the first is triangle {first}"),
@@ -453,10 +511,28 @@ pub(crate) fn finish(mut soup: Soup, format: FileFormat, options: &MeshReadOptio
     let mesh = TriMesh::new(soup.positions, soup.triangles)?;
     Ok(MeshRead {
         mesh,
+        groups: soup.groups,
         warnings: soup.warnings,
         format,
         resources: soup.resources,
     })
+}
+
+/// `groups` once the triangles flagged in `dropped` are removed: each range
+/// shrinks by the triangles dropped from it, and a range left empty goes.
+fn drop_from_groups(groups: &[MeshGroup], dropped: &[bool]) -> Vec<MeshGroup> {
+    let mut kept = 0;
+    groups
+        .iter()
+        .filter_map(|g| {
+            let start = kept;
+            kept += dropped[g.triangles.clone()].iter().filter(|&&d| !d).count();
+            (kept > start).then(|| MeshGroup {
+                name: g.name.clone(),
+                triangles: start..kept,
+            })
+        })
+        .collect()
 }
 
 /// Checks a running triangle count against the limits.
@@ -474,4 +550,70 @@ pub(crate) fn check_counts(limits: &Limits, position: &Position, vertices: u64, 
         vertices.saturating_mul(12).saturating_add(triangles.saturating_mul(12)),
         1,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn soup(triangles: usize, limits: &Limits) -> Soup {
+        let mut s = Soup::new(limits, 0).unwrap();
+        s.positions = vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        s.triangles = vec![[0, 1, 2]; triangles];
+        s
+    }
+
+    #[test]
+    fn group_records_come_out_of_the_budget() {
+        let mut s = soup(2, &Limits::DEFAULT.with_max_alloc(1000));
+        s.close_group(&Position::line(7), 0, Some("a")).unwrap();
+        // An empty run makes no group.
+        s.close_group(&Position::line(8), 2, Some("b")).unwrap();
+        assert_eq!(s.groups.len(), 1);
+        s.triangles.push([0, 1, 2]);
+        let long = "n".repeat(2000);
+        let e = s.close_group(&Position::line(9), 2, Some(&long)).unwrap_err();
+        assert_eq!(e.kind_name(), "limits", "{e}");
+        assert_eq!(e.position().and_then(|p| p.line), Some(9));
+    }
+
+    #[test]
+    fn finish_gives_one_group_when_the_reader_has_none_and_drops_with_the_triangles() {
+        let read = finish(soup(3, &Limits::DEFAULT), FileFormat::Stl, &MeshReadOptions::DEFAULT).unwrap();
+        assert_eq!(
+            read.groups,
+            vec![MeshGroup {
+                name: None,
+                triangles: 0..3
+            }]
+        );
+        // Three groups over five triangles, the second and fourth of zero area:
+        // dropping them shrinks the ranges, and the group left empty goes.
+        let mut s = soup(0, &Limits::DEFAULT);
+        s.positions.push([2.0, 0.0, 0.0]);
+        let all = [[0, 1, 2], [0, 1, 3], [0, 1, 3], [0, 1, 2], [0, 1, 2]];
+        for (start, end, name) in [(0, 1, "a"), (1, 3, "b"), (3, 5, "c")] {
+            s.triangles.extend_from_slice(&all[start..end]);
+            s.close_group(&Position::default(), start, Some(name)).unwrap();
+        }
+        let opts = MeshReadOptions::DEFAULT.with_drop_degenerate(true);
+        let read = finish(s, FileFormat::Obj, &opts).unwrap();
+        let names: Vec<_> = read
+            .groups
+            .iter()
+            .map(|g| (g.name.clone().unwrap(), g.triangles.clone()))
+            .collect();
+        assert_eq!(names, vec![("a".to_string(), 0..1), ("c".to_string(), 1..3)]);
+    }
+
+    #[test]
+    fn groups_that_do_not_cover_the_triangles_are_an_internal_error() {
+        let mut s = soup(3, &Limits::DEFAULT);
+        s.groups.push(MeshGroup {
+            name: None,
+            triangles: 0..2,
+        });
+        let e = finish(s, FileFormat::Obj, &MeshReadOptions::DEFAULT).unwrap_err();
+        assert_eq!(e.kind_name(), "internal", "{e}");
+    }
 }

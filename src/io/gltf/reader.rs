@@ -4,7 +4,9 @@
 //! - The default scene (`scene`); without one, the first scene; without any
 //!   scene, every root node (a node that is nobody's child).
 //! - Node transforms, nested, as `matrix` or translation/rotation/scale; a
-//!   mesh instanced by several nodes appears once per node. A transform with
+//!   mesh instanced by several nodes appears once per node. Each node's
+//!   mesh primitive is one [`MeshGroup`](crate::io::MeshGroup), named by the
+//!   node (or, for an unnamed node, by its mesh). A transform with
 //!   a negative determinant reverses the triangles' order, as the glTF spec
 //!   asks, so orientation (and the winding number) stays right.
 //! - Primitives of mode TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN, indexed or
@@ -251,8 +253,15 @@ fn visit(
     let local = node.transform().matrix().map(|c| c.map(f64::from));
     let world = mul(&parent, &local);
     if let Some(mesh) = node.mesh() {
+        let name = node.name().or(mesh.name());
         for prim in mesh.primitives() {
+            let start = soup.triangles.len();
             add_primitive(&prim, mesh.index(), &world, buffers, limits, soup)?;
+            soup.close_group(
+                &json_record(format!("nodes[{}]", node.index()), node.index()),
+                start,
+                name,
+            )?;
         }
     }
     stack.push(node.index());
@@ -866,4 +875,115 @@ fn percent_decode(s: &str) -> String {
         i += 1;
     }
     String::from_utf8_lossy(&out).into_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::MeshGroup;
+
+    /// A GLB of one triangle mesh (`tris` triangles of 3 own vertices each,
+    /// one primitive per entry of `prims`, each of that many triangles)
+    /// and the given `nodes` JSON.
+    fn glb(prims: &[usize], nodes: &str, scene: &str) -> Vec<u8> {
+        let total: usize = prims.iter().sum();
+        let mut bin = Vec::new();
+        for t in 0..total {
+            for p in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+                for c in p {
+                    bin.extend_from_slice(&(c + t as f32).to_le_bytes());
+                }
+            }
+        }
+        let (mut accessors, mut views, mut primitives) = (Vec::new(), Vec::new(), Vec::new());
+        let mut first = 0;
+        for (i, &n) in prims.iter().enumerate() {
+            views.push(format!(
+                r#"{{"buffer":0,"byteOffset":{},"byteLength":{}}}"#,
+                36 * first,
+                36 * n
+            ));
+            accessors.push(format!(
+                r#"{{"bufferView":{i},"componentType":5126,"count":{},"type":"VEC3","min":[0,0,0],"max":[{m},{m},0]}}"#,
+                3 * n,
+                m = total
+            ));
+            primitives.push(format!(r#"{{"attributes":{{"POSITION":{i}}}}}"#));
+            first += n;
+        }
+        let json = format!(
+            r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":{scene}}}],"nodes":{nodes},
+            "meshes":[{{"name":"thing","primitives":[{}]}}],"accessors":[{}],"bufferViews":[{}],
+            "buffers":[{{"byteLength":{}}}]}}"#,
+            primitives.join(","),
+            accessors.join(","),
+            views.join(","),
+            bin.len()
+        );
+        let mut json = json.into_bytes();
+        while json.len() % 4 != 0 {
+            json.push(b' ');
+        }
+        let mut out = Vec::new();
+        out.extend_from_slice(b"glTF");
+        out.extend_from_slice(&2u32.to_le_bytes());
+        out.extend_from_slice(&((12 + 8 + json.len() + 8 + bin.len()) as u32).to_le_bytes());
+        out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+        out.extend_from_slice(&CHUNK_JSON.to_le_bytes());
+        out.extend_from_slice(&json);
+        out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+        out.extend_from_slice(&CHUNK_BIN.to_le_bytes());
+        out.extend_from_slice(&bin);
+        out
+    }
+
+    fn group(name: Option<&str>, triangles: std::ops::Range<usize>) -> MeshGroup {
+        MeshGroup {
+            name: name.map(str::to_string),
+            triangles,
+        }
+    }
+
+    #[test]
+    fn every_node_primitive_is_a_group_named_by_its_node() {
+        // Two primitives (2 and 3 triangles), instanced by a named node and
+        // by an unnamed child of another named node: four groups in scene
+        // order, the unnamed one named by its mesh.
+        let nodes = r#"[{"name":"left","mesh":0},{"name":"holder","children":[2]},
+            {"mesh":0,"translation":[10,0,0]}]"#;
+        let bytes = glb(&[2, 3], nodes, "[0,1]");
+        let read = read_glb(&bytes, None, &MeshReadOptions::DEFAULT).unwrap();
+        assert_eq!(read.mesh.triangle_count(), 10);
+        assert_eq!(
+            read.groups,
+            vec![
+                group(Some("left"), 0..2),
+                group(Some("left"), 2..5),
+                group(Some("thing"), 5..7),
+                group(Some("thing"), 7..10),
+            ]
+        );
+    }
+
+    /// Nodes of a DAG of `levels` levels, each listing the next 16 times,
+    /// the last holding the mesh: 16^levels instances.
+    fn dag(levels: usize) -> String {
+        let mut nodes: Vec<String> = (0..levels)
+            .map(|l| format!(r#"{{"children":[{}]}}"#, vec![(l + 1).to_string(); 16].join(",")))
+            .collect();
+        nodes.push(r#"{"mesh":0}"#.to_string());
+        format!("[{}]", nodes.join(","))
+    }
+
+    #[test]
+    fn the_groups_of_a_hostile_scene_are_bounded() {
+        // 16⁵ instances, each a group: refused before any is expanded.
+        let e = read_glb(&glb(&[1], &dag(5), "[0]"), None, &MeshReadOptions::DEFAULT).unwrap_err();
+        assert_eq!(e.kind_name(), "limits", "{e}");
+        // 16³ are read, one group each (their records are budgeted like
+        // the triangles: `read.rs`).
+        let read = read_glb(&glb(&[1], &dag(3), "[0]"), None, &MeshReadOptions::DEFAULT).unwrap();
+        assert_eq!(read.groups.len(), 4096);
+        assert!(read.groups.iter().enumerate().all(|(i, g)| g.triangles == (i..i + 1)));
+    }
 }

@@ -2,7 +2,10 @@
 //! error a line number.
 //!
 //! # What is accepted
-//! - Every object (`o`) and group (`g`) is kept; polygons are fan-triangulated
+//! - Every object (`o`) and group (`g`) is kept, each run of faces after an
+//!   `o` or `g` line as one [`MeshGroup`](crate::io::MeshGroup) named by that
+//!   line (`tobj` treats the two alike; faces before any such line, or after
+//!   one with no name, make an unnamed group); polygons are fan-triangulated
 //!   by `tobj`; negative (relative) indices are resolved against the vertices
 //!   defined so far, positive ones against all vertices of the file.
 //! - `v x y z`, `v x y z w` (divided by w, which must not be 0) and
@@ -25,7 +28,7 @@ use crate::io::read::{check_counts, finish, MeshRead, MeshReadOptions, Soup};
 use crate::io::FileFormat;
 
 /// Reads an OBJ file from memory and flattens every object and group into
-/// one mesh.
+/// one mesh, keeping each as a group.
 pub fn read_obj(bytes: &[u8], options: &MeshReadOptions) -> Result<MeshRead> {
     let mut soup = Soup::new(&options.limits, bytes.len())?;
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
@@ -63,6 +66,7 @@ pub fn read_obj(bytes: &[u8], options: &MeshReadOptions) -> Result<MeshRead> {
     let (models, _materials) = loaded.map_err(|e| Error::format(Position::default(), None, format!("tobj: {e}")))?;
     for model in &models {
         let m = &model.mesh;
+        let start = soup.triangles.len();
         let base = soup.positions.len() as u64;
         let nv = (m.positions.len() / 3) as u64;
         check_counts(
@@ -84,6 +88,9 @@ pub fn read_obj(bytes: &[u8], options: &MeshReadOptions) -> Result<MeshRead> {
             soup.triangles
                 .push([t[0], t[1], t[2]].map(|i| (base + i as u64) as u32));
         }
+        // tobj's name for faces outside any named `o` / `g`.
+        let name = Some(model.name.as_str()).filter(|n| *n != "unnamed_object");
+        soup.close_group(&Position::default(), start, name)?;
     }
     finish(soup, FileFormat::Obj, options)
 }
@@ -296,4 +303,61 @@ fn prescan(bytes: &[u8], options: &MeshReadOptions, soup: &mut Soup) -> Result<S
         faces,
         corners: all_corners,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::MeshGroup;
+
+    fn groups(text: &str) -> Vec<(Option<String>, std::ops::Range<usize>)> {
+        let read = read_obj(text.as_bytes(), &MeshReadOptions::DEFAULT).unwrap();
+        read.groups
+            .into_iter()
+            .map(|MeshGroup { name, triangles }| (name, triangles))
+            .collect()
+    }
+
+    #[test]
+    fn objects_and_groups_are_triangle_ranges() {
+        let v = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n";
+        // Faces before any `o`, an `o` with a quad (2 triangles), a `g`
+        // with none (no group), a `g` with two triangles, and an `o` with
+        // no name.
+        let text = format!("{v}f 1 2 3\no body\nf 1 2 3 4\ng empty\ng lid part\nf 1 2 3\nf -4 -2 -1\no\nf 1 3 4\n");
+        assert_eq!(
+            groups(&text),
+            vec![
+                (None, 0..1),
+                (Some("body".to_string()), 1..3),
+                (Some("lid part".to_string()), 3..5),
+                (None, 5..6),
+            ]
+        );
+        // A file with no `o` or `g` is one unnamed group.
+        assert_eq!(groups(&format!("{v}f 1 2 3\nf 1 3 4\n")), vec![(None, 0..2)]);
+    }
+
+    #[test]
+    fn group_lines_do_not_make_groups_without_faces() {
+        // Half a million `o` lines and one face: one group, however many
+        // names the file declares (a group is a run of faces, and faces
+        // are counted against the limits before anything is allocated).
+        let mut text = String::from("v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+        for i in 0..500_000 {
+            text += &format!("o n{i}\n");
+        }
+        text += "f 1 2 3\n";
+        assert_eq!(groups(&text), vec![(Some("n499999".to_string()), 0..1)]);
+        // A face per group: the groups are bounded by the triangle limit.
+        let mut text = String::from("v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+        for i in 0..2000 {
+            text += &format!("o n{i}\nf 1 2 3\n");
+        }
+        let tight = MeshReadOptions::DEFAULT.with_limits(crate::Limits::DEFAULT.with_max_triangles(1000));
+        let e = read_obj(text.as_bytes(), &tight).unwrap_err();
+        assert_eq!(e.kind_name(), "limits", "{e}");
+        assert_eq!(e.position().and_then(|p| p.line), Some(3 + 2 * 1001));
+        assert_eq!(groups(&text).len(), 2000);
+    }
 }
