@@ -107,7 +107,11 @@ fn an_obj_soup_of_two_objects_is_two_parts_with_hints_and_one_without() {
     std::fs::write(&path, text).unwrap();
 
     let read = read_mesh(&path, &MeshReadOptions::DEFAULT).unwrap();
-    let names: Vec<_> = read.groups.iter().map(|g| (g.name.clone().unwrap(), g.triangles.len())).collect();
+    let names: Vec<_> = read
+        .groups
+        .iter()
+        .map(|g| (g.name.clone().unwrap(), g.triangles.len()))
+        .collect();
     let n = 12 * CELLS * CELLS;
     let expected = [("left", n), ("right", n), ("box_west", 6), ("box_east", 6)];
     assert_eq!(names, expected.map(|(s, k)| (s.to_string(), k)));
@@ -122,7 +126,11 @@ fn an_obj_soup_of_two_objects_is_two_parts_with_hints_and_one_without() {
     let off = dir.path().join("off.prim");
     assert_eq!(import(&path, &off, &["--no-hints"]).len(), 1);
     assert_eq!(
-        read_model(&off).unwrap().metadata().get("import.hints").map(String::as_str),
+        read_model(&off)
+            .unwrap()
+            .metadata()
+            .get("import.hints")
+            .map(String::as_str),
         Some("off")
     );
 }
@@ -171,7 +179,11 @@ fn a_gltf_soup_drawn_by_two_nodes_is_two_parts_with_hints_and_one_without() {
     std::fs::write(&path, glb_two_nodes(&soup_box([0.0; 3], [1.0; 3], CELLS), 4.0)).unwrap();
     let read = read_mesh(&path, &MeshReadOptions::DEFAULT).unwrap();
     let n = 12 * CELLS * CELLS;
-    let groups: Vec<_> = read.groups.iter().map(|g| (g.name.as_deref(), g.triangles.clone())).collect();
+    let groups: Vec<_> = read
+        .groups
+        .iter()
+        .map(|g| (g.name.as_deref(), g.triangles.clone()))
+        .collect();
     assert_eq!(groups, [(Some("near"), 0..n), (Some("far"), n..2 * n)]);
     let parts = import(&path, &dir.path().join("on.prim"), &[]);
     assert_eq!(parts.len(), 2, "{parts:?}");

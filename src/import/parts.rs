@@ -646,7 +646,7 @@ mod tests {
         assert_eq!(parts[0].bounds.1[0], f64::from(1.6f32));
         // In the second box's group, it joins the second: the cap prefers
         // a part of the same group; with hints off, the nearest again.
-        let groups = ranges(&[0..12, 12..36]);
+        let groups = ranges(&[(0, 12), (12, 36)]);
         let parts = split_grouped(&mesh, &groups, &opts).unwrap();
         assert_eq!((parts.len(), parts[1].components), (2, 2));
         assert_eq!(parts[1].bounds.0[0], f64::from(1.5f32));
@@ -701,11 +701,12 @@ mod tests {
         Ok(state.parts)
     }
 
-    fn ranges(list: &[std::ops::Range<usize>]) -> Vec<MeshGroup> {
+    /// Unnamed groups of the triangles `start..end` of each pair.
+    fn ranges(list: &[(usize, usize)]) -> Vec<MeshGroup> {
         list.iter()
-            .map(|r| MeshGroup {
+            .map(|&(start, end)| MeshGroup {
                 name: None,
-                triangles: r.clone(),
+                triangles: start..end,
             })
             .collect()
     }
@@ -726,7 +727,7 @@ mod tests {
     fn a_soup_is_split_by_its_groups() {
         let mut mesh = soup(2500, 0.0);
         mesh.append(&soup(2500, 100.0)).unwrap();
-        let two = ranges(&[0..2500, 2500..5000]);
+        let two = ranges(&[(0, 2500), (2500, 5000)]);
         let parts = split_grouped(&mesh, &two, &ImportOptions::DEFAULT).unwrap();
         assert_eq!(parts.len(), 2);
         assert_eq!((parts[0].components, parts[1].components), (2500, 2500));
@@ -737,7 +738,7 @@ mod tests {
         off.hints = false;
         assert_eq!(split_grouped(&mesh, &two, &off).unwrap().len(), 1);
         assert_eq!(
-            split_grouped(&mesh, &ranges(&[0..5000]), &ImportOptions::DEFAULT)
+            split_grouped(&mesh, &ranges(&[(0, 5000)]), &ImportOptions::DEFAULT)
                 .unwrap()
                 .len(),
             1
@@ -760,7 +761,7 @@ mod tests {
         let mut mesh = soup(MAX_COMPONENTS + 10, 100.0);
         let n = mesh.triangle_count();
         mesh.append(&boxes(&[([0.0; 3], [1.0; 3])])).unwrap();
-        let groups = ranges(&[0..n, n..n + 6, n + 6..n + 12]);
+        let groups = ranges(&[(0, n), (n, n + 6), (n + 6, n + 12)]);
         let parts = split_grouped(&mesh, &groups, &ImportOptions::DEFAULT).unwrap();
         assert_eq!(parts.len(), 2);
         assert_eq!(parts[1].mesh.triangle_count(), 12, "the box is whole");
@@ -780,7 +781,7 @@ mod tests {
     #[test]
     fn groups_past_the_mesh_or_overlapping_are_an_error() {
         let mesh = boxes(&[([0.0; 3], [1.0; 3])]);
-        for bad in [ranges(&[0..13]), ranges(&[0..8, 6..12])] {
+        for bad in [ranges(&[(0, 13)]), ranges(&[(0, 8), (6, 12)])] {
             let e = split_grouped(&mesh, &bad, &ImportOptions::DEFAULT).unwrap_err();
             assert_eq!(e.kind_name(), "parameter", "{e}");
         }
