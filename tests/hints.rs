@@ -190,3 +190,44 @@ fn a_gltf_soup_drawn_by_two_nodes_is_two_parts_with_hints_and_one_without() {
     assert!(parts[1]["bounds"][0][0].as_f64().unwrap() >= 3.9, "{parts:?}");
     assert_eq!(import(&path, &dir.path().join("off.prim"), &["--no-hints"]).len(), 1);
 }
+
+mod common;
+
+#[test]
+fn corpus_groups_cover_every_triangle_in_order() {
+    let root = common::corpus();
+    // (file, groups): glTF node × primitive, one OBJ object, one STL file.
+    let expected = [
+        ("gltf/polyhaven_tea_set_01/tea_set_01_1k.gltf", 10),
+        (
+            "gltf/polyhaven_painted_wooden_cabinet/painted_wooden_cabinet_1k.gltf",
+            5,
+        ),
+        (
+            "gltf/tri_homecart_bimanual_upper_structure/homecart_bimanual_upper_structure.gltf",
+            3,
+        ),
+        ("gltf/SimpleMeshes/SimpleMeshes.gltf", 2),
+        ("glb/CesiumMilkTruck.glb", 5),
+        ("glb/Duck.glb", 1),
+        ("obj/kaykit_chair_A/chair_A.obj", 1),
+        ("obj/plane.obj", 1),
+        ("stl/openscad_CSG_ascii.stl", 1),
+        ("stl/openscad_candleStand_binary.stl", 1),
+    ];
+    for (file, groups) in expected {
+        let read = read_mesh(&root.join(file), &MeshReadOptions::DEFAULT).unwrap();
+        assert_eq!(read.groups.len(), groups, "{file}");
+        let mut next = 0;
+        for g in &read.groups {
+            assert_eq!(g.triangles.start, next, "{file}");
+            assert!(!g.triangles.is_empty(), "{file}");
+            next = g.triangles.end;
+        }
+        assert_eq!(next, read.mesh.triangle_count(), "{file}");
+    }
+    let tea = read_mesh(&root.join(expected[0].0), &MeshReadOptions::DEFAULT).unwrap();
+    assert_eq!(tea.groups[5].name.as_deref(), Some("tea_set_01_teapot_01"));
+    let chair = read_mesh(&root.join(expected[6].0), &MeshReadOptions::DEFAULT).unwrap();
+    assert_eq!(chair.groups[0].name.as_deref(), Some("chair_A_Cube.034"));
+}
