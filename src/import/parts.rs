@@ -507,9 +507,10 @@ pub const SPLIT_SHARE: f64 = 0.05;
 /// (input units) is thin. Each side is split again into touching groups
 /// (tolerance `tol`, input units), since two doors may touch the carcass
 /// between them and not each other. The pieces are ordered by their first
-/// triangle. `None` when every component is of one kind, or the thick ones
-/// carry less than [`SPLIT_SHARE`] of the area (a few stray knobs are not
-/// worth a grid of their own).
+/// triangle. `None` when every component is of one kind, when the thick
+/// ones carry less than [`SPLIT_SHARE`] of the area (a few stray knobs are
+/// not worth a grid of their own), or when the part has more than
+/// [`MAX_COMPONENTS`] components (a soup split by its groups).
 ///
 /// Why: a part is as thin as its thinnest real piece (`grid.rs`), so one
 /// thin panel put a whole cabinet, carcass and all, on a shell, and the
@@ -517,6 +518,11 @@ pub const SPLIT_SHARE: f64 = 0.05;
 pub(super) fn split_thin(part: &Part, thin: impl Fn(f64) -> bool, tol: f64) -> Result<Option<Vec<Part>>> {
     let mesh = &part.mesh;
     let comps = components(mesh);
+    // A soup split by its groups (module docs) can reach here with more
+    // components than the pairwise touch test is bounded for.
+    if comps.len() > MAX_COMPONENTS {
+        return Ok(None);
+    }
     let measured: Vec<(f64, f64)> = comps.iter().map(|c| thickness(mesh, c)).collect();
     let total: f64 = measured.iter().map(|m| m.1).sum();
     let (thin_side, thick_side): (Vec<usize>, Vec<usize>) = (0..comps.len()).partition(|&i| thin(measured[i].0));
@@ -776,6 +782,18 @@ mod tests {
         let parts = split_grouped(&halves, &groups, &ImportOptions::DEFAULT).unwrap();
         assert_eq!(parts.len(), 2);
         assert_eq!(parts[1].mesh.triangle_count(), 12, "the box is whole");
+    }
+
+    #[test]
+    fn split_thin_leaves_a_part_of_more_than_max_components_whole() {
+        // A soup and a block: thin and thick components, the block carrying
+        // most of the area, but too many components for the touch test.
+        let mut mesh = soup(MAX_COMPONENTS + 10, 10.0);
+        mesh.append(&boxes(&[([0.0; 3], [1.0; 3])])).unwrap();
+        let mut one = ImportOptions::DEFAULT;
+        one.split_parts = false;
+        let part = split(&mesh, &one).remove(0);
+        assert!(split_thin(&part, |t| t < 0.05, 1e-3).unwrap().is_none());
     }
 
     #[test]
