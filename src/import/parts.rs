@@ -123,7 +123,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
 fn triangle_groups(mesh: &TriMesh, groups: &[MeshGroup]) -> Result<Option<Vec<u32>>> {
     let n = mesh.triangle_count();
     if groups.len() >= u32::MAX as usize {
-        return Err(Error::parameter("groups", "more groups than triangles can name"));
+        return Err(Error::parameter("groups", "more groups than a 32-bit index counts"));
     }
     let none = groups.len() as u32;
     let mut labels = vec![none; n];
