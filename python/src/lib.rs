@@ -13,7 +13,9 @@ use std::time::{Duration, Instant};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use prim::fit::FitOptions;
 use prim::format::{self, json, ReadOptions, Storage, WriteOptions};
-use prim::import::{fidelity, import_mesh as lib_import_mesh, stamp_source, ImportOptions, Stage};
+use prim::import::{
+    fidelity, import_mesh as lib_import_mesh, import_mesh_with_groups, stamp_source, ImportOptions, Stage,
+};
 use prim::io::{read_mesh, read_model, validate_file, write_model, FileFormat, MeshReadOptions};
 use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalShape};
 use prim::model::{Model, RawPrimitive, RecordStorage, TriMesh};
@@ -584,13 +586,14 @@ fn validate<'py>(py: Python<'py>, path: PathBuf, max_findings: u64) -> PyResult<
 
 /// The keyword arguments of `import_mesh` / `import_file` that set import
 /// options, each the CLI flag of the same name (`max_resolution` is
-/// `--max-resolution`; `parts=False` is `--no-parts`, `strays=False`
-/// `--no-strays`, `evidence_prune=False` `--no-evidence-prune`,
-/// `union_refit=False` `--no-union-refit`).
-const IMPORT_KEYWORDS: [&str; 14] = [
+/// `--max-resolution`; `parts=False` is `--no-parts`, `hints=False`
+/// `--no-hints`, `strays=False` `--no-strays`, `evidence_prune=False`
+/// `--no-evidence-prune`, `union_refit=False` `--no-union-refit`).
+const IMPORT_KEYWORDS: [&str; 15] = [
     "resolution",
     "max_resolution",
     "parts",
+    "hints",
     "mode",
     "fit_set",
     "raw",
@@ -648,6 +651,7 @@ fn import_options(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResul
         (None, cap) => options.max_resolution = cap.or(ImportOptions::DEFAULT.max_resolution),
     }
     options.split_parts = keyword(kwargs, "parts")?.unwrap_or(true);
+    options.hints = keyword(kwargs, "hints")?.unwrap_or(true);
     options.fit = match keyword::<String>(kwargs, "mode")?.as_deref() {
         None | Some("default") => FitOptions::DEFAULT,
         Some("mp") => FitOptions::MP,
@@ -808,9 +812,12 @@ fn import_file(
     let result = py.detach(|| -> prim::Result<Model> {
         let read = read_mesh(&path, &MeshReadOptions::DEFAULT)?;
         let bytes = prim::io::read_input(&path, &prim::Limits::DEFAULT)?;
-        let mut model = lib_import_mesh(&read.mesh, &options, &|s, d, t| progress.report(s, d, t))
-            .map_err(|e| e.with_path(&path))?
-            .model;
+        // The file's objects and nodes are hints, as for `prim import`.
+        let mut model = import_mesh_with_groups(&read.mesh, &read.groups, &options, &|s, d, t| {
+            progress.report(s, d, t)
+        })
+        .map_err(|e| e.with_path(&path))?
+        .model;
         stamp_source(&mut model, &path, &bytes, read.mesh.triangle_count())?;
         // As the CLI: nothing to measure in an empty model (the file is the same as without eval).
         if eval && !model.is_empty() {
