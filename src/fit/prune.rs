@@ -58,7 +58,7 @@ pub(crate) struct Placed<'a, S> {
 
 impl<S: Solid> Placed<'_, S> {
     /// Whether a world point is inside.
-    fn inside(&self, p: [f64; 3]) -> bool {
+    pub(crate) fn inside(&self, p: [f64; 3]) -> bool {
         let (r, t) = (&self.r, self.t);
         let d = [p[0] - t[0], p[1] - t[1], p[2] - t[2]];
         let local = [0, 1, 2].map(|j| r[0][j] * d[0] + r[1][j] * d[1] + r[2][j] * d[2]);
@@ -69,6 +69,25 @@ impl<S: Solid> Placed<'_, S> {
         }
         self.solid.gauge_at(local) < 1.0
     }
+
+    /// A world box (lower, upper corner) that holds every point
+    /// [`Placed::inside`] accepts: the local box's, widened by a relative
+    /// 10⁻⁷ for the rounding of the local coordinates, so a box test
+    /// against it may skip the inside test and not change its answer.
+    pub(crate) fn world_box(&self) -> ([f64; 3], [f64; 3]) {
+        let ext = [0, 1, 2].map(|k| (0..3).map(|j| (self.r[k][j] * self.h[j]).abs()).sum::<f64>());
+        let scale = 1.0 + (0..3).map(|k| self.t[k].abs() + ext[k]).fold(0.0, f64::max);
+        let ext = ext.map(|e| e + 1e-7 * scale);
+        (
+            [0, 1, 2].map(|k| self.t[k] - ext[k]),
+            [0, 1, 2].map(|k| self.t[k] + ext[k]),
+        )
+    }
+}
+
+/// Whether two world boxes (lower, upper corner) meet.
+pub(crate) fn boxes_meet(a: &([f64; 3], [f64; 3]), b: &([f64; 3], [f64; 3])) -> bool {
+    (0..3).all(|k| a.0[k] <= b.1[k] && b.0[k] <= a.1[k])
 }
 
 impl Solid for Sq {
@@ -112,9 +131,13 @@ impl Solid for Primitive {
 fn coverage<S: Solid>(items: &[S]) -> Vec<Vec<Vec<u32>>> {
     let k = items.len();
     let placed: Vec<Placed<'_, S>> = items.iter().map(|s| s.placed()).collect();
+    let boxes: Vec<_> = placed.iter().map(Placed::world_box).collect();
     (0..k)
         .into_par_iter()
         .map(|i| {
+            // Only the solids whose box meets this one's can cover its
+            // points (in index order, as the lists are).
+            let near: Vec<usize> = (0..k).filter(|&j| j != i && boxes_meet(&boxes[i], &boxes[j])).collect();
             let s = &items[i];
             let (size, r, t) = (s.half_size(), s.rot(), s.centre());
             let f = |j: usize| -1.0 + (2 * j + 1) as f64 / LATTICE as f64;
@@ -131,9 +154,9 @@ fn coverage<S: Solid>(items: &[S]) -> Vec<Vec<Vec<u32>>> {
                             *pr += r[row][0] * local[0] + r[row][1] * local[1] + r[row][2] * local[2];
                         }
                         out.push(
-                            (0..k)
-                                .filter(|&j| j != i && placed[j].inside(p))
-                                .map(|j| j as u32)
+                            near.iter()
+                                .filter(|&&j| placed[j].inside(p))
+                                .map(|&j| j as u32)
                                 .collect(),
                         );
                     }
@@ -170,15 +193,25 @@ pub(crate) fn prune_unique<S: Solid>(items: &[S], threshold: f64, of_union: bool
         .collect();
     let mut alive = vec![true; k];
     let mut removed = Vec::new();
+    // Per inside point of each solid, how many alive others cover it, and
+    // per solid the points it covers: a removal then updates only the
+    // counts of the points it covered (integers, so the same shares as a
+    // recount from scratch every round, which took most of the prune's
+    // time at a hundred primitives and more).
+    let mut count: Vec<Vec<u32>> = covers
+        .iter()
+        .map(|c| c.iter().map(|by| by.len() as u32).collect())
+        .collect();
+    let mut covering: Vec<Vec<(u32, u32)>> = vec![Vec::new(); k];
+    for (i, c) in covers.iter().enumerate() {
+        for (p, by) in c.iter().enumerate() {
+            for &j in by {
+                covering[j as usize].push((i as u32, p as u32));
+            }
+        }
+    }
+    let mut unique: Vec<usize> = count.iter().map(|c| c.iter().filter(|&&n| n == 0).count()).collect();
     loop {
-        let unique: Vec<usize> = (0..k)
-            .map(|i| {
-                covers[i]
-                    .iter()
-                    .filter(|by| by.iter().all(|&j| !alive[j as usize]))
-                    .count()
-            })
-            .collect();
         // The union's volume: each alive solid's points counted once, by the
         // lowest alive index that contains them.
         let union: f64 = if of_union {
@@ -221,6 +254,11 @@ pub(crate) fn prune_unique<S: Solid>(items: &[S], threshold: f64, of_union: bool
             Some((share, i)) if share < threshold && alive.iter().filter(|a| **a).count() > 1 => {
                 alive[i] = false;
                 removed.push(i);
+                for &(o, p) in &covering[i] {
+                    let n = &mut count[o as usize][p as usize];
+                    *n -= 1;
+                    unique[o as usize] += (*n == 0) as usize;
+                }
             }
             _ => break,
         }
@@ -552,6 +590,116 @@ mod tests {
             },
             taubin,
             single: false,
+        }
+    }
+
+    /// The unique-volume prune with its shortcuts (neighbours culled by
+    /// box, shares updated per removal) removes what the plain rule
+    /// removes: every other solid tested at every lattice point
+    /// ([`Primitive::contains`]), the shares recounted from scratch each
+    /// round, on clusters of overlapping primitives of every type at
+    /// several thresholds, in both share modes.
+    #[test]
+    fn unique_prune_shortcuts_keep_the_plain_rule() {
+        use crate::model::PrimType;
+        fn plain(items: &[Primitive], threshold: f64, of_union: bool) -> Vec<usize> {
+            let k = items.len();
+            let f = |j: usize| -1.0 + (2 * j + 1) as f64 / LATTICE as f64;
+            let covers: Vec<Vec<Vec<usize>>> = (0..k)
+                .map(|i| {
+                    let (s, pose) = (items[i].size().map(f64::from), items[i].pose());
+                    let mut out = Vec::new();
+                    for a in 0..LATTICE {
+                        for b in 0..LATTICE {
+                            for c in 0..LATTICE {
+                                let local = [f(a) * s[0], f(b) * s[1], f(c) * s[2]];
+                                if items[i].gauge_local(local) >= 1.0 {
+                                    continue;
+                                }
+                                let mut p = pose.t;
+                                for (row, pr) in p.iter_mut().enumerate() {
+                                    *pr += (0..3).map(|j| pose.r[row][j] * local[j]).sum::<f64>();
+                                }
+                                out.push((0..k).filter(|&j| j != i && items[j].contains(p)).collect());
+                            }
+                        }
+                    }
+                    out
+                })
+                .collect();
+            let cell: Vec<f64> = (0..k)
+                .map(|i| items[i].volume() / covers[i].len().max(1) as f64)
+                .collect();
+            let (mut alive, mut removed) = (vec![true; k], Vec::new());
+            loop {
+                let free = |i: usize, by: &Vec<usize>, first: bool| by.iter().all(|&j| !alive[j] || (first && j > i));
+                let unique: Vec<usize> = (0..k)
+                    .map(|i| covers[i].iter().filter(|b| free(i, b, false)).count())
+                    .collect();
+                let union: f64 = (0..k)
+                    .filter(|&i| alive[i])
+                    .map(|i| covers[i].iter().filter(|b| free(i, b, true)).count() as f64 * cell[i])
+                    .sum();
+                let mut worst: Option<(f64, usize)> = None;
+                for i in (0..k).filter(|&i| alive[i]) {
+                    let own = unique[i] as f64 / covers[i].len().max(1) as f64;
+                    let share = if of_union {
+                        own.min(if union > 0.0 {
+                            unique[i] as f64 * cell[i] / union
+                        } else {
+                            0.0
+                        })
+                    } else {
+                        own
+                    };
+                    if worst.is_none_or(|(w, _)| share <= w) {
+                        worst = Some((share, i));
+                    }
+                }
+                match worst {
+                    Some((share, i)) if share < threshold && alive.iter().filter(|a| **a).count() > 1 => {
+                        alive[i] = false;
+                        removed.push(i);
+                    }
+                    _ => break,
+                }
+            }
+            removed
+        }
+        let mut seed = 41u64;
+        let rnd = crate::testing::lcg;
+        for case in 0..4 {
+            let mut items = Vec::new();
+            for c in 0..3 {
+                let centre = [c as f64 - 1.0, 0.3 * rnd(&mut seed), 0.0];
+                for _ in 0..6 {
+                    let kind = PrimType::ALL[1 + (rnd(&mut seed) * 8.99) as usize];
+                    let (c1, c2) = kind.classes().unwrap();
+                    let mid = 0.6 + rnd(&mut seed);
+                    let eps = |c: crate::model::ExponentClass| match c {
+                        crate::model::ExponentClass::Low => 0.2,
+                        crate::model::ExponentClass::Mid => mid,
+                        crate::model::ExponentClass::High => 2.5,
+                    };
+                    let e = [eps(c1) as f32, eps(c2) as f32];
+                    let size = [0, 1, 2].map(|_| (0.1 + 0.4 * rnd(&mut seed)) as f32);
+                    let t = centre.map(|v| (v + 0.2 * rnd(&mut seed) - 0.1) as f32);
+                    let r = [0, 1, 2].map(|_| (3.0 * rnd(&mut seed)) as f32);
+                    items.push(Primitive::new(kind, size, e, t, r).unwrap());
+                }
+            }
+            // An exact copy: its twin covers all of it.
+            items.push(items[case]);
+            for threshold in [0.02, 0.2, 0.5] {
+                for of_union in [false, true] {
+                    let want = plain(&items, threshold, of_union);
+                    assert_eq!(
+                        prune_unique(&items, threshold, of_union),
+                        want,
+                        "case {case} {threshold} {of_union}"
+                    );
+                }
+            }
         }
     }
 

@@ -43,8 +43,10 @@
 //! distance of an extrusion of their profile.
 
 use crate::error::Result;
+use crate::fit::prune::{boxes_meet, Placed, Solid};
 use crate::fit::sq::{matmul, rodrigues};
 use crate::fit::voxel_hash;
+use crate::metrics::nn::bounds;
 use crate::model::kernel::LANES;
 use crate::model::{
     euler_from_matrix, rotation_matrix, sign, Combine, ExponentClass, Gauge, PrimType, Primitive, CLASS_HIGH,
@@ -156,18 +158,31 @@ pub struct Matched {
 /// depend on the thread count.
 pub fn match_primitives(sources: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Vec<Matched>> {
     let volumes: Vec<f64> = sources.iter().map(Primitive::volume).collect();
+    // Each pose taken once (`Primitive::contains` takes it, three sin_cos,
+    // at every call), with the world box outside which nothing is inside.
+    let placed: Vec<Inside<'_>> = sources.iter().map(|p| (p.placed().world_box(), p.placed())).collect();
     (0..sources.len())
         .into_par_iter()
         .map(|i| {
             // Interior voxels inside a larger neighbour are that neighbour's to
             // explain (ties go to the earlier primitive).
-            let larger: Vec<Primitive> = (0..sources.len())
+            let larger: Vec<&Inside<'_>> = (0..sources.len())
                 .filter(|&j| j != i && (volumes[j] > volumes[i] || (volumes[j] == volumes[i] && j < i)))
-                .map(|j| sources[j])
+                .map(|j| &placed[j])
                 .collect();
             match_one(&sources[i], &larger, grid, opts)
         })
         .collect()
+}
+
+/// A primitive ready for many inside tests: its world box and its placed
+/// gauge; `inside` gives [`Primitive::contains`]'s answer bit for bit.
+type Inside<'a> = (WorldBox, Placed<'a, Primitive>);
+
+/// [`Primitive::contains`] of an [`Inside`]: the box test first.
+fn inside(o: &Inside<'_>, p: [f64; 3]) -> bool {
+    let (lo, hi) = &o.0;
+    (0..3).all(|k| p[k] >= lo[k] && p[k] <= hi[k]) && o.1.inside(p)
 }
 
 /// An axis-aligned world box (lower, upper corner).
@@ -535,13 +550,21 @@ impl State {
     /// others, [`Data::solid_distance`]) with the TSDF's inside {TSDF < 0},
     /// counted on the samples.
     fn sample_iou(&self, data: &Data) -> f64 {
-        let (mut inter, mut union) = (0usize, 0usize);
+        self.cost_and_iou(data).1
+    }
+
+    /// [`State::cost`] and [`State::sample_iou`] from one pass over the
+    /// samples, each with the bits it has alone.
+    fn cost_and_iou(&self, data: &Data) -> (f64, f64) {
+        let (mut cost, mut inter, mut union) = (0.0, 0usize, 0usize);
         self.for_solid_distances(data, |i, d| {
+            let r = data.residual(i, d);
+            cost += r * r;
             let (a, b) = (d < 0.0, data.sdf[i] < 0.0);
             inter += (a && b) as usize;
             union += (a || b) as usize;
         });
-        inter as f64 / union.max(1) as f64
+        (cost, inter as f64 / union.max(1) as f64)
     }
 
     /// Calls `f(i, d)` with the distance at every sample: this primitive's,
@@ -784,22 +807,7 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
         // rows at `st` were taken so).
         param.base = st;
         x = param.initial();
-        let mut jtj = vec![0.0; n * n];
-        let mut jtr = vec![0.0; n];
-        for i in 0..m {
-            let row = &jac[i * n..(i + 1) * n];
-            for a in 0..n {
-                jtr[a] += row[a] * r0[i];
-                for b in 0..=a {
-                    jtj[a * n + b] += row[a] * row[b];
-                }
-            }
-        }
-        for a in 0..n {
-            for b in 0..a {
-                jtj[b * n + a] = jtj[a * n + b];
-            }
-        }
+        let (jtj, jtr) = normal_equations(&jac, &r0, n);
         let last = iteration + 1 == iterations;
         let mut improved = false;
         for _ in 0..6 {
@@ -835,6 +843,35 @@ fn refit(start: State, data: &Data, opts: &MatchOptions, iterations: u32) -> (St
         }
     }
     (param.state(&x), cost)
+}
+
+/// JᵀJ (full, row-major) and Jᵀr of the rows `jac` (n wide) and residuals
+/// `r`, each sum in row order.
+///
+/// A zero row (a sample beyond the clip, or where the union's min or the
+/// difference's max binds) adds ±0 to every sum, which leaves a sum as it
+/// is (the sums start at +0 and never become −0), so it is skipped unless
+/// its residual is not finite (0·∞ would make the sums NaN).
+fn normal_equations(jac: &[f64], r: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut jtj = vec![0.0; n * n];
+    let mut jtr = vec![0.0; n];
+    for (row, ri) in jac.chunks_exact(n).zip(r) {
+        if ri.is_finite() && row.iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        for a in 0..n {
+            jtr[a] += row[a] * ri;
+            for b in 0..=a {
+                jtj[a * n + b] += row[a] * row[b];
+            }
+        }
+    }
+    for a in 0..n {
+        for b in 0..a {
+            jtj[b * n + a] = jtj[a * n + b];
+        }
+    }
+    (jtj, jtr)
 }
 
 /// The residuals at `st` into `r` and, with `jac`, the weighted Jacobian rows
@@ -1006,7 +1043,7 @@ const PRESAMPLE: usize = 16;
 const SAMPLE_SLACK: usize = 2;
 
 /// Gathers the residual voxels around a source superquadric (grid frame).
-fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Data {
+fn gather(src: &State, larger: &[&Inside<'_>], grid: &Tsdf, opts: &MatchOptions) -> Data {
     let trunc = grid.truncation();
     let shell = shell(src, grid, opts);
     let sigma = 0.5 * trunc;
@@ -1015,7 +1052,7 @@ fn gather(src: &State, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -
             let (p, s) = (shell.points[i], shell.sdf[i]);
             if s >= 0.0 {
                 1.0
-            } else if larger.iter().any(|o| o.contains(p)) {
+            } else if larger.iter().any(|o| inside(o, p)) {
                 0.0
             } else {
                 let r = shell.distance[i].clamp(-trunc, trunc) - s;
@@ -1134,11 +1171,11 @@ pub fn refine_solid(
                 negative,
                 region,
             };
-            let before = src.cost(&data);
+            let (before, iou_before) = src.cost_and_iou(&data);
             let (s, c) = refit(src, &data, opts, opts.union_iterations);
             // The sample IoU guard: a lower misfit bought by giving up covered
             // interior (a thin part thinned further) is refused.
-            if c < before && s.within(&data.region, margin) && s.sample_iou(&data) >= src.sample_iou(&data) {
+            if c < before && s.within(&data.region, margin) && s.sample_iou(&data) >= iou_before {
                 out[i] = s.to_primitive()?;
                 let state = State::from_primitive(&out[i]);
                 if negative {
@@ -1197,7 +1234,10 @@ impl Union {
                 out.fill(trunc);
                 let mut idx = Vec::with_capacity(pts.len());
                 let mut sel = Vec::with_capacity(pts.len());
-                for j in (0..self.states.len()).filter(|j| !skip.contains(j)) {
+                // A primitive whose box misses the chunk's has no point to
+                // evaluate.
+                let chunk = bounds(pts.iter());
+                for j in (0..self.states.len()).filter(|j| !skip.contains(j) && boxes_meet(&self.boxes[*j], &chunk)) {
                     idx.clear();
                     sel.clear();
                     let b = &self.boxes[j];
@@ -1237,14 +1277,7 @@ pub(super) fn refit_in_union(
     iterations: u32,
     opts: &MatchOptions,
 ) -> Option<(State, f64)> {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in points {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
+    let (lo, hi) = bounds(points.iter());
     let w = outside_weight.sqrt();
     let data = Data {
         sqrt_w: sdf.iter().map(|&s| if s > 0.0 { w } else { 1.0 }).collect(),
@@ -1261,7 +1294,7 @@ pub(super) fn refit_in_union(
     s.within(&data.region, opts.band * trunc).then_some((s, c))
 }
 
-fn match_one(source: &Primitive, larger: &[Primitive], grid: &Tsdf, opts: &MatchOptions) -> Result<Matched> {
+fn match_one(source: &Primitive, larger: &[&Inside<'_>], grid: &Tsdf, opts: &MatchOptions) -> Result<Matched> {
     let src = State::from_primitive(source);
     let data = gather(&src, larger, grid, opts);
     let source_cost = src.cost(&data);
@@ -1437,6 +1470,106 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The shortcuts of the hot loops answer as the plain code they
+    /// replaced, bit for bit: the box-first inside test as
+    /// [`Primitive::contains`] (also on and a hair off the surface), the
+    /// union distance with boxes culled per chunk as every primitive's
+    /// distance at every point of its box, the normal equations with zero
+    /// rows skipped as the full sums, and [`State::cost_and_iou`] as
+    /// [`State::cost`] and a direct count.
+    #[test]
+    fn shortcuts_give_the_plain_bits() {
+        let mut seed = 29u64;
+        let mut next = || crate::testing::lcg(&mut seed);
+        let mut prims = Vec::new();
+        for kind in PrimType::ALL {
+            for _ in 0..3 {
+                prims.push(random_state(kind, &mut next).to_primitive().unwrap());
+            }
+        }
+        let mut points: Vec<[f64; 3]> = (0..3000).map(|_| [0, 1, 2].map(|_| 2.0 * next() - 1.0)).collect();
+        for p in &prims {
+            let (pose, gauge, s) = (p.pose(), p.gauge_rules(), p.size().map(f64::from));
+            for _ in 0..40 {
+                let dir = [next() - 0.5, next() - 0.5, next() - 0.5];
+                let g = gauge.eval([0, 1, 2].map(|k| dir[k] / s[k]));
+                for f in [1.0 - 1e-12, 1.0, 1.0 + 1e-12] {
+                    points.push(pose.to_world(dir.map(|v| f * v / g)));
+                }
+            }
+        }
+        for p in &prims {
+            let o = (p.placed().world_box(), p.placed());
+            for x in &points {
+                assert_eq!(inside(&o, *x), p.contains(*x), "{p:?} {x:?}");
+            }
+        }
+        let trunc = 0.05;
+        let union = Union::new(&prims, trunc);
+        for first_order in [true, false] {
+            let skip = [2, 7];
+            let got = union.others_distance(&points, &skip, first_order);
+            for (x, got) in points.iter().zip(&got) {
+                let mut want = trunc;
+                for j in (0..prims.len()).filter(|j| !skip.contains(j)) {
+                    let b = &union.boxes[j];
+                    if (0..3).all(|a| x[a] >= b.0[a] && x[a] <= b.1[a]) {
+                        let mut d = [0.0];
+                        union.states[j].distances(&union.gauges[j], &[*x], first_order, &mut d);
+                        want = want.min(d[0]);
+                    }
+                }
+                assert_eq!(got.to_bits(), want.max(-trunc).to_bits(), "{x:?}");
+            }
+        }
+        let n = 11;
+        let m = 500;
+        let mut jac: Vec<f64> = (0..m * n).map(|_| next() - 0.5).collect();
+        let r: Vec<f64> = (0..m).map(|_| next() - 0.5).collect();
+        for i in (0..m).filter(|i| i % 3 != 0) {
+            jac[i * n..(i + 1) * n].fill(if i % 2 == 0 { 0.0 } else { -0.0 });
+        }
+        let (jtj, jtr) = normal_equations(&jac, &r, n);
+        let (mut full, mut full_r) = (vec![0.0; n * n], vec![0.0; n]);
+        for i in 0..m {
+            for a in 0..n {
+                full_r[a] += jac[i * n + a] * r[i];
+                for b in 0..n {
+                    full[a * n + b] += jac[i * n + a] * jac[i * n + b];
+                }
+            }
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&jtr), bits(&full_r));
+        assert_eq!(bits(&jtj), bits(&full));
+        // A zero row with an infinite residual still makes the sums NaN.
+        let mut r_inf = r.clone();
+        r_inf[1] = f64::INFINITY;
+        assert!(normal_equations(&jac, &r_inf, n).1.iter().all(|v| v.is_nan()));
+        let st = State::from_primitive(&prims[4]);
+        let m = points.len();
+        let data = Data {
+            points: points.clone(),
+            sdf: (0..m).map(|_| 0.1 * next() - 0.05).collect(),
+            sqrt_w: vec![1.0; m],
+            truncation: trunc,
+            first_order: true,
+            others: Some(union.others_distance(&points, &[4], true)),
+            floor: None,
+            negative: false,
+            region: ([-1.0; 3], [1.0; 3]),
+        };
+        let (cost, iou) = st.cost_and_iou(&data);
+        assert_eq!(cost.to_bits(), st.cost(&data).to_bits());
+        let (mut inter, mut uni) = (0, 0);
+        st.for_solid_distances(&data, |i, d| {
+            inter += (d < 0.0 && data.sdf[i] < 0.0) as usize;
+            uni += (d < 0.0 || data.sdf[i] < 0.0) as usize;
+        });
+        assert!(inter > 0 && inter < uni);
+        assert_eq!(iou, inter as f64 / uni as f64);
     }
 
     /// A lane of [`State::distance_block`] gives the one-point

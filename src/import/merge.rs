@@ -23,6 +23,7 @@ use super::matching::{refit_in_union, MatchOptions, State, Union};
 use super::options::ImportOptions;
 use super::prune::union_misfit;
 use crate::error::Result;
+use crate::fit::prune::boxes_meet;
 use crate::fit::region::symmetric_eigen;
 use crate::model::{PrimType, Primitive};
 use crate::sdf::Tsdf;
@@ -33,10 +34,6 @@ const LATTICE: usize = 12;
 
 /// An axis-aligned world box (lower, upper corner).
 type WorldBox = ([f64; 3], [f64; 3]);
-
-fn boxes_meet(a: &WorldBox, b: &WorldBox) -> bool {
-    (0..3).all(|k| a.0[k] <= b.1[k] && b.0[k] <= a.1[k])
-}
 
 fn hull(a: &WorldBox, b: &WorldBox) -> WorldBox {
     (

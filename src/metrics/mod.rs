@@ -64,7 +64,7 @@
 
 mod adapt;
 mod coverage;
-mod nn;
+pub(crate) mod nn;
 mod options;
 mod report;
 mod sample;

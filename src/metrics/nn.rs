@@ -40,7 +40,8 @@ pub struct NearestTree {
     index: Vec<u32>,
 }
 
-fn bounds<'a>(points: impl Iterator<Item = &'a [f64; 3]>) -> ([f64; 3], [f64; 3]) {
+/// The axis-aligned box (lower, upper corner) of `points`; +∞, −∞ when empty.
+pub(crate) fn bounds<'a>(points: impl Iterator<Item = &'a [f64; 3]>) -> ([f64; 3], [f64; 3]) {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in points {
