@@ -228,6 +228,23 @@ impl Data {
         }
     }
 
+    /// The cost Σ r² ([`State::cost`], summed in the same order, so with
+    /// its bits) and the sample IoU ([`State::sample_iou`]) of a primitive
+    /// whose distances at the samples are `d`: a primitive whose distances
+    /// are at hand (its shell's) needs no pass of its own.
+    fn cost_and_iou(&self, d: &[f64]) -> (f64, f64) {
+        let (mut cost, mut inter, mut union) = (0.0, 0usize, 0usize);
+        for (i, &d) in d.iter().enumerate() {
+            let e = self.solid_distance(i, d);
+            let r = self.residual(i, e);
+            cost += r * r;
+            let (a, b) = (e < 0.0, self.sdf[i] < 0.0);
+            inter += (a && b) as usize;
+            union += (a || b) as usize;
+        }
+        (cost, inter as f64 / union.max(1) as f64)
+    }
+
     /// The residual √w·(clip(d, ±τ) − TSDF) of sample `i` for the union
     /// distance `d` (the others' distances are clipped already, so clipping
     /// after the min is the same as before it).
@@ -554,17 +571,11 @@ impl State {
     }
 
     /// [`State::cost`] and [`State::sample_iou`] from one pass over the
-    /// samples, each with the bits it has alone.
+    /// samples ([`Data::cost_and_iou`]).
     fn cost_and_iou(&self, data: &Data) -> (f64, f64) {
-        let (mut cost, mut inter, mut union) = (0.0, 0usize, 0usize);
-        self.for_solid_distances(data, |i, d| {
-            let r = data.residual(i, d);
-            cost += r * r;
-            let (a, b) = (d < 0.0, data.sdf[i] < 0.0);
-            inter += (a && b) as usize;
-            union += (a || b) as usize;
-        });
-        (cost, inter as f64 / union.max(1) as f64)
+        let mut d = vec![0.0; data.points.len()];
+        self.distances(&self.gauge(), &data.points, data.first_order, &mut d);
+        data.cost_and_iou(&d)
     }
 
     /// Calls `f(i, d)` with the distance at every sample: this primitive's,
@@ -1043,11 +1054,12 @@ const PRESAMPLE: usize = 16;
 const SAMPLE_SLACK: usize = 2;
 
 /// Gathers the residual voxels around a source superquadric (grid frame).
-fn gather(src: &State, larger: &[&Inside<'_>], grid: &Tsdf, opts: &MatchOptions) -> Data {
+/// Returns the samples and the source's distances there.
+fn gather(src: &State, larger: &[&Inside<'_>], grid: &Tsdf, opts: &MatchOptions) -> (Data, Vec<f64>) {
     let trunc = grid.truncation();
     let shell = shell(src, grid, opts);
     let sigma = 0.5 * trunc;
-    let sqrt_w = (0..shell.points.len())
+    let mut sqrt_w: Vec<f64> = (0..shell.points.len())
         .map(|i| {
             let (p, s) = (shell.points[i], shell.sdf[i]);
             if s >= 0.0 {
@@ -1060,17 +1072,39 @@ fn gather(src: &State, larger: &[&Inside<'_>], grid: &Tsdf, opts: &MatchOptions)
             }
         })
         .collect();
-    Data {
-        points: shell.points,
-        sdf: shell.sdf,
+    let Shell {
+        mut points,
+        mut sdf,
+        mut distance,
+        region,
+    } = shell;
+    // A sample of weight 0 has residual ±0 and a zero Jacobian row at every
+    // state, so it adds +0 to every sum of the refit and of the choice:
+    // leaving it out changes no bit and saves its distance at every trial.
+    // (A distance is NaN only at a NaN state, and then at every sample, so
+    // such a trial is refused either way.) Unless none would be left, which
+    // `match_one` treats as no data.
+    if sqrt_w.contains(&0.0) && sqrt_w.iter().any(|w| *w != 0.0) {
+        let keep: Vec<bool> = sqrt_w.iter().map(|w| *w != 0.0).collect();
+        let mut k = keep.iter();
+        points.retain(|_| *k.next().unwrap_or(&true));
+        for v in [&mut sdf, &mut distance, &mut sqrt_w] {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().unwrap_or(&true));
+        }
+    }
+    let data = Data {
+        points,
+        sdf,
         sqrt_w,
         truncation: trunc,
         first_order: opts.first_order,
         others: None,
         floor: None,
         negative: false,
-        region: shell.region,
-    }
+        region,
+    };
+    (data, distance)
 }
 
 /// Refits every primitive, its type kept, against the misfit of the whole
@@ -1143,7 +1177,10 @@ pub fn refine_solid(
                 pos.states[i]
             };
             let Shell {
-                points, sdf, region, ..
+                points,
+                sdf,
+                distance,
+                region,
             } = shell(&src, grid, opts);
             if points.is_empty() {
                 continue;
@@ -1171,7 +1208,8 @@ pub fn refine_solid(
                 negative,
                 region,
             };
-            let (before, iou_before) = src.cost_and_iou(&data);
+            // The shell holds the source's distances at the samples.
+            let (before, iou_before) = data.cost_and_iou(&distance);
             let (s, c) = refit(src, &data, opts, opts.union_iterations);
             // The sample IoU guard: a lower misfit bought by giving up covered
             // interior (a thin part thinned further) is refused.
@@ -1296,8 +1334,8 @@ pub(super) fn refit_in_union(
 
 fn match_one(source: &Primitive, larger: &[&Inside<'_>], grid: &Tsdf, opts: &MatchOptions) -> Result<Matched> {
     let src = State::from_primitive(source);
-    let data = gather(&src, larger, grid, opts);
-    let source_cost = src.cost(&data);
+    let (data, distance) = gather(&src, larger, grid, opts);
+    let source_cost = data.cost_and_iou(&distance).0;
     if data.points.is_empty() {
         // Nothing to refit against: classify only.
         let mut s = src;
