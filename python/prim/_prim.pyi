@@ -130,7 +130,8 @@ class ImportOptions(TypedDict, total=False):
 
     Defaults: ``resolution`` None (each part's grid adapts, up to ``max_resolution`` 160; a
     number is ``--resolution``, one grid size, and excludes ``max_resolution``), ``parts`` True
-    (False: ``--no-parts``), ``mode`` ``"default"`` (or ``"mp"``), ``fit_set`` None
+    (False: ``--no-parts``), ``hints`` True (False: ``--no-hints``; the file's objects and nodes,
+    :func:`import_file` only), ``mode`` ``"default"`` (or ``"mp"``), ``fit_set`` None
     (``--fit-set NAME=VALUE``), ``raw`` False, ``max_primitives`` None, ``prune_after_match``
     0.02 (in [0, 1)), ``evidence_tolerance`` 0.0, ``evidence_prune`` True (False:
     ``--no-evidence-prune``), ``merge_tolerance`` None (off), ``strays`` True (False:
@@ -140,6 +141,7 @@ class ImportOptions(TypedDict, total=False):
     resolution: Optional[int]
     max_resolution: Optional[int]
     parts: bool
+    hints: bool
     mode: str
     fit_set: Optional[Mapping[str, Any]]
     raw: bool

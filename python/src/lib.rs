@@ -813,11 +813,10 @@ fn import_file(
         let read = read_mesh(&path, &MeshReadOptions::DEFAULT)?;
         let bytes = prim::io::read_input(&path, &prim::Limits::DEFAULT)?;
         // The file's objects and nodes are hints, as for `prim import`.
-        let mut model = import_mesh_with_groups(&read.mesh, &read.groups, &options, &|s, d, t| {
-            progress.report(s, d, t)
-        })
-        .map_err(|e| e.with_path(&path))?
-        .model;
+        let mut model =
+            import_mesh_with_groups(&read.mesh, &read.groups, &options, &|s, d, t| progress.report(s, d, t))
+                .map_err(|e| e.with_path(&path))?
+                .model;
         stamp_source(&mut model, &path, &bytes, read.mesh.triangle_count())?;
         // As the CLI: nothing to measure in an empty model (the file is the same as without eval).
         if eval && !model.is_empty() {

@@ -53,8 +53,9 @@ def test_import_file_part_and_merge_options_match_the_cli_flags(corpus, tmp_path
     # the last two on one 40³ grid per part.
     groups = [
         (["--max-resolution", "64", "--merge-tolerance", "0.05", "--no-strays", "--prune-after-match", "0.05",
-          "--evidence-tolerance", "0.01"],
-         dict(max_resolution=64, merge_tolerance=0.05, strays=False, prune_after_match=0.05, evidence_tolerance=0.01)),
+          "--evidence-tolerance", "0.01", "--no-hints"],
+         dict(max_resolution=64, merge_tolerance=0.05, strays=False, prune_after_match=0.05, evidence_tolerance=0.01,
+              hints=False)),
         (["--resolution", "40", "--no-parts", "--no-union-refit", "--prune-in-fit"],
          dict(resolution=40, parts=False, union_refit=False, prune_in_fit=True)),
         (["--resolution", "40", "--raw"], dict(resolution=40, raw=True)),

@@ -576,26 +576,7 @@ mod tests {
     use super::*;
 
     /// An axis-aligned box as 8 vertices and 12 outward triangles.
-    pub(crate) fn cube(lo: [f32; 3], hi: [f32; 3]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
-        let v = (0..8)
-            .map(|i| [0, 1, 2].map(|k| if (i >> k) & 1 == 1 { hi[k] } else { lo[k] }))
-            .collect();
-        let t = vec![
-            [0, 2, 1],
-            [1, 2, 3],
-            [4, 5, 6],
-            [5, 7, 6],
-            [0, 1, 4],
-            [1, 5, 4],
-            [2, 6, 3],
-            [3, 6, 7],
-            [0, 4, 2],
-            [2, 4, 6],
-            [1, 3, 5],
-            [3, 7, 5],
-        ];
-        (v, t)
-    }
+    pub(crate) use crate::testing::cube;
 
     fn boxes(list: &[([f32; 3], [f32; 3])]) -> TriMesh {
         let mut m = TriMesh::default();
