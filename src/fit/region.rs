@@ -1,5 +1,7 @@
 //! 26-connected components of {TSDF ≤ τ} and regions of interest (docs/design.md §6).
 
+use crate::model::disjoint::{find, union};
+
 /// A connected region of voxels, indices in the grid's `[ix][iy][iz]` order.
 #[derive(Debug, Clone)]
 pub(crate) struct Region {
@@ -72,13 +74,6 @@ pub(crate) fn components(values: &[f32], n: usize, tau: f64, min_voxels: usize) 
         rows[r + 1] = runs.len();
     }
     let mut parent: Vec<usize> = (0..runs.len()).collect();
-    fn find(parent: &mut [usize], mut a: usize) -> usize {
-        while parent[a] != a {
-            parent[a] = parent[parent[a]];
-            a = parent[a];
-        }
-        a
-    }
     for x in 0..n {
         for y in 0..n {
             let r = x * n + y;
@@ -102,10 +97,7 @@ pub(crate) fn components(values: &[f32], n: usize, tau: f64, min_voxels: usize) 
                 while i < rows[r + 1] && j < rows[q + 1] {
                     let (a, b) = (runs[i], runs[j]);
                     if a.0 <= b.1 + 1 && b.0 <= a.1 + 1 {
-                        let (ra, rb) = (find(&mut parent, i), find(&mut parent, j));
-                        if ra != rb {
-                            parent[ra.max(rb)] = ra.min(rb);
-                        }
+                        union(&mut parent, i, j);
                     }
                     if a.1 < b.1 {
                         i += 1;

@@ -53,6 +53,7 @@ use super::options::ImportOptions;
 use super::state::{Part, State};
 use crate::error::{Error, Result};
 use crate::io::MeshGroup;
+use crate::model::disjoint::{find, union};
 use crate::model::TriMesh;
 use crate::sdf::WindingNumber;
 use rayon::prelude::*;
@@ -235,23 +236,6 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-fn find(parent: &mut [usize], mut i: usize) -> usize {
-    while parent[i] != i {
-        parent[i] = parent[parent[i]];
-        i = parent[i];
-    }
-    i
-}
-
-fn union(parent: &mut [usize], a: usize, b: usize) {
-    let (ra, rb) = (find(parent, a), find(parent, b));
-    // The smaller root survives, so the grouping is independent of the order.
-    if ra != rb {
-        let (lo, hi) = (ra.min(rb), ra.max(rb));
-        parent[hi] = lo;
-    }
 }
 
 /// The connected components of `mesh` after welding, as triangle lists in

@@ -5,6 +5,7 @@
 
 mod analytic;
 mod batch;
+pub(crate) mod disjoint;
 mod document;
 pub(crate) mod fastmath;
 pub(crate) mod kernel;

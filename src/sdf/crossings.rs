@@ -44,6 +44,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 use robust::{orient2d, Coord};
 
+use crate::model::disjoint::{find, union};
+
 /// Budget of 2D tests for the crossings, per grid voxel: beyond it (a mesh
 /// of many large overlapping triangles) the winding number is cheaper.
 pub const WORK_PER_VOXEL: u64 = 4;
@@ -85,10 +87,10 @@ pub fn split_closed(tris: &[Tri]) -> (Vec<Tri>, Vec<Tri>) {
             })
         })
         .collect();
-    let mut parent: Vec<u32> = (0..pos.len() as u32).collect();
+    let mut parent: Vec<usize> = (0..pos.len()).collect();
     for v in &vert {
-        union(&mut parent, v[0], v[1]);
-        union(&mut parent, v[0], v[2]);
+        union(&mut parent, v[0] as usize, v[1] as usize);
+        union(&mut parent, v[0] as usize, v[2] as usize);
     }
     // Net count of each undirected edge, + for u → v with u < v.
     let mut net: HashMap<(u32, u32), i64> = HashMap::with_capacity(tris.len() * 2);
@@ -103,7 +105,7 @@ pub fn split_closed(tris: &[Tri]) -> (Vec<Tri>, Vec<Tri>) {
     let mut boundary: Vec<(u32, u32, u32)> = Vec::new();
     for (&(a, b), &c) in &net {
         let (u, v) = if c > 0 { (a, b) } else { (b, a) };
-        let root = find(&mut parent, a);
+        let root = find(&mut parent, a as usize) as u32;
         for _ in 0..c.unsigned_abs() {
             boundary.push((root, u, v));
         }
@@ -111,7 +113,7 @@ pub fn split_closed(tris: &[Tri]) -> (Vec<Tri>, Vec<Tri>) {
     boundary.sort_unstable();
     let mut size = vec![0usize; pos.len()];
     for v in &vert {
-        size[find(&mut parent, v[0]) as usize] += 1;
+        size[find(&mut parent, v[0] as usize)] += 1;
     }
     // Per root: 0 closed, 1 closed by its cone, 2 to the rest whole.
     let mut fate = vec![0u8; pos.len()];
@@ -137,29 +139,13 @@ pub fn split_closed(tris: &[Tri]) -> (Vec<Tri>, Vec<Tri>) {
         }
     }
     for (t, v) in tris.iter().zip(&vert) {
-        if fate[find(&mut parent, v[0]) as usize] == 2 {
+        if fate[find(&mut parent, v[0] as usize)] == 2 {
             rest.push(*t);
         } else {
             closed.push(*t);
         }
     }
     (closed, rest)
-}
-
-fn find(parent: &mut [u32], mut i: u32) -> u32 {
-    while parent[i as usize] != i {
-        let up = parent[parent[i as usize] as usize];
-        parent[i as usize] = up;
-        i = up;
-    }
-    i
-}
-
-fn union(parent: &mut [u32], a: u32, b: u32) {
-    let (ra, rb) = (find(parent, a), find(parent, b));
-    if ra != rb {
-        parent[ra.max(rb) as usize] = ra.min(rb);
-    }
 }
 
 /// The integer winding number of the closed triangles `tris` at every voxel

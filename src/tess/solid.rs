@@ -16,6 +16,7 @@
 
 use super::{tessellate, TessOptions};
 use crate::error::{Error, Result};
+use crate::model::disjoint;
 use crate::model::{Solid, TriMesh};
 use boolmesh::prelude::{compute_boolean, Manifold, OpType};
 
@@ -111,25 +112,17 @@ fn merge(a: Bounds, b: Bounds) -> Bounds {
 /// in order of its first member).
 fn groups(parts: &[(Manifold, Bounds)]) -> Vec<Vec<usize>> {
     let mut root: Vec<usize> = (0..parts.len()).collect();
-    fn find(root: &mut [usize], mut i: usize) -> usize {
-        while root[i] != i {
-            root[i] = root[root[i]];
-            i = root[i];
-        }
-        i
-    }
     for i in 0..parts.len() {
         for j in i + 1..parts.len() {
             if overlap(parts[i].1, parts[j].1) {
-                let (a, b) = (find(&mut root, i), find(&mut root, j));
-                root[a.max(b)] = a.min(b);
+                disjoint::union(&mut root, i, j);
             }
         }
     }
     let mut out: Vec<Vec<usize>> = Vec::new();
     let mut slot = vec![usize::MAX; parts.len()];
     for i in 0..parts.len() {
-        let r = find(&mut root, i);
+        let r = disjoint::find(&mut root, i);
         if slot[r] == usize::MAX {
             slot[r] = out.len();
             out.push(Vec::new());
