@@ -364,3 +364,46 @@ fn cuboid_exact() {
     assert_eq!(mesh.triangle_count(), 12);
     assert!((mesh.signed_volume() - 8.0).abs() < 1e-5);
 }
+
+// Where a star profile's cusp meets the rim of a near-flat cap (raw
+// superquadric, ε1 → 0, ε2 large) the meridian's radial normal underflows
+// and the cusp drops its axial part; the normal must still point outward
+// (it once fell back to world +z, inward on the bottom cap). Fixed grid of
+// sizes and poses, so the case is checked on every run, not by chance.
+#[test]
+fn normals_outward_where_cusp_meets_flat_cap() {
+    let mut inward = Vec::new();
+    for e1 in [0.001f32, 0.002, 0.01] {
+        for e2 in [7.99f32, 6.0, 4.0, 0.001] {
+            for si in 0..5 {
+                for ri in 0..8 {
+                    let size = [
+                        0.1 + 0.4 * si as f32,
+                        0.1 + 0.3 * ((si * 3) % 5) as f32,
+                        0.1 + 0.45 * ((si * 2) % 5) as f32,
+                    ];
+                    let rot = [0.4 * ri as f32 - 1.6, 0.7 * ri as f32 - 2.0, 0.3 * ri as f32];
+                    let p = Primitive::new(PrimType::Superquadric, size, [e1, e2], [0.5, -1.0, 2.0], rot).unwrap();
+                    let out = raw(&p, &TessOptions::DEFAULT);
+                    let pose = p.pose();
+                    for (q, n) in out.positions.iter().zip(&out.normals) {
+                        let n64 = n.map(|c| c as f64);
+                        let local = pose.to_local(q.map(|c| c as f64));
+                        let nl = unit(pose.to_local([n64[0] + pose.t[0], n64[1] + pose.t[1], n64[2] + pose.t[2]]));
+                        if dot(nl, unit(local)) <= -1e-4 {
+                            inward.push(format!(
+                                "ε {e1} {e2}, size {size:?}, rotation {rot:?}: normal {n:?} at {local:?}"
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        inward.is_empty(),
+        "{} inward normals, first: {:?}",
+        inward.len(),
+        inward.first()
+    );
+}

@@ -65,13 +65,30 @@ impl Frame {
                 [nr * profile[0], nr * profile[1], 0.0]
             }
         };
+        // Where a profile cusp meets the rim of a near-flat cap (ε1 → 0), n_r
+        // underflows towards 0 while N·P = 0 drops n_w: the vector is tiny
+        // and its squares would vanish. Scaled up it keeps its direction;
+        // exactly zero, the cap's normal (0, 0, n_w) is one of the vertex's
+        // normals. (Only such vectors are rescaled, so every other normal
+        // keeps its bits.)
+        let big = n.iter().fold(0.0f64, |b, c| b.max(c.abs()));
+        let n = if big == 0.0 {
+            [0.0, 0.0, nz]
+        } else if big < 1e-100 {
+            n.map(|c| c / big)
+        } else {
+            n
+        };
         let m = [n[0] / self.size[0], n[1] / self.size[1], n[2] / self.size[2]];
         let w = self.pose.rotate(m);
         let l = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
         if l > 0.0 && l.is_finite() {
             [(w[0] / l) as f32, (w[1] / l) as f32, (w[2] / l) as f32]
         } else {
-            [0.0, 0.0, 1.0]
+            // Unreachable for finite sizes and a unit meridian normal; the
+            // pose's axis of the cap keeps even this outward.
+            let c = self.pose.rotate([0.0, 0.0, nz.signum()]);
+            [c[0] as f32, c[1] as f32, c[2] as f32]
         }
     }
 }
