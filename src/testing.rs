@@ -47,3 +47,19 @@ pub(crate) fn cube(lo: [f32; 3], hi: [f32; 3]) -> (Vec<[f32; 3]>, Vec<[u32; 3]>)
     ];
     (v, t)
 }
+
+/// A part of one component holding `mesh`, as the parts stage makes it,
+/// before any stage has given it a grid.
+pub(crate) fn part_of(mesh: crate::model::TriMesh) -> crate::import::state::Part {
+    crate::import::state::Part {
+        bounds: mesh.bounds().unwrap_or(([0.0; 3], [0.0; 3])),
+        mesh,
+        components: 1,
+        thickness: 0.0,
+        grid: None,
+        shell: None,
+        fit: None,
+        fallback: false,
+        copy: None,
+    }
+}

@@ -319,3 +319,88 @@ fn import_is_deterministic_over_parts() {
     let b = pool.install(|| import_mesh(&mesh, &ImportOptions::DEFAULT, &|_, _, _| {}).unwrap());
     assert_eq!(a.model.primitives(), b.model.primitives());
 }
+
+/// A mushroom (a stem and a cap that interpenetrate: one part) at `t`,
+/// turned by `r`.
+fn mushroom(t: [f32; 3], r: [f32; 3]) -> Vec<Primitive> {
+    let turn = |p: [f32; 3]| {
+        let pose = Primitive::new(PrimType::Cuboid, [1.0; 3], [0.1, 0.1], [0.0; 3], r)
+            .unwrap()
+            .pose();
+        let w = pose.to_world(p.map(f64::from));
+        [0, 1, 2].map(|k| w[k] as f32 + t[k])
+    };
+    vec![
+        prim(
+            PrimType::SuperellipticCylinder,
+            [0.08, 0.08, 0.25],
+            turn([0.0, 0.0, -0.1]),
+            r,
+        ),
+        prim(PrimType::Superellipsoid, [0.3, 0.3, 0.12], turn([0.0, 0.0, 0.15]), r),
+    ]
+}
+
+#[test]
+fn translated_copies_take_their_first_parts_fit() {
+    // Four mushrooms moved (copies of the first) and one lying on its side
+    // (no copy).
+    let offsets = [[0.0, 0.0, 0.0], [2.5, 0.0, 0.0], [0.0, 2.5, 0.5], [-2.5, 1.3, 0.0]];
+    let mut prims: Vec<Primitive> = offsets.iter().flat_map(|&t| mushroom(t, [0.0; 3])).collect();
+    prims.extend(mushroom([2.5, 2.5, 0.0], [FRAC_PI_2, 0.0, 0.0]));
+    let mesh = mesh_of(&prims);
+    let out = check("mushrooms", &mesh);
+    let import = &out.import;
+    let copy_of: Vec<Option<usize>> = import.parts.iter().map(|p| p.copy_of).collect();
+    assert_eq!(copy_of, vec![None, Some(0), Some(0), Some(0), None]);
+    let md = import.model.metadata();
+    assert_eq!(md.get("import.copy_of").map(String::as_str), Some("1=0,2=0,3=0"));
+    // Each copy holds its source's primitives, moved: the same type, size,
+    // exponents and rotation bit for bit, the translation to f32 rounding.
+    let of_part = |part: usize| -> Vec<&Primitive> {
+        (import.model.primitives().iter().zip(&import.part_of))
+            .filter(|(_, &q)| q == part)
+            .map(|(p, _)| p)
+            .collect()
+    };
+    let first = of_part(0);
+    assert!(!first.is_empty());
+    for (part, off) in offsets.iter().enumerate().skip(1) {
+        let copy = of_part(part);
+        assert_eq!(copy.len(), first.len(), "part {part}");
+        for (a, b) in first.iter().zip(&copy) {
+            assert_eq!(
+                (a.kind(), a.size(), a.eps(), a.rotation()),
+                (b.kind(), b.size(), b.eps(), b.rotation())
+            );
+            for (k, o) in off.iter().enumerate() {
+                let d = b.translation()[k] - a.translation()[k] - o;
+                assert!(d.abs() < 1e-5, "part {part}: {a:?} vs {b:?}");
+            }
+        }
+    }
+    // Off, every part is fitted; the fidelity is that of the copies.
+    let mut opts = ImportOptions::DEFAULT;
+    opts.copies = false;
+    let own = run_with(&mesh, &opts);
+    assert!(own.import.parts.iter().all(|p| p.copy_of.is_none()));
+    assert_eq!(
+        own.import.model.metadata().get("import.copies").map(String::as_str),
+        Some("off")
+    );
+    eprintln!(
+        "mushrooms without copies: {} primitives, recall@0.02 {:.4}, IoU {:.4}; with: {}, {:.4}, {:.4}",
+        own.import.model.len(),
+        own.recall,
+        own.iou,
+        import.model.len(),
+        out.recall,
+        out.iou
+    );
+    assert!(
+        own.recall >= 0.95 && (own.iou - out.iou).abs() < 0.01,
+        "{} {}",
+        own.iou,
+        out.iou
+    );
+}

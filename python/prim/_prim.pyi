@@ -131,7 +131,8 @@ class ImportOptions(TypedDict, total=False):
     Defaults: ``resolution`` None (each part's grid adapts, up to ``max_resolution`` 160; a
     number is ``--resolution``, one grid size, and excludes ``max_resolution``), ``parts`` True
     (False: ``--no-parts``), ``hints`` True (False: ``--no-hints``; the file's objects and nodes,
-    :func:`import_file` only), ``mode`` ``"default"`` (or ``"mp"``), ``fit_set`` None
+    :func:`import_file` only), ``copies`` True (False: ``--no-copies``; a part that is a translated
+    copy of an earlier one is fitted instead of taking that part's fit, moved), ``mode`` ``"default"`` (or ``"mp"``), ``fit_set`` None
     (``--fit-set NAME=VALUE``), ``raw`` False, ``max_primitives`` None, ``prune_after_match``
     0.02 (in [0, 1)), ``evidence_tolerance`` 0.0, ``evidence_prune`` True (False:
     ``--no-evidence-prune``), ``merge_tolerance`` None (off), ``strays`` True (False:
@@ -142,6 +143,7 @@ class ImportOptions(TypedDict, total=False):
     max_resolution: Optional[int]
     parts: bool
     hints: bool
+    copies: bool
     mode: str
     fit_set: Optional[Mapping[str, Any]]
     raw: bool

@@ -587,13 +587,14 @@ fn validate<'py>(py: Python<'py>, path: PathBuf, max_findings: u64) -> PyResult<
 /// The keyword arguments of `import_mesh` / `import_file` that set import
 /// options, each the CLI flag of the same name (`max_resolution` is
 /// `--max-resolution`; `parts=False` is `--no-parts`, `hints=False`
-/// `--no-hints`, `strays=False` `--no-strays`, `evidence_prune=False`
+/// `--no-hints`, `copies=False` `--no-copies`, `strays=False` `--no-strays`, `evidence_prune=False`
 /// `--no-evidence-prune`, `union_refit=False` `--no-union-refit`).
-const IMPORT_KEYWORDS: [&str; 15] = [
+const IMPORT_KEYWORDS: [&str; 16] = [
     "resolution",
     "max_resolution",
     "parts",
     "hints",
+    "copies",
     "mode",
     "fit_set",
     "raw",
@@ -652,6 +653,7 @@ fn import_options(py: Python<'_>, kwargs: Option<&Bound<'_, PyDict>>) -> PyResul
     }
     options.split_parts = keyword(kwargs, "parts")?.unwrap_or(true);
     options.hints = keyword(kwargs, "hints")?.unwrap_or(true);
+    options.copies = keyword(kwargs, "copies")?.unwrap_or(true);
     options.fit = match keyword::<String>(kwargs, "mode")?.as_deref() {
         None | Some("default") => FitOptions::DEFAULT,
         Some("mp") => FitOptions::MP,

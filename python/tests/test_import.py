@@ -56,8 +56,8 @@ def test_import_file_part_and_merge_options_match_the_cli_flags(corpus, tmp_path
           "--evidence-tolerance", "0.01", "--no-hints"],
          dict(max_resolution=64, merge_tolerance=0.05, strays=False, prune_after_match=0.05, evidence_tolerance=0.01,
               hints=False)),
-        (["--resolution", "40", "--no-parts", "--no-union-refit", "--prune-in-fit"],
-         dict(resolution=40, parts=False, union_refit=False, prune_in_fit=True)),
+        (["--resolution", "40", "--no-parts", "--no-union-refit", "--prune-in-fit", "--no-copies"],
+         dict(resolution=40, parts=False, union_refit=False, prune_in_fit=True, copies=False)),
         (["--resolution", "40", "--raw"], dict(resolution=40, raw=True)),
     ]
     for flags, kwargs in groups:

@@ -42,6 +42,10 @@ pub struct Args {
     /// docs/import.md).
     #[arg(long)]
     no_hints: bool,
+    /// Fit every part, also those that are translated copies of an earlier
+    /// part (by default a copy takes the earlier part's fit, moved).
+    #[arg(long)]
+    no_copies: bool,
     /// Fit mode: `default` (measured best) or `mp` (Marching-Primitives as published).
     #[arg(long, value_enum, default_value_t = ModeArg::Default)]
     mode: ModeArg,
@@ -180,6 +184,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     options.split_parts = !args.no_parts;
     options.hints = !args.no_hints;
+    options.copies = !args.no_copies;
     options.fit = match args.mode {
         ModeArg::Default => FitOptions::DEFAULT,
         ModeArg::Mp => FitOptions::MP,

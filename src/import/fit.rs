@@ -74,49 +74,61 @@ pub fn shell_grid(part: &Part, n: usize, opts: &ImportOptions) -> Result<(Tsdf, 
     Ok((grid, Some(voxels * s)))
 }
 
+/// What the fit made of one part: its primitives (input coordinates), the
+/// fit's report, the shell grid that replaced its grid (with the shell's
+/// half-thickness), and whether it got its bounding box.
+type PartFit = (Vec<Primitive>, FitReport, Option<(Tsdf, Option<f64>)>, bool);
+
 /// The stage: fits every part, sets [`State::primitives`] (sorted by part)
-/// and each part's fit report.
+/// and each part's fit report. A part that is a translated copy of an
+/// earlier one (`copies.rs`) takes that part's grid and fit report, and its
+/// primitives at the copies' stage ([`place_copies`]).
 pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
-    let fit_opts = opts.effective_fit();
+    if opts.copies {
+        take_copies(&mut state.parts)?;
+    }
     let total = state.parts.len();
     let min_half = min_half(state, opts);
     let done = AtomicUsize::new(0);
     let progress = state.progress;
-    type PartFit = (Vec<Primitive>, FitReport, Option<(Tsdf, Option<f64>)>, bool);
-    let results: Vec<PartFit> = state
+    let step = || progress(Stage::Fit, done.fetch_add(1, Ordering::Relaxed) + 1, total);
+    let fitted: Vec<Option<PartFit>> = state
         .parts
         .par_iter()
         .map(|part| {
-            let grid = part.grid()?;
-            if let Some(p) = flat_primitive(part, min_half.max(0.5 * part.thickness), opts)? {
-                progress(Stage::Fit, done.fetch_add(1, Ordering::Relaxed) + 1, total);
-                let report = fit(grid, &fit_opts)?.report;
-                return Ok((vec![p], report, None, true));
+            if part.copy.is_some() {
+                return Ok(None);
             }
-            let mut fitted = fit(grid, &fit_opts)?;
-            let mut replaced = None;
-            if fitted.primitives.is_empty() && part.shell.is_none() && opts.shell_voxels.is_some() {
-                let (g, h) = shell_grid(part, grid.n(), opts)?;
-                fitted = fit(&g, &fit_opts)?;
-                replaced = Some((g, h));
-            }
-            let mut fallback = false;
-            // A part with no triangles is a grid imported alone
-            // (`import_grid`): it has no box to fall back on (its box of no
-            // vertices was NaN), so the import reports that it found nothing.
-            if fitted.primitives.is_empty() && part.mesh.triangle_count() > 0 {
-                let half = replaced
-                    .as_ref()
-                    .and_then(|r| r.1)
-                    .or(part.shell)
-                    .unwrap_or_else(|| opts.shell_voxels.unwrap_or(1.5) * spacing(part, grid.n(), opts));
-                fitted.primitives.push(bounding_primitive(part, half, opts.raw)?);
-                fallback = true;
-            }
-            progress(Stage::Fit, done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            Ok((fitted.primitives, fitted.report, replaced, fallback))
+            let r = fit_part(part, min_half, opts)?;
+            step();
+            Ok(Some(r))
         })
         .collect::<Result<_>>()?;
+    // Copies in part order: a copy's source comes before it and is no copy.
+    // A copy that takes its source's fit holds no primitive until the
+    // copies' stage ([`place_copies`]) gives it its source's final ones:
+    // the stages in between would only repeat the source's work on it. A
+    // source whose fit was not a plain one (a shell, a bounding box) is
+    // rare, and its copy is fitted as a part of its own.
+    let mut results: Vec<PartFit> = Vec::with_capacity(total);
+    for (i, r) in fitted.into_iter().enumerate() {
+        let r = match (r, state.parts[i].copy) {
+            (Some(r), _) => r,
+            (None, Some(c)) => {
+                let r = match &results[c.source] {
+                    (_, report, None, false) => (Vec::new(), report.clone(), None, false),
+                    _ => {
+                        state.parts[i].copy = None;
+                        fit_part(&state.parts[i], min_half, opts)?
+                    }
+                };
+                step();
+                r
+            }
+            (None, None) => return Err(crate::error::Error::internal("a part was neither fitted nor a copy")),
+        };
+        results.push(r);
+    }
     state.primitives.clear();
     for (i, (prims, report, replaced, fallback)) in results.into_iter().enumerate() {
         let part = &mut state.parts[i];
@@ -134,6 +146,120 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             negative: false,
         }));
     }
+    Ok(())
+}
+
+/// Marks the parts that are translated copies of an earlier part
+/// (`copies.rs`) and gives each its source's grid, moved: the same values
+/// under a normalization whose centre is moved by the offset, and its
+/// shell and thickness. Only where the two grids agree in size and in
+/// being solid or a shell of the same thickness (to 10⁻⁶); a part whose
+/// grid differs stays a part of its own.
+fn take_copies(parts: &mut [Part]) -> Result<()> {
+    let copies = super::copies::find_copies(parts);
+    for (i, copy) in copies.into_iter().enumerate() {
+        let Some(c) = copy else { continue };
+        let (source, part) = (&parts[c.source], &parts[i]);
+        let (Some(from), Some(own)) = (source.grid.as_ref(), part.grid.as_ref()) else {
+            continue;
+        };
+        let same_shell = match (source.shell, part.shell) {
+            (None, None) => true,
+            (Some(a), Some(b)) => (a - b).abs() <= 1e-6 * a.abs().max(b.abs()),
+            _ => false,
+        };
+        if from.n() != own.n() || !same_shell {
+            continue;
+        }
+        let (shell, thickness) = (source.shell, source.thickness);
+        let mut norm = from.normalization();
+        for k in 0..3 {
+            norm.centre[k] += c.offset[k];
+        }
+        let grid = Tsdf::new(
+            from.n(),
+            from.lo(),
+            from.hi(),
+            from.truncation(),
+            norm,
+            from.values().to_vec(),
+        )?;
+        // The source's measures too, so the last shell step treats both alike.
+        parts[i].grid = Some(grid);
+        parts[i].shell = shell;
+        parts[i].thickness = thickness;
+        parts[i].copy = Some(c);
+    }
+    Ok(())
+}
+
+/// Fits one part (module docs): its bounding box when it is flat, else the
+/// fit on its grid, on a shell when that finds nothing, and its bounding
+/// box when the shell finds nothing either.
+fn fit_part(part: &Part, min_half: f64, opts: &ImportOptions) -> Result<PartFit> {
+    let fit_opts = opts.effective_fit();
+    let grid = part.grid()?;
+    if let Some(p) = flat_primitive(part, min_half.max(0.5 * part.thickness), opts)? {
+        let report = fit(grid, &fit_opts)?.report;
+        return Ok((vec![p], report, None, true));
+    }
+    let mut fitted = fit(grid, &fit_opts)?;
+    let mut replaced = None;
+    if fitted.primitives.is_empty() && part.shell.is_none() && opts.shell_voxels.is_some() {
+        let (g, h) = shell_grid(part, grid.n(), opts)?;
+        fitted = fit(&g, &fit_opts)?;
+        replaced = Some((g, h));
+    }
+    let mut fallback = false;
+    // A part with no triangles is a grid imported alone
+    // (`import_grid`): it has no box to fall back on (its box of no
+    // vertices was NaN), so the import reports that it found nothing.
+    if fitted.primitives.is_empty() && part.mesh.triangle_count() > 0 {
+        let half = replaced
+            .as_ref()
+            .and_then(|r| r.1)
+            .or(part.shell)
+            .unwrap_or_else(|| opts.shell_voxels.unwrap_or(1.5) * spacing(part, grid.n(), opts));
+        fitted.primitives.push(bounding_primitive(part, half, opts.raw)?);
+        fallback = true;
+    }
+    Ok((fitted.primitives, fitted.report, replaced, fallback))
+}
+
+/// The primitive moved by `offset` (input units).
+fn moved(p: &Primitive, offset: [f64; 3]) -> Result<Primitive> {
+    let t = p.translation();
+    let t = [0, 1, 2].map(|k| (f64::from(t[k]) + offset[k]) as f32);
+    Primitive::new(p.kind(), p.size(), p.eps(), t, p.rotation())
+}
+
+/// The copies' stage, after every stage that refits or prunes per part:
+/// each copy that took its source's fit (it has held no primitive since,
+/// [`run`]) gets its source's final primitives, moved. Why not let the
+/// stages in between run on the copy, whose grid is its source's moved:
+/// a refit can land elsewhere from a start that differs by the rounding of
+/// the move (one of the tea set's 99 copied primitives came out 29 %
+/// longer in one axis), and the work would be the source's again.
+pub(crate) fn place_copies(state: &mut State, _opts: &ImportOptions) -> Result<()> {
+    if state.parts.iter().all(|p| p.copy.is_none()) {
+        return Ok(());
+    }
+    let ranges = state.part_ranges();
+    let mut out: Vec<Placed> = Vec::with_capacity(state.primitives.len());
+    for (i, part) in state.parts.iter().enumerate() {
+        match part.copy {
+            Some(c) => {
+                for placed in &state.primitives[ranges[c.source].clone()] {
+                    let mut p = placed.clone();
+                    p.primitive = moved(&placed.primitive, c.offset)?;
+                    p.part = i;
+                    out.push(p);
+                }
+            }
+            None => out.extend_from_slice(&state.primitives[ranges[i].clone()]),
+        }
+    }
+    state.primitives = out;
     Ok(())
 }
 
@@ -311,16 +437,7 @@ mod tests {
     use crate::model::TriMesh;
 
     fn part(mesh: TriMesh) -> Part {
-        Part {
-            bounds: mesh.bounds().unwrap(),
-            mesh,
-            components: 1,
-            thickness: 0.0,
-            grid: None,
-            shell: None,
-            fit: None,
-            fallback: false,
-        }
+        crate::testing::part_of(mesh)
     }
 
     #[test]

@@ -5,13 +5,15 @@
 //! [`State`](state::State), one file each: `parts.rs` (split into parts),
 //! `grid.rs` (a grid per part, its resolution adapted to the part's
 //! thickness), `fit.rs` (Marching-Primitives per part, shells for parts with
-//! no interior), [`matching`] (the nine-type classification and exact-gauge
+//! no interior; a part that is a translated copy of another, found by
+//! `copies.rs`, takes that part's grid and fit, moved), [`matching`] (the nine-type classification and exact-gauge
 //! refits), `prune.rs` (volume and evidence prunes, and the stray rule),
 //! `refine.rs` (the union refit), `merge.rs` (merging touching primitives),
 //! `subtract.rs` (concave parts as a difference of primitives). [`fidelity`] measures a result against its source so an archive
 //! knows what it kept.
 
 pub mod batch;
+mod copies;
 mod files;
 mod fit;
 mod grid;
@@ -26,6 +28,7 @@ mod report;
 pub mod state;
 mod subtract;
 
+pub use copies::CopyOf;
 pub use files::stamp_source;
 pub use grid::resolution_for;
 pub use matching::refine_union;

@@ -77,6 +77,12 @@ pub struct ImportOptions {
     /// component, nor parts that touch. Default: true; off, the groups
     /// are ignored (`prim import --no-hints`).
     pub hints: bool,
+    /// Fit a part that is a translated copy of an earlier part (the same
+    /// triangles moved, to 10⁻⁶ of its size: `import/copies.rs`) by moving
+    /// that part's fit instead of fitting it again; the stages after the
+    /// fit still run on it. Default: true; off, every part is fitted
+    /// (`prim import --no-copies`).
+    pub copies: bool,
     /// Two components closer than this share of the model's bounding-box
     /// diagonal (or one inside the other) are one part. Default: 0.002.
     pub touch_tolerance: f64,
@@ -177,6 +183,7 @@ impl ImportOptions {
         split_parts: true,
         max_parts: 64,
         hints: true,
+        copies: true,
         touch_tolerance: 0.002,
         max_resolution: Some(160),
         feature_voxels: 3.0,
@@ -284,6 +291,9 @@ pub struct PartReport {
     pub shell: Option<f64>,
     /// True when the fit found nothing and the part got its bounding-box primitive.
     pub bounding_box: bool,
+    /// The earlier part this one is a translated copy of, whose fit it took
+    /// ([`ImportOptions::copies`]).
+    pub copy_of: Option<usize>,
     /// Primitives of this part in the output.
     pub primitives: usize,
 }

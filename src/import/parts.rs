@@ -552,6 +552,7 @@ fn build_part(mesh: &TriMesh, comps: &[Vec<usize>], group: &[usize]) -> Result<P
         shell: None,
         fit: None,
         fallback: false,
+        copy: None,
     })
 }
 

@@ -20,7 +20,7 @@ type Run = fn(&mut State, &ImportOptions) -> Result<()>;
 /// here, not tested for inside another stage.
 fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
     let matched = !opts.raw;
-    let all: [(&'static str, Run, bool); 12] = [
+    let all: [(&'static str, Run, bool); 13] = [
         ("parts", parts::run, true),
         ("grid", grid::run, true),
         ("fit", fit::run, true),
@@ -39,6 +39,7 @@ fn stages(opts: &ImportOptions) -> Vec<(&'static str, Run)> {
             matched && opts.prune_by_evidence.is_some(),
         ),
         ("subtract", subtract::run, matched && opts.subtract.is_some()),
+        ("copies", fit::place_copies, opts.copies),
         ("erode_shells", fit::erode_shells, true),
         ("max_primitives", prune::keep_largest, opts.max_primitives.is_some()),
     ];
@@ -132,6 +133,7 @@ pub fn import_grid(
         shell: Some(0.0),
         fit: None,
         fallback: false,
+        copy: None,
     });
     for (name, run) in stages(opts) {
         if name == "parts" || name == "grid" {

@@ -38,6 +38,9 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
     if !opts.hints {
         out.push(("import.hints".to_string(), "off".to_string()));
     }
+    if !opts.copies {
+        out.push(("import.copies".to_string(), "off".to_string()));
+    }
     if opts.shell_below_voxels != ImportOptions::DEFAULT.shell_below_voxels {
         out.push((
             "import.shell_below_voxels".to_string(),
@@ -159,7 +162,8 @@ pub fn fidelity(
 /// part order (comma-separated); `import.shells`, when a part was fitted to
 /// a shell, each part's shell thickness in input units (`-` for a solid
 /// part); `import.bounding_box`, the parts that got their bounding-box
-/// primitive.
+/// primitive; `import.copy_of`, `i=j` for each part i that took the fit of
+/// part j, of which it is a translated copy.
 pub fn parts_metadata(state: &State) -> Vec<(String, String)> {
     let mut out = Vec::new();
     let join = |v: Vec<String>| v.join(",");
@@ -191,6 +195,12 @@ pub fn parts_metadata(state: &State) -> Vec<(String, String)> {
         .collect();
     if !boxed.is_empty() {
         out.push(("import.bounding_box".to_string(), join(boxed)));
+    }
+    let copies: Vec<String> = (state.parts.iter().enumerate())
+        .filter_map(|(i, p)| p.copy.map(|c| format!("{i}={}", c.source)))
+        .collect();
+    if !copies.is_empty() {
+        out.push(("import.copy_of".to_string(), join(copies)));
     }
     out
 }

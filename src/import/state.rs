@@ -50,6 +50,9 @@ pub struct Part {
     /// True when the fit found nothing, even on the shell, and the part got
     /// its bounding-box primitive (`fit.rs`).
     pub fallback: bool,
+    /// The earlier part this one is a translated copy of (`copies.rs`), set
+    /// by the fit stage, which moved that part's grid and fit here.
+    pub copy: Option<super::copies::CopyOf>,
 }
 
 impl Part {
@@ -235,6 +238,7 @@ impl<'a> State<'a> {
                 grid: p.grid.as_ref().map_or(0, Tsdf::n),
                 shell: p.shell.map(|h| 2.0 * h),
                 bounding_box: p.fallback,
+                copy_of: p.copy.map(|c| c.source),
                 primitives: r.len(),
             })
             .collect()
