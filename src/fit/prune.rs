@@ -17,7 +17,7 @@ use crate::sdf::Tsdf;
 use rayon::prelude::*;
 
 /// Lattice points per axis in each primitive's local box.
-const LATTICE: usize = 16;
+pub(crate) const LATTICE: usize = 16;
 
 /// A posed solid with a gauge: inside where `gauge_local < 1`.
 pub(crate) trait Solid: Sync {
@@ -27,8 +27,20 @@ pub(crate) trait Solid: Sync {
     fn rot(&self) -> [[f64; 3]; 3];
     /// Centre.
     fn centre(&self) -> [f64; 3];
-    /// The gauge at a local point (< 1 inside).
+    /// The gauge at a local point (< 1 inside). Even in each coordinate
+    /// (every gauge takes |x|, |y|, |z|), bit for bit: [`lattice_gauges`]
+    /// relies on it.
     fn gauge_at(&self, local: [f64; 3]) -> f64;
+    /// The gauge at up to [`LANES`] local points into `out` (as long),
+    /// each within a relative [`SCREEN_ERROR`] of [`Solid::gauge_at`]'s but
+    /// not necessarily with its bits: a cheaper evaluation for
+    /// [`Placed::inside_each`] to tell the points away from the surface.
+    /// By default [`Solid::gauge_at`] itself.
+    fn gauges_screen(&self, locals: &[[f64; 3]], out: &mut [f64]) {
+        for (l, o) in locals.iter().zip(out) {
+            *o = self.gauge_at(*l);
+        }
+    }
     /// Closed-form volume, or `None` to measure it on the lattice.
     fn exact_volume(&self) -> Option<f64>;
 
@@ -68,6 +80,56 @@ impl<S: Solid> Placed<'_, S> {
             return false;
         }
         self.solid.gauge_at(local) < 1.0
+    }
+
+    /// Calls `f(m)` for every `points[m]` that is inside, in order: the
+    /// answers of [`Placed::inside`], bit for bit.
+    ///
+    /// How: the points in the local box go in blocks of [`LANES`] through
+    /// [`Solid::gauges_screen`] (a matched primitive's gauge by the vector
+    /// kernel, where `gauge_at` takes four `powf`); a screened gauge
+    /// farther than [`SCREEN_MARGIN`] from 1 decides, since both gauges are
+    /// within [`SCREEN_ERROR`] of the true value, and only the points
+    /// within the margin (or with a non-finite screen) take `gauge_at`.
+    pub(crate) fn inside_each(&self, points: &[[f64; 3]], mut f: impl FnMut(usize)) {
+        let (r, t) = (&self.r, self.t);
+        let mut locals = [[0.0; 3]; LANES];
+        let mut index = [0usize; LANES];
+        let mut screen = [0.0; LANES];
+        let mut n = 0;
+        let mut flush = |locals: &[[f64; 3]], index: &[usize], f: &mut dyn FnMut(usize)| {
+            self.solid.gauges_screen(locals, &mut screen[..locals.len()]);
+            for ((l, &m), &g) in locals.iter().zip(index).zip(&screen) {
+                let inside = if g < 1.0 - SCREEN_MARGIN {
+                    true
+                } else if g >= 1.0 + SCREEN_MARGIN {
+                    false
+                } else {
+                    self.solid.gauge_at(*l) < 1.0
+                };
+                if inside {
+                    f(m);
+                }
+            }
+        };
+        for (m, p) in points.iter().enumerate() {
+            // The local point and box test of `inside`, operation for operation.
+            let d = [p[0] - t[0], p[1] - t[1], p[2] - t[2]];
+            let local = [0, 1, 2].map(|j| r[0][j] * d[0] + r[1][j] * d[1] + r[2][j] * d[2]);
+            if (0..3).any(|k| local[k].abs() >= self.h[k]) {
+                continue;
+            }
+            locals[n] = local;
+            index[n] = m;
+            n += 1;
+            if n == LANES {
+                flush(&locals, &index, &mut f);
+                n = 0;
+            }
+        }
+        if n > 0 {
+            flush(&locals[..n], &index[..n], &mut f);
+        }
     }
 
     /// A world box (lower, upper corner) that holds every point
@@ -121,9 +183,82 @@ impl Solid for Primitive {
     fn gauge_at(&self, local: [f64; 3]) -> f64 {
         self.gauge_local(local)
     }
+    fn gauges_screen(&self, locals: &[[f64; 3]], out: &mut [f64]) {
+        // `gauge_local`'s normalization, then the kernel's levels.
+        let s = self.size().map(f64::from);
+        let mut u = [[0.0; 3]; LANES];
+        for (u, l) in u.iter_mut().zip(locals) {
+            *u = [l[0] / s[0], l[1] / s[1], l[2] / s[2]];
+        }
+        let g = self.gauge_rules().values_block(&u[..locals.len()]);
+        out.copy_from_slice(&g[..locals.len()]);
+    }
     fn exact_volume(&self) -> Option<f64> {
         Some(self.volume())
     }
+}
+
+/// A bound on the relative error of [`Solid::gauges_screen`] and of
+/// [`Solid::gauge_at`] against the true gauge: `powf` is within an ulp,
+/// the kernel's ln and exp within two (`model::fastmath`), and a level's
+/// value m·exp(ε/2·ln(1 + ρ)) carries their errors as a few ulp more, each
+/// level over the other's (the test `the_screen_is_within_its_error` measures
+/// it). Far above, so that no accident of rounding is near it.
+const SCREEN_ERROR: f64 = 1e-12;
+
+/// [`Placed::inside_each`] trusts a screened gauge farther than this from
+/// 1 (10⁻⁹): with both gauges within [`SCREEN_ERROR`] of the true value g, a
+/// screened value below 1 − 10⁻⁹ means g < 1 − 10⁻⁹ + 2·10⁻¹², and
+/// `gauge_at` below 1 as well; above 1 + 10⁻⁹ likewise.
+const SCREEN_MARGIN: f64 = 1e3 * SCREEN_ERROR;
+
+/// The centre of lattice cell `j` of [`LATTICE`] over [−1, 1]: a multiple of
+/// 1/16, exact, and `lattice_coord(LATTICE − 1 − j) = −lattice_coord(j)`.
+fn lattice_coord(j: usize) -> f64 {
+    -1.0 + (2 * j + 1) as f64 / LATTICE as f64
+}
+
+/// A solid's local lattice point (a, b, c): the cell centres of its local
+/// box, (f(a)·a₀, f(b)·b₀, f(c)·c₀) with f = [`lattice_coord`].
+pub(crate) fn lattice_point(size: [f64; 3], a: usize, b: usize, c: usize) -> [f64; 3] {
+    [
+        lattice_coord(a) * size[0],
+        lattice_coord(b) * size[1],
+        lattice_coord(c) * size[2],
+    ]
+}
+
+/// [`Solid::gauge_at`] at every point of the solid's [`LATTICE`]³ local
+/// lattice ([`lattice_point`]), index (a·L + b)·L + c: the unique-volume
+/// prune's and the stray measure's (`import::prune::measure_stray`) samples.
+///
+/// How: the lattice is symmetric about the centre, the coordinates of
+/// point j and point L − 1 − j are negatives of each other exactly (so are
+/// their products with a semi-axis) and the gauge is even in each
+/// coordinate, so one octant's gauges give all eight, bit for bit: an
+/// eighth of the gauge evaluations (four `powf` each for a matched
+/// primitive).
+pub(crate) fn lattice_gauges<S: Solid>(s: &S) -> Vec<f64> {
+    const HALF: usize = LATTICE / 2;
+    let size = s.half_size();
+    let mut octant = [0.0; HALF * HALF * HALF];
+    for a in 0..HALF {
+        for b in 0..HALF {
+            for c in 0..HALF {
+                octant[(a * HALF + b) * HALF + c] = s.gauge_at(lattice_point(size, a, b, c));
+            }
+        }
+    }
+    let fold = |j: usize| j.min(LATTICE - 1 - j);
+    let mut out = Vec::with_capacity(LATTICE * LATTICE * LATTICE);
+    for a in 0..LATTICE {
+        for b in 0..LATTICE {
+            for c in 0..LATTICE {
+                out.push(octant[(fold(a) * HALF + fold(b)) * HALF + fold(c)]);
+            }
+        }
+    }
+    out
 }
 
 /// For each solid, its inside lattice samples, each with the list of other
@@ -140,27 +275,29 @@ fn coverage<S: Solid>(items: &[S]) -> Vec<Vec<Vec<u32>>> {
             let near: Vec<usize> = (0..k).filter(|&j| j != i && boxes_meet(&boxes[i], &boxes[j])).collect();
             let s = &items[i];
             let (size, r, t) = (s.half_size(), s.rot(), s.centre());
-            let f = |j: usize| -1.0 + (2 * j + 1) as f64 / LATTICE as f64;
-            let mut out = Vec::new();
+            let gauges = lattice_gauges(s);
+            let mut points = Vec::new();
             for a in 0..LATTICE {
                 for b in 0..LATTICE {
                     for c in 0..LATTICE {
-                        let local = [f(a) * size[0], f(b) * size[1], f(c) * size[2]];
-                        if s.gauge_at(local) >= 1.0 {
+                        if gauges[(a * LATTICE + b) * LATTICE + c] >= 1.0 {
                             continue;
                         }
+                        let local = lattice_point(size, a, b, c);
                         let mut p = t;
                         for (row, pr) in p.iter_mut().enumerate() {
                             *pr += r[row][0] * local[0] + r[row][1] * local[1] + r[row][2] * local[2];
                         }
-                        out.push(
-                            near.iter()
-                                .filter(|&&j| placed[j].inside(p))
-                                .map(|&j| j as u32)
-                                .collect(),
-                        );
+                        points.push(p);
                     }
                 }
+            }
+            // Neighbour by neighbour (each point's list in index order, as
+            // a point-by-point filter gives it), so that each tests its
+            // points as blocks.
+            let mut out: Vec<Vec<u32>> = vec![Vec::new(); points.len()];
+            for &j in &near {
+                placed[j].inside_each(&points, |m| out[m].push(j as u32));
             }
             out
         })
@@ -701,6 +838,129 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Random primitives of every type (the raw superquadric too) with
+    /// exponents inside their classes, posed anywhere near the origin.
+    fn random_primitives(seed: &mut u64, count: usize) -> Vec<Primitive> {
+        use crate::model::{ExponentClass, PrimType};
+        let rnd = crate::testing::lcg;
+        (0..count)
+            .map(|i| {
+                let kind = PrimType::ALL[i % PrimType::ALL.len()];
+                let (c1, c2) = kind.classes().unwrap_or((ExponentClass::Mid, ExponentClass::Mid));
+                let mut eps = |c: ExponentClass| match c {
+                    ExponentClass::Low => 0.05 + 0.4 * rnd(seed),
+                    ExponentClass::Mid => 0.5 + 1.5 * rnd(seed),
+                    ExponentClass::High => 2.01 + 1.9 * rnd(seed),
+                };
+                let e = [eps(c1) as f32, eps(c2) as f32];
+                let size = [0, 1, 2].map(|_| (0.05 + 0.5 * rnd(seed)) as f32);
+                let t = [0, 1, 2].map(|_| (0.4 * rnd(seed) - 0.2) as f32);
+                let r = [0, 1, 2].map(|_| (6.0 * rnd(seed)) as f32);
+                Primitive::new(kind, size, e, t, r).unwrap()
+            })
+            .collect()
+    }
+
+    /// [`lattice_gauges`] from one octant is the gauge at every lattice
+    /// point, bit for bit, for matched primitives and raw superquadrics.
+    #[test]
+    fn lattice_gauges_are_the_plain_loop() {
+        fn plain<S: Solid>(s: &S) -> Vec<u64> {
+            let f = |j: usize| -1.0 + (2 * j + 1) as f64 / LATTICE as f64;
+            let size = s.half_size();
+            let mut out = Vec::new();
+            for a in 0..LATTICE {
+                for b in 0..LATTICE {
+                    for c in 0..LATTICE {
+                        out.push(s.gauge_at([f(a) * size[0], f(b) * size[1], f(c) * size[2]]).to_bits());
+                    }
+                }
+            }
+            out
+        }
+        let bits = |g: Vec<f64>| g.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+        let mut seed = 5u64;
+        for p in random_primitives(&mut seed, 40) {
+            assert_eq!(bits(lattice_gauges(&p)), plain(&p), "{p:?}");
+            let sq = Sq {
+                eps: p.eps().map(f64::from),
+                size: p.size().map(f64::from),
+                r: p.pose().r,
+                t: p.pose().t,
+            };
+            assert_eq!(bits(lattice_gauges(&sq)), plain(&sq));
+        }
+    }
+
+    /// Local points of a primitive: random ones in its box and ones on its
+    /// surface moved off it by relative steps from 10⁻¹⁴ to 10⁻⁶, either
+    /// way, where the screen cannot decide and the gauge must.
+    fn test_points(p: &Primitive, seed: &mut u64) -> Vec<[f64; 3]> {
+        let rnd = crate::testing::lcg;
+        let s = p.size().map(f64::from);
+        let gauge = p.gauge_rules();
+        let mut out = Vec::new();
+        for _ in 0..200 {
+            out.push([0, 1, 2].map(|k| (2.4 * rnd(seed) - 1.2) * s[k]));
+            let u = gauge.polar_point(6.3 * rnd(seed), 3.1 * rnd(seed) - 1.55);
+            for step in [0.0, 1e-14, -1e-14, 1e-11, -1e-11, 1e-9, -1e-9, 1e-6, -1e-6] {
+                out.push([0, 1, 2].map(|k| u[k] * (1.0 + step) * s[k]));
+            }
+        }
+        // The centre, the axes and a corner of the box.
+        out.extend([[0.0; 3], [s[0], 0.0, 0.0], [0.0, 0.5 * s[1], 0.0], [0.0, 0.0, -s[2]], s]);
+        out
+    }
+
+    /// [`Solid::gauges_screen`] of a matched primitive (the vector kernel)
+    /// is within [`SCREEN_ERROR`] of its `powf` gauge, and
+    /// [`Placed::inside_each`] gives [`Placed::inside`]'s answers, also at
+    /// points a rounding away from the surface.
+    #[test]
+    fn the_screen_is_within_its_error() {
+        let mut seed = 77u64;
+        let mut worst = 0.0f64;
+        let (mut near, mut decided) = (0, 0);
+        for p in random_primitives(&mut seed, 60) {
+            let locals = test_points(&p, &mut seed);
+            for block in locals.chunks(LANES) {
+                let mut screen = [0.0; LANES];
+                p.gauges_screen(block, &mut screen[..block.len()]);
+                for (l, g) in block.iter().zip(screen) {
+                    let exact = p.gauge_at(*l);
+                    if exact == 0.0 {
+                        assert_eq!(g, 0.0);
+                        continue;
+                    }
+                    let rel = (g - exact).abs() / exact;
+                    worst = worst.max(rel);
+                    assert!(rel < SCREEN_ERROR, "{p:?} at {l:?}: {g} against {exact}");
+                }
+            }
+            let placed = p.placed();
+            let (r, t) = (placed.r, placed.t);
+            let world: Vec<[f64; 3]> = locals
+                .iter()
+                .map(|l| [0, 1, 2].map(|i| t[i] + r[i][0] * l[0] + r[i][1] * l[1] + r[i][2] * l[2]))
+                .collect();
+            let want: Vec<usize> = (0..world.len()).filter(|&m| placed.inside(world[m])).collect();
+            let mut got = Vec::new();
+            placed.inside_each(&world, |m| got.push(m));
+            assert_eq!(got, want, "{p:?}");
+            for l in &locals {
+                let g = p.gauge_at(*l);
+                if (g - 1.0).abs() < SCREEN_MARGIN {
+                    near += 1;
+                } else {
+                    decided += 1;
+                }
+            }
+        }
+        println!("worst relative error {worst:e}");
+        // The surface points reach both sides of the margin.
+        assert!(near > 1000 && decided > 1000, "{near} {decided}");
     }
 
     /// The fit's evidence prune (the code the importer's matched primitives

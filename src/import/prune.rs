@@ -12,7 +12,9 @@
 use super::matching::{refit_in_union, shell, MatchOptions, State, Union};
 use super::options::ImportOptions;
 use crate::error::Result;
-use crate::fit::prune::{prune_by_evidence as evidence, prune_unique, union_misfit as misfit, Signed};
+use crate::fit::prune::{
+    lattice_gauges, lattice_point, prune_by_evidence as evidence, prune_unique, union_misfit as misfit, Signed, LATTICE,
+};
 use crate::model::{Gauge, Primitive};
 use crate::sdf::Tsdf;
 use rayon::prelude::*;
@@ -123,7 +125,7 @@ fn matched_distances(prims: &[Primitive], first_order: bool) -> Vec<MatchedDista
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Stray {
     /// The share of the primitive's volume outside the shape: of a 16³
-    /// lattice over its local box, the points inside it where the
+    /// lattice over its local box (the unique-volume prune's), the points inside it where the
     /// trilinearly interpolated TSDF is positive.
     pub outside_share: f64,
     /// How far its surface reaches outside the shape, in voxels: the largest
@@ -182,22 +184,20 @@ fn tsdf_at(grid: &Tsdf, p: [f64; 3]) -> f64 {
     v
 }
 
-/// Lattice points per axis of [`measure_stray`].
-const STRAY_LATTICE: usize = 16;
-
 /// [`Stray`] of one primitive (grid frame) on `grid`.
 pub(crate) fn measure_stray(p: &Primitive, grid: &Tsdf) -> Stray {
     let pose = p.pose();
     let s = p.size().map(f64::from);
     let world = |q: [f64; 3]| [0, 1, 2].map(|i| pose.t[i] + (0..3).map(|j| pose.r[i][j] * q[j]).sum::<f64>());
-    let f = |j: usize| -1.0 + (2 * j + 1) as f64 / STRAY_LATTICE as f64;
+    // `p.gauge_local` at each q below, bit for bit, from one octant.
+    let gauges = lattice_gauges(p);
     let (mut inside, mut outside) = (0usize, 0usize);
     let mut depth = f64::NEG_INFINITY;
-    for a in 0..STRAY_LATTICE {
-        for b in 0..STRAY_LATTICE {
-            for c in 0..STRAY_LATTICE {
-                let q = [f(a) * s[0], f(b) * s[1], f(c) * s[2]];
-                let g = p.gauge_local(q);
+    for a in 0..LATTICE {
+        for b in 0..LATTICE {
+            for c in 0..LATTICE {
+                let q = lattice_point(s, a, b, c);
+                let g = gauges[(a * LATTICE + b) * LATTICE + c];
                 if !(g.is_finite() && g > 0.0) {
                     continue;
                 }

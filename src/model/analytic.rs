@@ -133,8 +133,9 @@ fn max_level(p: f64, q: f64) -> (f64, [f64; 2]) {
     }
 }
 
-/// One combination over a block of non-negative arguments.
-fn combine_block(c: Combine, p: &[f64; LANES], q: &[f64; LANES], out: &mut SeBlock) {
+/// One combination over a block of non-negative arguments, its derivatives
+/// only when `derivs`.
+fn combine_block(c: Combine, p: &[f64; LANES], q: &[f64; LANES], derivs: bool, out: &mut SeBlock) {
     match c {
         Combine::Max => {
             for i in 0..LANES {
@@ -142,8 +143,20 @@ fn combine_block(c: Combine, p: &[f64; LANES], q: &[f64; LANES], out: &mut SeBlo
                 (out.s[i], out.dp[i], out.dq[i], out.de[i]) = (f, dp, dq, 0.0);
             }
         }
-        Combine::Super(e) => se_block(p, q, e, true, 0.0, out),
+        Combine::Super(e) => se_block(p, q, e, derivs, 0.0, out),
     }
+}
+
+/// The absolute values of a block of points, one array per coordinate;
+/// unused lanes hold the unit point (never read).
+fn abs_block(u: &[[f64; 3]]) -> [[f64; LANES]; 3] {
+    let mut abs = [[1.0; LANES]; 3];
+    for (i, p) in u.iter().enumerate() {
+        for k in 0..3 {
+            abs[k][i] = p[k].abs();
+        }
+    }
+    abs
 }
 
 /// The profile's level at a point: (h, [∂h/∂u, ∂h/∂v], ∂h/∂ε2).
@@ -226,20 +239,33 @@ impl Gauge {
     /// [`Gauge::eval_gradient_eps`] at `u[i]`, bit for bit.
     pub(crate) fn levels_block(&self, u: &[[f64; 3]]) -> LevelsBlock {
         debug_assert!(u.len() <= LANES);
-        // Unused lanes hold the unit point; they are never read.
-        let mut abs = [[1.0; LANES]; 3];
+        let abs = abs_block(u);
         let mut signs = [[0.0; LANES]; 3];
         for (i, p) in u.iter().enumerate() {
             for k in 0..3 {
-                abs[k][i] = p[k].abs();
                 signs[k][i] = sign(p[k]);
             }
         }
         let mut h = SeBlock::new();
-        combine_block(self.profile, &abs[0], &abs[1], &mut h);
+        combine_block(self.profile, &abs[0], &abs[1], true, &mut h);
         let mut g = SeBlock::new();
-        combine_block(self.meridian, &h.s, &abs[2], &mut g);
+        combine_block(self.meridian, &h.s, &abs[2], true, &mut g);
         LevelsBlock { h, g, signs }
+    }
+    /// g over a block of at most [`LANES`] normalized points `u`, by the
+    /// superellipse kernel (its ln and exp, no derivatives): lane i is
+    /// [`Gauge::eval`]`(u[i])` (which takes `powf`) to within a relative
+    /// 10⁻¹² or so, a few ulp per level, not bit for bit. For tests that
+    /// only need to know on which side of a level a point lies, away from
+    /// it ([`crate::fit::prune`]'s screened inside test).
+    pub(crate) fn values_block(&self, u: &[[f64; 3]]) -> [f64; LANES] {
+        debug_assert!(u.len() <= LANES);
+        let abs = abs_block(u);
+        let mut h = SeBlock::new();
+        combine_block(self.profile, &abs[0], &abs[1], false, &mut h);
+        let mut g = SeBlock::new();
+        combine_block(self.meridian, &h.s, &abs[2], false, &mut g);
+        g.s
     }
     /// ρ(ω) = 1 / h(cos ω, sin ω), the polar radius of the x-y profile (spec §5.5).
     pub fn profile_radius(&self, omega: f64) -> f64 {
