@@ -101,6 +101,11 @@ pub struct MatchOptions {
     /// Levenberg–Marquardt iterations per primitive of [`refine_union`]
     /// (it starts from the matched fit). Default: 6.
     pub union_iterations: u32,
+    /// Thin the band of every box larger than the samples' target through
+    /// the hash presample ([`shell`]'s module docs), not only of boxes
+    /// larger than 16 times the target, which are otherwise scanned whole
+    /// (every voxel's distance) and thinned evenly. Default: false.
+    pub presample_small_boxes: bool,
 }
 
 impl MatchOptions {
@@ -117,6 +122,7 @@ impl MatchOptions {
         tie_rms: 0.02,
         first_order: true,
         union_iterations: 6,
+        presample_small_boxes: PRESAMPLE_SMALL_BOXES,
     };
 }
 
@@ -125,6 +131,9 @@ impl Default for MatchOptions {
         MatchOptions::DEFAULT
     }
 }
+
+/// [`MatchOptions::presample_small_boxes`]'s default.
+const PRESAMPLE_SMALL_BOXES: bool = false;
 
 /// One refitted candidate and its cost.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -960,8 +969,12 @@ pub(super) struct Shell {
 /// estimates the band's size. When the band is larger than
 /// [`SAMPLE_SLACK`] × the cap, only the voxels below a hash threshold chosen
 /// to keep about that many are scanned (a subset of the first pass, or a
-/// second pass); otherwise the whole box is, as before. Either way the
-/// samples are then evenly thinned to the cap in index order. The hash is
+/// second pass over the voxels the first did not see, merged with its);
+/// otherwise the whole box is, as before. Either way the samples are then
+/// evenly thinned to the cap in index order. A box of at most
+/// [`PRESAMPLE`] × [`SAMPLE_SLACK`] × the cap voxels is scanned whole
+/// (with [`MatchOptions::presample_small_boxes`], one of at most
+/// [`SAMPLE_SLACK`] × the cap). The hash is
 /// of the voxel's grid index, so the subsample is the same whatever the
 /// thread count and from one call to the next for the same primitive.
 pub(super) fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
@@ -971,9 +984,9 @@ pub(super) fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
     let (lo, hi) = src.dilated_box(band);
     let [bx, by, bz] = grid.index_box(lo, hi);
     let n = grid.n();
-    // The box's band voxels whose hash is below `threshold`; slabs in
+    // The box's band voxels whose hash is in [from, to); slabs in
     // parallel, concatenated in index order.
-    let scan = |threshold: u64| -> Vec<Sample> {
+    let scan = |from: u64, to: u64| -> Vec<Sample> {
         let slabs: Vec<Vec<Sample>> = (bx.0..=bx.1)
             .into_par_iter()
             .map(|ix| {
@@ -986,8 +999,11 @@ pub(super) fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
                     index.clear();
                     for iz in bz.0..=bz.1 {
                         let g = (ix * n + iy) * n + iz;
-                        if threshold != u64::MAX && voxel_hash(g) >= threshold {
-                            continue;
+                        if from != 0 || to != u64::MAX {
+                            let h = voxel_hash(g);
+                            if h < from || h >= to {
+                                continue;
+                            }
                         }
                         let v = grid.get(ix, iy, iz) as f64;
                         if v.is_finite() {
@@ -1009,15 +1025,23 @@ pub(super) fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
     };
     let voxels = (bx.1 + 1 - bx.0) * (by.1 + 1 - by.0) * (bz.1 + 1 - bz.0);
     let want = SAMPLE_SLACK * opts.max_samples;
-    let mut all = if voxels <= PRESAMPLE * want {
+    let whole = if opts.presample_small_boxes {
+        want
+    } else {
+        PRESAMPLE * want
+    };
+    let mut all = if voxels <= whole {
         // Too small a box for the estimate to pay.
-        scan(u64::MAX)
+        scan(0, u64::MAX)
     } else {
         let first_threshold = u64::MAX / PRESAMPLE as u64;
-        let first = scan(first_threshold);
+        let first = scan(0, first_threshold);
         let estimate = first.len() * PRESAMPLE;
+        // A second pass scans only the voxels the first did not: merged in
+        // index order, the two are the one scan below the new threshold.
+        let rest = |first: Vec<Sample>, threshold: u64| merge_by_index(first, scan(first_threshold, threshold));
         if estimate <= want {
-            scan(u64::MAX)
+            rest(first, u64::MAX)
         } else {
             let share = want as f64 / estimate as f64;
             let threshold = (u64::MAX as f64 * share) as u64;
@@ -1026,7 +1050,7 @@ pub(super) fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
                 kept.retain(|v| voxel_hash(v.0) < threshold);
                 kept
             } else {
-                scan(threshold)
+                rest(first, threshold)
             }
         }
     };
@@ -1045,6 +1069,23 @@ pub(super) fn shell(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Shell {
 
 /// A voxel of [`shell`]: grid index, position, TSDF value, distance.
 type Sample = (usize, [f64; 3], f64, f64);
+
+/// Two lists of distinct voxels, each in grid index order, as one in
+/// index order.
+fn merge_by_index(a: Vec<Sample>, b: Vec<Sample>) -> Vec<Sample> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut a, mut b) = (a.into_iter().peekable(), b.into_iter().peekable());
+    loop {
+        let take_a = match (a.peek(), b.peek()) {
+            (Some(x), Some(y)) => x.0 < y.0,
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (None, None) => break,
+        };
+        out.extend(if take_a { a.next() } else { b.next() });
+    }
+    out
+}
 
 /// The first pass of [`shell`] computes distances for one voxel in this many.
 const PRESAMPLE: usize = 16;
@@ -1823,6 +1864,129 @@ mod tests {
         assert_eq!(neighbours(1.0, 0.1), vec![ExponentClass::Mid]);
         assert_eq!(neighbours(0.45, 0.1), vec![ExponentClass::Low, ExponentClass::Mid]);
         assert_eq!(neighbours(1.95, 0.1), vec![ExponentClass::Mid, ExponentClass::High]);
+    }
+
+    /// [`shell`]'s second pass over only the voxels the first did not see,
+    /// merged with the first's, gives the samples of the plain rule: every
+    /// band voxel of the box in index order, kept when its hash is below
+    /// the threshold the estimate chose, then thinned evenly; with caps
+    /// that take each branch (whole box, the first pass's subset, a second
+    /// pass, the whole band) and with and without the small-box presample.
+    #[test]
+    fn the_shell_reuses_its_first_pass() {
+        fn plain(src: &State, grid: &Tsdf, opts: &MatchOptions) -> Vec<(usize, u64, u64, u64)> {
+            let band = opts.band * grid.truncation();
+            let gauge = src.gauge();
+            let [bx, by, bz] = grid.index_box(src.dilated_box(band).0, src.dilated_box(band).1);
+            let n = grid.n();
+            let mut all = Vec::new();
+            for ix in bx.0..=bx.1 {
+                for iy in by.0..=by.1 {
+                    for iz in bz.0..=bz.1 {
+                        let v = grid.get(ix, iy, iz) as f64;
+                        let p = grid.point(ix, iy, iz);
+                        let d = src.distance(&gauge, p, opts.first_order);
+                        if v.is_finite() && d.abs() <= band {
+                            all.push(((ix * n + iy) * n + iz, p, v, d));
+                        }
+                    }
+                }
+            }
+            let voxels = (bx.1 + 1 - bx.0) * (by.1 + 1 - by.0) * (bz.1 + 1 - bz.0);
+            let want = SAMPLE_SLACK * opts.max_samples;
+            let whole = if opts.presample_small_boxes {
+                want
+            } else {
+                PRESAMPLE * want
+            };
+            let below = |t: u64| all.iter().copied().filter(|v| voxel_hash(v.0) < t).collect::<Vec<_>>();
+            let mut kept = if voxels <= whole {
+                all.clone()
+            } else {
+                let estimate = below(u64::MAX / PRESAMPLE as u64).len() * PRESAMPLE;
+                if estimate <= want {
+                    all.clone()
+                } else {
+                    below((u64::MAX as f64 * (want as f64 / estimate as f64)) as u64)
+                }
+            };
+            if kept.len() > opts.max_samples {
+                let m = kept.len();
+                kept = (0..opts.max_samples).map(|i| kept[i * m / opts.max_samples]).collect();
+            }
+            kept.iter()
+                .map(|v| {
+                    (
+                        v.0,
+                        v.1[0].to_bits() ^ v.1[1].to_bits() ^ v.1[2].to_bits(),
+                        v.2.to_bits(),
+                        v.3.to_bits(),
+                    )
+                })
+                .collect()
+        }
+        let grid = grid_from(41, |p| box_sdf([p[0] - 0.05, p[1], p[2] + 0.1], [0.6, 0.45, 0.5]));
+        let src = State::from_primitive(
+            &Primitive::new(
+                PrimType::Superquadric,
+                [0.6, 0.45, 0.5],
+                [0.4, 0.7],
+                [0.05, 0.0, -0.1],
+                [0.3, 0.2, 0.1],
+            )
+            .unwrap(),
+        );
+        let n = grid.n();
+        for max_samples in [20, 150, 600, 2000, 10000, 20000] {
+            for presample_small_boxes in [false, true] {
+                let opts = MatchOptions {
+                    max_samples,
+                    presample_small_boxes,
+                    ..MatchOptions::DEFAULT
+                };
+                let got = shell(&src, &grid, &opts);
+                let index = |p: [f64; 3]| {
+                    let [i, j, k] = [0, 1, 2].map(|a| ((p[a] - grid.lo()) / grid.spacing()).round() as usize);
+                    (i * n + j) * n + k
+                };
+                let got: Vec<_> = (0..got.points.len())
+                    .map(|i| {
+                        let p = got.points[i];
+                        (
+                            index(p),
+                            p[0].to_bits() ^ p[1].to_bits() ^ p[2].to_bits(),
+                            got.sdf[i].to_bits(),
+                            got.distance[i].to_bits(),
+                        )
+                    })
+                    .collect();
+                assert_eq!(got, plain(&src, &grid, &opts), "{max_samples} {presample_small_boxes}");
+            }
+        }
+    }
+
+    /// [`merge_by_index`] of two index-sorted lists of distinct voxels is
+    /// their union in index order.
+    #[test]
+    fn merge_by_index_is_the_sorted_union() {
+        let mut seed = 3u64;
+        for _ in 0..50 {
+            let mut a = Vec::new();
+            let mut b = Vec::new();
+            for i in 0..200usize {
+                let x = crate::testing::lcg(&mut seed);
+                let v = (i, [x; 3], x, x);
+                if x < 0.3 {
+                    a.push(v);
+                } else if x < 0.6 {
+                    b.push(v);
+                }
+            }
+            let mut want: Vec<usize> = a.iter().chain(&b).map(|v| v.0).collect();
+            want.sort_unstable();
+            let got: Vec<usize> = merge_by_index(a, b).iter().map(|v| v.0).collect();
+            assert_eq!(got, want);
+        }
     }
 
     #[test]
