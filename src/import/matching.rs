@@ -101,10 +101,15 @@ pub struct MatchOptions {
     /// Levenberg–Marquardt iterations per primitive of [`refine_union`]
     /// (it starts from the matched fit). Default: 6.
     pub union_iterations: u32,
-    /// Thin the band of every box larger than the samples' target through
-    /// the hash presample ([`shell`]'s module docs), not only of boxes
-    /// larger than 16 times the target, which are otherwise scanned whole
-    /// (every voxel's distance) and thinned evenly. Default: false.
+    /// Thin the residual band of every box larger than twice
+    /// [`MatchOptions::max_samples`] voxels by a hash presample (a first
+    /// pass over one voxel in 16 estimates the band, then only the voxels
+    /// whose hash is below a threshold chosen to keep about twice the cap
+    /// are scanned), not only of boxes larger than 32 times the cap; the
+    /// others are scanned whole (every voxel's distance) and thinned
+    /// evenly. Default: false: it cuts the tea set's band distances from
+    /// 34.8 M to 20.4 M, but the samples change and the corpus table
+    /// worsens (teapot CD-L2 +7.5 %, F1@0.01 −0.013; docs/bench-postfit.md).
     pub presample_small_boxes: bool,
 }
 
