@@ -41,6 +41,12 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
     if !opts.copies {
         out.push(("import.copies".to_string(), "off".to_string()));
     }
+    if opts.matching.presample_small_boxes != ImportOptions::DEFAULT.matching.presample_small_boxes {
+        out.push((
+            "import.presample_small_boxes".to_string(),
+            opts.matching.presample_small_boxes.to_string(),
+        ));
+    }
     if opts.shell_below_voxels != ImportOptions::DEFAULT.shell_below_voxels {
         out.push((
             "import.shell_below_voxels".to_string(),
