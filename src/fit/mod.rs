@@ -98,14 +98,12 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
     let mut found = 1usize;
     let mut counter = 1u32;
     let mut stop_reason = "max_rounds";
+    let mut least = region::LeastValue::new(&values);
     while counter < opts.max_rounds {
         if pointer != 0 && found != 0 {
             pointer = 0;
         }
-        let min = values
-            .iter()
-            .filter(|v| !v.is_nan())
-            .fold(f32::INFINITY, |m, v| m.min(*v)) as f64;
+        let min = least.get(&values) as f64;
         if !min.is_finite() {
             stop_reason = "all_masked";
             break;

@@ -59,6 +59,12 @@ pub(crate) fn components(values: &[f32], n: usize, tau: f64, min_voxels: usize) 
     let mut runs: Vec<(usize, usize)> = Vec::new();
     let mut rows = vec![0usize; n * n + 1];
     for (r, row) in values.chunks_exact(n).enumerate().take(n * n) {
+        // Most rows hold no qualifying voxel: a whole-row test that
+        // vectorizes (no early exit) skips them before the run walk.
+        if !row.iter().fold(false, |any, &v| any | qualifies(v)) {
+            rows[r + 1] = runs.len();
+            continue;
+        }
         let mut z = 0;
         while z < n {
             if qualifies(row[z]) {
@@ -131,6 +137,42 @@ pub(crate) fn components(values: &[f32], n: usize, tau: f64, min_voxels: usize) 
         }
     }
     out.into_iter().map(|voxels| Region::from_voxels(voxels, n)).collect()
+}
+
+/// The least value of a grid whose values only ever change by becoming NaN
+/// (the marching loop's masking), NaN ignored: what a fold with `f32::min`
+/// over the whole grid gives, without the fold every round.
+///
+/// How: the negative values' indices, sorted by value once; the least is
+/// the first of them not yet masked, found by a cursor that only moves
+/// forward. Once every negative value is masked, a fold over the grid
+/// (then the marching loop stops: its threshold is negative).
+pub(crate) struct LeastValue {
+    order: Vec<usize>,
+    next: usize,
+}
+
+impl LeastValue {
+    pub fn new(values: &[f32]) -> LeastValue {
+        let mut order: Vec<usize> = (0..values.len()).filter(|&i| values[i] < 0.0).collect();
+        order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+        LeastValue { order, next: 0 }
+    }
+
+    /// The least non-NaN value of `values` (+∞ when all are NaN); `values`
+    /// must be the grid given to [`LeastValue::new`] with some values set to NaN.
+    pub fn get(&mut self, values: &[f32]) -> f32 {
+        while let Some(&i) = self.order.get(self.next) {
+            if !values[i].is_nan() {
+                return values[i];
+            }
+            self.next += 1;
+        }
+        values
+            .iter()
+            .filter(|v| !v.is_nan())
+            .fold(f32::INFINITY, |m, v| m.min(*v))
+    }
 }
 
 impl Region {
@@ -343,6 +385,44 @@ mod tests {
                     for k in 0..3 {
                         assert_eq!(r.min[k], lo.iter().map(|c| c[k]).min().unwrap());
                         assert_eq!(r.max[k], lo.iter().map(|c| c[k]).max().unwrap());
+                    }
+                }
+            }
+        }
+    }
+
+    /// Random grids masked a random share at a time: the running least value
+    /// is the fold over the grid after every masking, bit for bit, down to
+    /// the grids with only non-negative values (and none) left.
+    #[test]
+    fn least_value_is_the_fold() {
+        let mut state = 17u64;
+        let mut next = || crate::testing::lcg(&mut state);
+        for round in 0..40 {
+            let len = 1 + (next() * 300.0) as usize;
+            let mut values: Vec<f32> = (0..len)
+                .map(|_| match (next() * 6.0) as u32 {
+                    0 => f32::NAN,
+                    1 => -0.0,
+                    2 => 0.0,
+                    3 => -((next() * 4.0).floor() as f32), // ties
+                    _ => (next() - 0.6) as f32,
+                })
+                .collect();
+            let mut least = LeastValue::new(&values);
+            loop {
+                let want = values
+                    .iter()
+                    .filter(|v| !v.is_nan())
+                    .fold(f32::INFINITY, |m, v| m.min(*v));
+                assert_eq!(least.get(&values).to_bits(), want.to_bits(), "round {round}");
+                if values.iter().all(|v| v.is_nan()) {
+                    break;
+                }
+                let share = next();
+                for v in values.iter_mut() {
+                    if next() < share {
+                        *v = f32::NAN;
                     }
                 }
             }

@@ -70,6 +70,17 @@ pub(crate) struct Eval {
     pub grad: [f64; NPARAM],
 }
 
+/// An [`Eval`] filled in by `fill`.
+#[inline(always)]
+fn eval_with(fill: impl FnOnce(&mut Eval)) -> Eval {
+    let mut o = Eval {
+        d: 0.0,
+        grad: [0.0; NPARAM],
+    };
+    fill(&mut o);
+    o
+}
+
 impl Sq {
     /// The world AABB of the oriented box (semi-axes `size`) dilated by
     /// `margin`: (lower, upper corner).
@@ -173,7 +184,8 @@ impl Sq {
     /// [`Sq::distance_local`] at every point of `local` (at most [`LANES`]),
     /// with the two superellipse levels evaluated as one vector block each.
     pub fn distance_local_block(&self, local: &[[f64; 3]], single: bool, out: &mut [f64]) {
-        let (_, g) = self.levels_block(local, false, single);
+        let (mut h, mut g) = (SeBlock::new(), SeBlock::new());
+        self.levels_block(local, false, single, &mut h, &mut g);
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
             *o = self.radial_from_gauge(*x, g.s[i]);
         }
@@ -185,9 +197,10 @@ impl Sq {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
         if taubin {
-            let (h, g) = self.levels_block(local, true, single);
+            let (mut h, mut g) = (SeBlock::new(), SeBlock::new());
+            self.levels_block(local, true, single, &mut h, &mut g);
             for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-                *o = self.taubin_from_levels(*x, &h.get(i), &g.get(i), 0.0).d;
+                *o = eval_with(|e| self.taubin_into(*x, &h.get(i), &g.get(i), 0.0, e)).d;
             }
         } else {
             self.distance_local_block(local, single, out);
@@ -201,14 +214,18 @@ impl Sq {
     pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, clip: f64, single: bool, out: &mut [Eval]) {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
-        let (h, g) = self.levels_block(local, true, single);
+        let (mut h, mut g) = (SeBlock::new(), SeBlock::new());
+        self.levels_block(local, true, single, &mut h, &mut g);
+        // In place: an `Eval` built on the stack and copied out was read back
+        // with wider loads than its stores (a store-forwarding stall that
+        // took two fifths of this function's time).
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
             let (h, g) = (h.get(i), g.get(i));
-            *o = if taubin {
-                self.taubin_from_levels(*x, &h, &g, clip)
+            if taubin {
+                self.taubin_into(*x, &h, &g, clip, o);
             } else {
-                self.radial_from_levels(*x, &h, &g, clip)
-            };
+                self.radial_into(*x, &h, &g, clip, o);
+            }
         }
     }
 
@@ -231,18 +248,23 @@ impl Sq {
     /// (the TSDF), and the gauge's relative error of about 10⁻⁷ moves a
     /// distance by well under a thousandth of the truncation; the sums over
     /// the residuals stay f64.
-    fn levels_block(&self, local: &[[f64; 3]], derivs: bool, single: bool) -> (SeBlock, SeBlock) {
+    ///
+    /// Written into `h` and `g` (their derivatives only when `derivs`):
+    /// returned by value, the blocks were copied twice more.
+    fn levels_block(&self, local: &[[f64; 3]], derivs: bool, single: bool, h: &mut SeBlock, g: &mut SeBlock) {
         if single {
-            let (h, g) = self.levels_in::<f32>(local, derivs);
-            (h.wide(), g.wide())
+            let (mut h32, mut g32) = (SeBlock::new(), SeBlock::new());
+            self.levels_in::<f32>(local, derivs, &mut h32, &mut g32);
+            h32.widen_into(h, derivs);
+            g32.widen_into(g, derivs);
         } else {
-            self.levels_in::<f64>(local, derivs)
+            self.levels_in::<f64>(local, derivs, h, g);
         }
     }
 
     /// [`Sq::levels_block`] in precision `R`.
     #[inline(always)]
-    fn levels_in<R: Real>(&self, local: &[[f64; 3]], derivs: bool) -> (SeBlock<R>, SeBlock<R>) {
+    fn levels_in<R: Real>(&self, local: &[[f64; 3]], derivs: bool, h: &mut SeBlock<R>, g: &mut SeBlock<R>) {
         debug_assert!(local.len() <= LANES);
         let mut u = [[R::ONE; LANES]; 3];
         for (i, x) in local.iter().enumerate() {
@@ -252,11 +274,8 @@ impl Sq {
             }
         }
         let [e1, e2] = self.eps;
-        let mut h = SeBlock::new();
-        se_block(&u[0], &u[1], R::from_f64(e2), derivs, R::from_f64(fit_dn0(e2)), &mut h);
-        let mut g = SeBlock::new();
-        se_block(&h.s, &u[2], R::from_f64(e1), derivs, R::from_f64(fit_dn0(e1)), &mut g);
-        (h, g)
+        se_block(&u[0], &u[1], R::from_f64(e2), derivs, R::from_f64(fit_dn0(e2)), h);
+        se_block(&h.s, &u[2], R::from_f64(e1), derivs, R::from_f64(fit_dn0(e1)), g);
     }
 
     /// Radial distance and its gradient at a world point.
@@ -266,37 +285,35 @@ impl Sq {
         let u = self.normalized(x);
         let h = superellipse::<true>(u[0], u[1], self.eps[1]);
         let g = superellipse::<true>(h.s, u[2], self.eps[0]);
-        self.radial_from_levels(x, &h, &g, f64::INFINITY)
+        eval_with(|o| self.radial_into(x, &h, &g, f64::INFINITY, o))
     }
 
-    /// The radial distance at local `x` from its two levels, and its gradient
-    /// where |d| < `clip` (zero elsewhere).
-    #[inline]
-    fn radial_from_levels(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64) -> Eval {
+    /// The radial distance at local `x` from its two levels, written into
+    /// `o`, and its gradient where |d| < `clip` (zero elsewhere).
+    #[inline(always)]
+    fn radial_into(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64, o: &mut Eval) {
         let s = self.size;
         let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-        let mut grad = [0.0; NPARAM];
+        o.grad = [0.0; NPARAM];
         if r == 0.0 || g.s <= 0.0 {
-            return Eval {
-                d: -s[0].min(s[1]).min(s[2]),
-                grad,
-            };
+            o.d = -s[0].min(s[1]).min(s[2]);
+            return;
         }
         let gs = g.s;
         let d = r * (1.0 - 1.0 / gs);
+        o.d = d;
         // (NaN distances get no gradient either.)
         if d.is_nan() || d.abs() >= clip {
-            return Eval { d, grad };
+            return;
         }
         let u = self.normalized(x);
         let dd_dg = r / (gs * gs);
         // ∂g/∂u_i
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
-        shape_gradient(&mut grad, dd_dg, g, h, dg_du, u, s);
+        shape_gradient(&mut o.grad, dd_dg, g, h, dg_du, u, s);
         // ∇ₓd
         let gx: [f64; 3] = std::array::from_fn(|i| x[i] / r * (1.0 - 1.0 / gs) + dd_dg * dg_du[i] * sign(x[i]) / s[i]);
-        self.pose_gradient(&mut grad, gx, x);
-        Eval { d, grad }
+        self.pose_gradient(&mut o.grad, gx, x);
     }
 
     /// Sets the pose part of `grad` from ∇ₓd at local `x`: ∂d/∂ω = ∇ₓd × X
@@ -324,34 +341,33 @@ impl Sq {
         let u = self.normalized(x);
         let h = superellipse::<true>(u[0], u[1], self.eps[1]);
         let g = superellipse::<true>(h.s, u[2], self.eps[0]);
-        self.taubin_from_levels(x, &h, &g, if want_grad { f64::INFINITY } else { 0.0 })
+        let clip = if want_grad { f64::INFINITY } else { 0.0 };
+        eval_with(|o| self.taubin_into(x, &h, &g, clip, o))
     }
 
-    /// The first-order distance at local `x` from its two levels, and its
-    /// Jacobian row where |d| < `clip` (zero elsewhere).
-    #[inline]
-    fn taubin_from_levels(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64) -> Eval {
+    /// The first-order distance at local `x` from its two levels, written
+    /// into `o`, and its Jacobian row where |d| < `clip` (zero elsewhere).
+    #[inline(always)]
+    fn taubin_into(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64, o: &mut Eval) {
         let s = self.size;
-        let mut grad = [0.0; NPARAM];
+        o.grad = [0.0; NPARAM];
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
         let gx: [f64; 3] = std::array::from_fn(|i| dg_du[i] * sign(x[i]) / s[i]);
         let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
         if norm.is_nan() || norm <= 0.0 || !norm.is_finite() {
-            return Eval {
-                d: -s[0].min(s[1]).min(s[2]),
-                grad,
-            };
+            o.d = -s[0].min(s[1]).min(s[2]);
+            return;
         }
         let d = (g.s - 1.0) / norm;
+        o.d = d;
         // (NaN distances get no gradient either.)
         if d.is_nan() || d.abs() >= clip {
-            return Eval { d, grad };
+            return;
         }
         let u = self.normalized(x);
         let k = 1.0 / norm;
-        shape_gradient(&mut grad, k, g, h, dg_du, u, s);
-        self.pose_gradient(&mut grad, [k * gx[0], k * gx[1], k * gx[2]], x);
-        Eval { d, grad }
+        shape_gradient(&mut o.grad, k, g, h, dg_du, u, s);
+        self.pose_gradient(&mut o.grad, [k * gx[0], k * gx[1], k * gx[2]], x);
     }
 
     /// The superquadric moved by a step in the 11 parameters (rotation as a

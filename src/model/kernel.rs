@@ -126,14 +126,19 @@ impl<R: Real> SeBlock<R> {
 }
 
 impl SeBlock<f32> {
-    /// The block widened to f64.
-    pub fn wide(&self) -> SeBlock {
-        let w = |a: &[f32; LANES]| a.map(f64::from);
-        SeBlock {
-            s: w(&self.s),
-            dp: w(&self.dp),
-            dq: w(&self.dq),
-            de: w(&self.de),
+    /// Writes the block widened to f64 into `out`: the value, and the
+    /// derivatives too when `derivs` (else `out`'s stay as they were).
+    pub fn widen_into(&self, out: &mut SeBlock, derivs: bool) {
+        let w = |a: &[f32; LANES], o: &mut [f64; LANES]| {
+            for (o, a) in o.iter_mut().zip(a) {
+                *o = f64::from(*a);
+            }
+        };
+        w(&self.s, &mut out.s);
+        if derivs {
+            w(&self.dp, &mut out.dp);
+            w(&self.dq, &mut out.dq);
+            w(&self.de, &mut out.de);
         }
     }
 }
