@@ -4,7 +4,7 @@
 use super::lm::{self, Bounds, Data, LmSettings};
 use super::options::{Distance, FitOptions, Init, ScaleLimit, Sigma2Init};
 use super::region::{Region, Roi};
-use super::sq::{circshift_cols, matmul, rot_z, Sq, LANES, NPARAM};
+use super::sq::{circshift_cols, matmul, rot_z, BoundFactors, Sq, LANES, NPARAM};
 use rayon::prelude::*;
 
 /// The masked grid every region of a round is fitted against.
@@ -287,7 +287,7 @@ enum Class {
 /// of the local points `l`, widened by 10⁻⁵ for the single-precision
 /// rounding of the gauge, so a decision taken on them never changes a set.
 #[inline(always)]
-fn lane_bounds(sq: &Sq, k: &[f64; 4], l: &[[f64; LANES]; 3], i: usize) -> (f64, f64, f64) {
+fn lane_bounds(sq: &Sq, k: &BoundFactors, l: &[[f64; LANES]; 3], i: usize) -> (f64, f64, f64) {
     let x = [l[0][i], l[1][i], l[2][i]];
     let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
     let (glo, ghi) = sq.gauge_bounds(x, k);
@@ -295,18 +295,20 @@ fn lane_bounds(sq: &Sq, k: &[f64; 4], l: &[[f64; LANES]; 3], i: usize) -> (f64, 
 }
 
 /// Classifies the lanes of local points `l` by their gauge bounds
-/// ([`Sq::gauge_bounds`], factors `k`) against the occupancy's `range`,
-/// Compiled
-/// for AVX2 as well and chosen at run time.
+/// ([`Sq::gauge_bounds`], factors `k`) against the occupancy's `range`.
+/// The radial distance d = r(1 − 1/g) is at least `range` where
+/// r(g − 1) ≥ range·g (g > 0): products instead of a quotient per lane,
+/// rounded differently only within an ulp, far inside the bounds' 10⁻⁵.
+/// Compiled for AVX2 as well and chosen at run time.
 #[multiversion::multiversion(targets("x86_64+avx2"))]
-fn occupancy_class(sq: &Sq, k: &[f64; 4], range: f64, l: &[[f64; LANES]; 3], class: &mut [Class; LANES]) {
+fn occupancy_class(sq: &Sq, k: &BoundFactors, range: f64, l: &[[f64; LANES]; 3], class: &mut [Class; LANES]) {
     for (i, class) in class.iter_mut().enumerate() {
         let (r, glo, ghi) = lane_bounds(sq, k, l, i);
         *class = if !(r > 0.0 && glo > 0.0) {
             Class::Evaluate
         } else if ghi < 1.0 {
             Class::Inside
-        } else if glo > 1.0 && r * (1.0 - 1.0 / glo) >= range {
+        } else if glo > 1.0 && r * (glo - 1.0) >= range * glo {
             Class::Beyond
         } else {
             Class::Evaluate
@@ -316,13 +318,15 @@ fn occupancy_class(sq: &Sq, k: &[f64; 4], range: f64, l: &[[f64; LANES]; 3], cla
 
 /// Marks the lanes of local points `l` whose cheap gauge bounds
 /// ([`Sq::gauge_bounds`], factors `k`) put the radial distance outside
-/// (−`band`, `band`): d = r(1 − 1/g) grows with g at fixed r. Compiled for AVX2
-/// as well and chosen at run time.
+/// (−`band`, `band`): d = r(1 − 1/g) grows with g at fixed r, and
+/// r(1 − 1/g) ≥ band ⇔ r(g − 1) ≥ band·g for g > 0 (products, no quotient
+/// per lane; as in [`occupancy_class`]). Compiled for AVX2 as well and
+/// chosen at run time.
 #[multiversion::multiversion(targets("x86_64+avx2"))]
-fn shell_skip(sq: &Sq, k: &[f64; 4], band: f64, l: &[[f64; LANES]; 3], skip: &mut [bool; LANES]) {
+fn shell_skip(sq: &Sq, k: &BoundFactors, band: f64, l: &[[f64; LANES]; 3], skip: &mut [bool; LANES]) {
     for (i, skip) in skip.iter_mut().enumerate() {
         let (r, glo, ghi) = lane_bounds(sq, k, l, i);
-        *skip = r > 0.0 && glo > 0.0 && (r * (1.0 - 1.0 / glo) >= band || r * (1.0 - 1.0 / ghi) <= -band);
+        *skip = r > 0.0 && glo > 0.0 && (r * (glo - 1.0) >= band * glo || r * (ghi - 1.0) <= -band * ghi);
     }
 }
 

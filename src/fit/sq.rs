@@ -62,6 +62,15 @@ fn shape_gradient(grad: &mut [f64; NPARAM], f: f64, g: &Se, h: &Se, dg_du: [f64;
     }
 }
 
+/// What [`Sq::gauge_bounds`] needs of a superquadric, from [`Sq::bound_factors`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BoundFactors {
+    /// [2^(ε2/2−1), 2^(ε2/2), 2^(ε1/2−1), 2^(ε1/2)].
+    pub k: [f64; 4],
+    /// 1/a, 1/b, 1/c.
+    pub inv_size: [f64; 3],
+}
+
 /// The radial distance at one point and, optionally, its gradient w.r.t. the
 /// 11 parameters (ε1, ε2, a, b, c, ω, t).
 #[derive(Debug, Clone, Copy)]
@@ -124,13 +133,16 @@ impl Sq {
     /// ε1, ε2 ≤ 2 (`None` otherwise). Each level S(p, q; e) is the
     /// L_{2/e} norm of (p, q), and for 2/e ≥ 1 that norm lies between
     /// max(‖·‖∞, 2^(e/2−1)‖·‖₁) and min(‖·‖₁, 2^(e/2)‖·‖∞); S is monotone
-    /// in both arguments, so the bounds nest. `k` holds
-    /// [2^(ε2/2−1), 2^(ε2/2), 2^(ε1/2−1), 2^(ε1/2)] from [`Sq::bound_factors`].
+    /// in both arguments, so the bounds nest. `f` holds the factors of
+    /// [`Sq::bound_factors`]; the normalized coordinates are products with
+    /// the semi-axes' reciprocals, not quotients (within an ulp of them,
+    /// far inside the 10⁻⁵ the callers widen the bounds by).
     #[inline]
-    pub fn gauge_bounds(&self, x: [f64; 3], k: &[f64; 4]) -> (f64, f64) {
-        let u = x[0].abs() / self.size[0];
-        let v = x[1].abs() / self.size[1];
-        let w = x[2].abs() / self.size[2];
+    pub fn gauge_bounds(&self, x: [f64; 3], f: &BoundFactors) -> (f64, f64) {
+        let u = x[0].abs() * f.inv_size[0];
+        let v = x[1].abs() * f.inv_size[1];
+        let w = x[2].abs() * f.inv_size[2];
+        let k = &f.k;
         let lo = |p: f64, q: f64, a: f64| p.max(q).max(a * (p + q));
         let hi = |p: f64, q: f64, b: f64| (p + q).min(b * p.max(q));
         let (hl, hh) = (lo(u, v, k[0]), hi(u, v, k[1]));
@@ -138,15 +150,16 @@ impl Sq {
     }
 
     /// The factors [`Sq::gauge_bounds`] needs, or `None` when ε1 or ε2 > 2.
-    pub fn bound_factors(&self) -> Option<[f64; 4]> {
+    pub fn bound_factors(&self) -> Option<BoundFactors> {
         let [e1, e2] = self.eps;
-        (e1 <= 2.0 && e2 <= 2.0).then(|| {
-            [
+        (e1 <= 2.0 && e2 <= 2.0).then(|| BoundFactors {
+            k: [
                 (e2 / 2.0 - 1.0).exp2(),
                 (e2 / 2.0).exp2(),
                 (e1 / 2.0 - 1.0).exp2(),
                 (e1 / 2.0).exp2(),
-            ]
+            ],
+            inv_size: self.size.map(|s| 1.0 / s),
         })
     }
 
