@@ -4,7 +4,7 @@
 use super::lm::{self, Bounds, Data, LmSettings};
 use super::options::{Distance, FitOptions, Init, ScaleLimit, Sigma2Init};
 use super::region::{Region, Roi};
-use super::sq::{circshift_cols, matmul, rot_z, BoundFactors, Sq, LANES, NPARAM};
+use super::sq::{circshift_cols, matmul, rot_z, BoundFactors, Levels, Sq, LANES, NPARAM};
 use rayon::prelude::*;
 
 /// The masked grid every region of a round is fitted against.
@@ -235,6 +235,7 @@ impl Candidates {
 struct Pending<P> {
     items: Vec<P>,
     local: [[f64; 3]; LANES],
+    levels: Levels,
 }
 
 impl<P> Pending<P> {
@@ -242,6 +243,7 @@ impl<P> Pending<P> {
         Pending {
             items: Vec::with_capacity(LANES),
             local: [[0.0; 3]; LANES],
+            levels: Levels::new(),
         }
     }
 
@@ -257,7 +259,7 @@ impl<P> Pending<P> {
     /// to `f`, in queue order.
     fn flush(&mut self, sq: &Sq, single: bool, mut f: impl FnMut(P, f64)) {
         let mut dist = [0.0; LANES];
-        sq.distance_local_block(&self.local[..self.items.len()], single, &mut dist);
+        sq.distance_local_block(&self.local[..self.items.len()], single, &mut self.levels, &mut dist);
         for (v, &d) in self.items.drain(..).zip(dist.iter()) {
             f(v, d);
         }
@@ -990,7 +992,7 @@ mod tests {
         let [ix, iy, iz] = super::super::region::unflatten(index, view.n);
         let p = [view.coord(ix), view.coord(iy), view.coord(iz)];
         let mut d = [0.0; LANES];
-        sq.distance_local_block(&[sq.to_local(p)], view.single, &mut d);
+        sq.distance_local_block(&[sq.to_local(p)], view.single, &mut Levels::new(), &mut d);
         d[0]
     }
 

@@ -13,7 +13,7 @@
 //! outward is frozen for the step (a simple active set), and the step is then
 //! projected onto the box.
 
-use super::sq::{Eval, Sq, LANES, NPARAM};
+use super::sq::{Eval, Levels, Sq, LANES, NPARAM};
 use rayon::prelude::*;
 
 /// Residuals per parallel chunk; fixed so the summation order never depends on
@@ -99,8 +99,9 @@ fn normal_equations(sq: &Sq, data: &Data) -> Normal {
                 d: 0.0,
                 grad: [0.0; NPARAM],
             }; LANES];
+            let mut levels = Levels::new();
             for (bi, block) in pts.chunks(LANES).enumerate() {
-                sq.eval_block(block, data.taubin, t, data.single, &mut evals);
+                sq.eval_block(block, data.taubin, t, data.single, &mut levels, &mut evals);
                 for (j, e) in evals[..block.len()].iter().enumerate() {
                     let i = base + bi * LANES + j;
                     let sw = data.sqrt_w[i];

@@ -62,6 +62,26 @@ fn shape_gradient(grad: &mut [f64; NPARAM], f: f64, g: &Se, h: &Se, dg_du: [f64;
     }
 }
 
+/// Scratch for [`Sq::eval_block`]: the two superellipse levels of a block.
+pub(crate) struct Levels {
+    h: SeBlock,
+    g: SeBlock,
+    /// The single-precision levels before they are widened.
+    h32: SeBlock<f32>,
+    g32: SeBlock<f32>,
+}
+
+impl Levels {
+    pub fn new() -> Levels {
+        Levels {
+            h: SeBlock::new(),
+            g: SeBlock::new(),
+            h32: SeBlock::new(),
+            g32: SeBlock::new(),
+        }
+    }
+}
+
 /// What [`Sq::gauge_bounds`] needs of a superquadric, from [`Sq::bound_factors`].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct BoundFactors {
@@ -196,11 +216,11 @@ impl Sq {
 
     /// [`Sq::distance_local`] at every point of `local` (at most [`LANES`]),
     /// with the two superellipse levels evaluated as one vector block each.
-    pub fn distance_local_block(&self, local: &[[f64; 3]], single: bool, out: &mut [f64]) {
-        let (mut h, mut g) = (SeBlock::new(), SeBlock::new());
-        self.levels_block(local, false, single, &mut h, &mut g);
+    /// `levels` is scratch, as in [`Sq::eval_block`].
+    pub fn distance_local_block(&self, local: &[[f64; 3]], single: bool, levels: &mut Levels, out: &mut [f64]) {
+        self.levels_block(local, false, single, levels);
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-            *o = self.radial_from_gauge(*x, g.s[i]);
+            *o = self.radial_from_gauge(*x, levels.g.s[i]);
         }
     }
 
@@ -210,13 +230,14 @@ impl Sq {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
         if taubin {
-            let (mut h, mut g) = (SeBlock::new(), SeBlock::new());
-            self.levels_block(local, true, single, &mut h, &mut g);
+            let mut levels = Levels::new();
+            self.levels_block(local, true, single, &mut levels);
+            let Levels { h, g, .. } = &levels;
             for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
                 *o = eval_with(|e| self.taubin_into(*x, &h.get(i), &g.get(i), 0.0, e)).d;
             }
         } else {
-            self.distance_local_block(local, single, out);
+            self.distance_local_block(local, single, &mut Levels::new(), out);
         }
     }
 
@@ -224,11 +245,22 @@ impl Sq {
     /// (at most [`LANES`]), with the gradient only where |d| < `clip` (zero
     /// elsewhere): the solver clips residuals at the truncation, and most of
     /// the active band lies beyond it, where the Jacobian row is zero anyway.
-    pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, clip: f64, single: bool, out: &mut [Eval]) {
+    ///
+    /// `levels` is scratch, kept by the caller across blocks: zeroing fresh
+    /// blocks for every 32 points was 3–4 % of an import (`memset`).
+    pub fn eval_block(
+        &self,
+        points: &[[f64; 3]],
+        taubin: bool,
+        clip: f64,
+        single: bool,
+        levels: &mut Levels,
+        out: &mut [Eval],
+    ) {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
-        let (mut h, mut g) = (SeBlock::new(), SeBlock::new());
-        self.levels_block(local, true, single, &mut h, &mut g);
+        self.levels_block(local, true, single, levels);
+        let Levels { h, g, .. } = levels;
         // In place: an `Eval` built on the stack and copied out was read back
         // with wider loads than its stores (a store-forwarding stall that
         // took two fifths of this function's time).
@@ -262,12 +294,13 @@ impl Sq {
     /// distance by well under a thousandth of the truncation; the sums over
     /// the residuals stay f64.
     ///
-    /// Written into `h` and `g` (their derivatives only when `derivs`):
-    /// returned by value, the blocks were copied twice more.
-    fn levels_block(&self, local: &[[f64; 3]], derivs: bool, single: bool, h: &mut SeBlock, g: &mut SeBlock) {
+    /// Written into `levels.h` and `levels.g`, their derivatives only when
+    /// `derivs` (else those keep what they held): returned by value, the
+    /// blocks were copied twice more.
+    fn levels_block(&self, local: &[[f64; 3]], derivs: bool, single: bool, levels: &mut Levels) {
+        let Levels { h, g, h32, g32 } = levels;
         if single {
-            let (mut h32, mut g32) = (SeBlock::new(), SeBlock::new());
-            self.levels_in::<f32>(local, derivs, &mut h32, &mut g32);
+            self.levels_in::<f32>(local, derivs, h32, g32);
             h32.widen_into(h, derivs);
             g32.widen_into(g, derivs);
         } else {
@@ -584,13 +617,13 @@ mod tests {
                     d: 0.0,
                     grad: [0.0; NPARAM],
                 }; LANES];
-                sq.eval_block(&pts, taubin, f64::INFINITY, false, &mut ev);
+                sq.eval_block(&pts, taubin, f64::INFINITY, false, &mut Levels::new(), &mut ev);
                 // The single-precision levels: the same formulas, within f32's
                 // rounding of the double-precision values.
                 let mut d32 = [0.0; LANES];
                 sq.distance_block(&pts, taubin, true, &mut d32);
                 let mut ev32 = ev;
-                sq.eval_block(&pts, taubin, f64::INFINITY, true, &mut ev32);
+                sq.eval_block(&pts, taubin, f64::INFINITY, true, &mut Levels::new(), &mut ev32);
                 for (i, p) in pts.iter().enumerate() {
                     let one = if taubin { sq.eval_taubin(*p, true) } else { sq.eval(*p) };
                     let d1 = if taubin {
@@ -614,7 +647,7 @@ mod tests {
                 }
                 let clip = 0.1;
                 let mut clipped = ev;
-                sq.eval_block(&pts, taubin, clip, false, &mut clipped);
+                sq.eval_block(&pts, taubin, clip, false, &mut Levels::new(), &mut clipped);
                 let mut inside = 0;
                 for i in 0..pts.len() {
                     assert_eq!(clipped[i].d.to_bits(), ev[i].d.to_bits());
