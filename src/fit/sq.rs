@@ -62,12 +62,52 @@ fn shape_gradient(grad: &mut [f64; NPARAM], f: f64, g: &Se, h: &Se, dg_du: [f64;
     }
 }
 
+/// Scratch for [`Sq::eval_block`]: the two superellipse levels of a block.
+pub(crate) struct Levels {
+    h: SeBlock,
+    g: SeBlock,
+    /// The single-precision levels before they are widened.
+    h32: SeBlock<f32>,
+    g32: SeBlock<f32>,
+}
+
+impl Levels {
+    pub fn new() -> Levels {
+        Levels {
+            h: SeBlock::new(),
+            g: SeBlock::new(),
+            h32: SeBlock::new(),
+            g32: SeBlock::new(),
+        }
+    }
+}
+
+/// What [`Sq::gauge_bounds`] needs of a superquadric, from [`Sq::bound_factors`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BoundFactors {
+    /// [2^(ε2/2−1), 2^(ε2/2), 2^(ε1/2−1), 2^(ε1/2)].
+    pub k: [f64; 4],
+    /// 1/a, 1/b, 1/c.
+    pub inv_size: [f64; 3],
+}
+
 /// The radial distance at one point and, optionally, its gradient w.r.t. the
 /// 11 parameters (ε1, ε2, a, b, c, ω, t).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Eval {
     pub d: f64,
     pub grad: [f64; NPARAM],
+}
+
+/// An [`Eval`] filled in by `fill`.
+#[inline(always)]
+fn eval_with(fill: impl FnOnce(&mut Eval)) -> Eval {
+    let mut o = Eval {
+        d: 0.0,
+        grad: [0.0; NPARAM],
+    };
+    fill(&mut o);
+    o
 }
 
 impl Sq {
@@ -113,13 +153,16 @@ impl Sq {
     /// ε1, ε2 ≤ 2 (`None` otherwise). Each level S(p, q; e) is the
     /// L_{2/e} norm of (p, q), and for 2/e ≥ 1 that norm lies between
     /// max(‖·‖∞, 2^(e/2−1)‖·‖₁) and min(‖·‖₁, 2^(e/2)‖·‖∞); S is monotone
-    /// in both arguments, so the bounds nest. `k` holds
-    /// [2^(ε2/2−1), 2^(ε2/2), 2^(ε1/2−1), 2^(ε1/2)] from [`Sq::bound_factors`].
+    /// in both arguments, so the bounds nest. `f` holds the factors of
+    /// [`Sq::bound_factors`]; the normalized coordinates are products with
+    /// the semi-axes' reciprocals, not quotients (within an ulp of them,
+    /// far inside the 10⁻⁵ the callers widen the bounds by).
     #[inline]
-    pub fn gauge_bounds(&self, x: [f64; 3], k: &[f64; 4]) -> (f64, f64) {
-        let u = x[0].abs() / self.size[0];
-        let v = x[1].abs() / self.size[1];
-        let w = x[2].abs() / self.size[2];
+    pub fn gauge_bounds(&self, x: [f64; 3], f: &BoundFactors) -> (f64, f64) {
+        let u = x[0].abs() * f.inv_size[0];
+        let v = x[1].abs() * f.inv_size[1];
+        let w = x[2].abs() * f.inv_size[2];
+        let k = &f.k;
         let lo = |p: f64, q: f64, a: f64| p.max(q).max(a * (p + q));
         let hi = |p: f64, q: f64, b: f64| (p + q).min(b * p.max(q));
         let (hl, hh) = (lo(u, v, k[0]), hi(u, v, k[1]));
@@ -127,15 +170,16 @@ impl Sq {
     }
 
     /// The factors [`Sq::gauge_bounds`] needs, or `None` when ε1 or ε2 > 2.
-    pub fn bound_factors(&self) -> Option<[f64; 4]> {
+    pub fn bound_factors(&self) -> Option<BoundFactors> {
         let [e1, e2] = self.eps;
-        (e1 <= 2.0 && e2 <= 2.0).then(|| {
-            [
+        (e1 <= 2.0 && e2 <= 2.0).then(|| BoundFactors {
+            k: [
                 (e2 / 2.0 - 1.0).exp2(),
                 (e2 / 2.0).exp2(),
                 (e1 / 2.0 - 1.0).exp2(),
                 (e1 / 2.0).exp2(),
-            ]
+            ],
+            inv_size: self.size.map(|s| 1.0 / s),
         })
     }
 
@@ -172,10 +216,11 @@ impl Sq {
 
     /// [`Sq::distance_local`] at every point of `local` (at most [`LANES`]),
     /// with the two superellipse levels evaluated as one vector block each.
-    pub fn distance_local_block(&self, local: &[[f64; 3]], single: bool, out: &mut [f64]) {
-        let (_, g) = self.levels_block(local, false, single);
+    /// `levels` is scratch, as in [`Sq::eval_block`].
+    pub fn distance_local_block(&self, local: &[[f64; 3]], single: bool, levels: &mut Levels, out: &mut [f64]) {
+        self.levels_block(local, false, single, levels);
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-            *o = self.radial_from_gauge(*x, g.s[i]);
+            *o = self.radial_from_gauge(*x, levels.g.s[i]);
         }
     }
 
@@ -185,12 +230,14 @@ impl Sq {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
         if taubin {
-            let (h, g) = self.levels_block(local, true, single);
+            let mut levels = Levels::new();
+            self.levels_block(local, true, single, &mut levels);
+            let Levels { h, g, .. } = &levels;
             for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
-                *o = self.taubin_from_levels(*x, &h.get(i), &g.get(i), 0.0).d;
+                *o = eval_with(|e| self.taubin_into(*x, &h.get(i), &g.get(i), 0.0, e)).d;
             }
         } else {
-            self.distance_local_block(local, single, out);
+            self.distance_local_block(local, single, &mut Levels::new(), out);
         }
     }
 
@@ -198,17 +245,32 @@ impl Sq {
     /// (at most [`LANES`]), with the gradient only where |d| < `clip` (zero
     /// elsewhere): the solver clips residuals at the truncation, and most of
     /// the active band lies beyond it, where the Jacobian row is zero anyway.
-    pub fn eval_block(&self, points: &[[f64; 3]], taubin: bool, clip: f64, single: bool, out: &mut [Eval]) {
+    ///
+    /// `levels` is scratch, kept by the caller across blocks: zeroing fresh
+    /// blocks for every 32 points was 3–4 % of an import (`memset`).
+    pub fn eval_block(
+        &self,
+        points: &[[f64; 3]],
+        taubin: bool,
+        clip: f64,
+        single: bool,
+        levels: &mut Levels,
+        out: &mut [Eval],
+    ) {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
-        let (h, g) = self.levels_block(local, true, single);
+        self.levels_block(local, true, single, levels);
+        let Levels { h, g, .. } = levels;
+        // In place: an `Eval` built on the stack and copied out was read back
+        // with wider loads than its stores (a store-forwarding stall that
+        // took two fifths of this function's time).
         for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
             let (h, g) = (h.get(i), g.get(i));
-            *o = if taubin {
-                self.taubin_from_levels(*x, &h, &g, clip)
+            if taubin {
+                self.taubin_into(*x, &h, &g, clip, o);
             } else {
-                self.radial_from_levels(*x, &h, &g, clip)
-            };
+                self.radial_into(*x, &h, &g, clip, o);
+            }
         }
     }
 
@@ -231,18 +293,24 @@ impl Sq {
     /// (the TSDF), and the gauge's relative error of about 10⁻⁷ moves a
     /// distance by well under a thousandth of the truncation; the sums over
     /// the residuals stay f64.
-    fn levels_block(&self, local: &[[f64; 3]], derivs: bool, single: bool) -> (SeBlock, SeBlock) {
+    ///
+    /// Written into `levels.h` and `levels.g`, their derivatives only when
+    /// `derivs` (else those keep what they held): returned by value, the
+    /// blocks were copied twice more.
+    fn levels_block(&self, local: &[[f64; 3]], derivs: bool, single: bool, levels: &mut Levels) {
+        let Levels { h, g, h32, g32 } = levels;
         if single {
-            let (h, g) = self.levels_in::<f32>(local, derivs);
-            (h.wide(), g.wide())
+            self.levels_in::<f32>(local, derivs, h32, g32);
+            h32.widen_into(h, derivs);
+            g32.widen_into(g, derivs);
         } else {
-            self.levels_in::<f64>(local, derivs)
+            self.levels_in::<f64>(local, derivs, h, g);
         }
     }
 
     /// [`Sq::levels_block`] in precision `R`.
     #[inline(always)]
-    fn levels_in<R: Real>(&self, local: &[[f64; 3]], derivs: bool) -> (SeBlock<R>, SeBlock<R>) {
+    fn levels_in<R: Real>(&self, local: &[[f64; 3]], derivs: bool, h: &mut SeBlock<R>, g: &mut SeBlock<R>) {
         debug_assert!(local.len() <= LANES);
         let mut u = [[R::ONE; LANES]; 3];
         for (i, x) in local.iter().enumerate() {
@@ -252,11 +320,8 @@ impl Sq {
             }
         }
         let [e1, e2] = self.eps;
-        let mut h = SeBlock::new();
-        se_block(&u[0], &u[1], R::from_f64(e2), derivs, R::from_f64(fit_dn0(e2)), &mut h);
-        let mut g = SeBlock::new();
-        se_block(&h.s, &u[2], R::from_f64(e1), derivs, R::from_f64(fit_dn0(e1)), &mut g);
-        (h, g)
+        se_block(&u[0], &u[1], R::from_f64(e2), derivs, R::from_f64(fit_dn0(e2)), h);
+        se_block(&h.s, &u[2], R::from_f64(e1), derivs, R::from_f64(fit_dn0(e1)), g);
     }
 
     /// Radial distance and its gradient at a world point.
@@ -266,37 +331,35 @@ impl Sq {
         let u = self.normalized(x);
         let h = superellipse::<true>(u[0], u[1], self.eps[1]);
         let g = superellipse::<true>(h.s, u[2], self.eps[0]);
-        self.radial_from_levels(x, &h, &g, f64::INFINITY)
+        eval_with(|o| self.radial_into(x, &h, &g, f64::INFINITY, o))
     }
 
-    /// The radial distance at local `x` from its two levels, and its gradient
-    /// where |d| < `clip` (zero elsewhere).
-    #[inline]
-    fn radial_from_levels(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64) -> Eval {
+    /// The radial distance at local `x` from its two levels, written into
+    /// `o`, and its gradient where |d| < `clip` (zero elsewhere).
+    #[inline(always)]
+    fn radial_into(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64, o: &mut Eval) {
         let s = self.size;
         let r = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-        let mut grad = [0.0; NPARAM];
+        o.grad = [0.0; NPARAM];
         if r == 0.0 || g.s <= 0.0 {
-            return Eval {
-                d: -s[0].min(s[1]).min(s[2]),
-                grad,
-            };
+            o.d = -s[0].min(s[1]).min(s[2]);
+            return;
         }
         let gs = g.s;
         let d = r * (1.0 - 1.0 / gs);
+        o.d = d;
         // (NaN distances get no gradient either.)
         if d.is_nan() || d.abs() >= clip {
-            return Eval { d, grad };
+            return;
         }
         let u = self.normalized(x);
         let dd_dg = r / (gs * gs);
         // ∂g/∂u_i
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
-        shape_gradient(&mut grad, dd_dg, g, h, dg_du, u, s);
+        shape_gradient(&mut o.grad, dd_dg, g, h, dg_du, u, s);
         // ∇ₓd
         let gx: [f64; 3] = std::array::from_fn(|i| x[i] / r * (1.0 - 1.0 / gs) + dd_dg * dg_du[i] * sign(x[i]) / s[i]);
-        self.pose_gradient(&mut grad, gx, x);
-        Eval { d, grad }
+        self.pose_gradient(&mut o.grad, gx, x);
     }
 
     /// Sets the pose part of `grad` from ∇ₓd at local `x`: ∂d/∂ω = ∇ₓd × X
@@ -324,34 +387,33 @@ impl Sq {
         let u = self.normalized(x);
         let h = superellipse::<true>(u[0], u[1], self.eps[1]);
         let g = superellipse::<true>(h.s, u[2], self.eps[0]);
-        self.taubin_from_levels(x, &h, &g, if want_grad { f64::INFINITY } else { 0.0 })
+        let clip = if want_grad { f64::INFINITY } else { 0.0 };
+        eval_with(|o| self.taubin_into(x, &h, &g, clip, o))
     }
 
-    /// The first-order distance at local `x` from its two levels, and its
-    /// Jacobian row where |d| < `clip` (zero elsewhere).
-    #[inline]
-    fn taubin_from_levels(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64) -> Eval {
+    /// The first-order distance at local `x` from its two levels, written
+    /// into `o`, and its Jacobian row where |d| < `clip` (zero elsewhere).
+    #[inline(always)]
+    fn taubin_into(&self, x: [f64; 3], h: &Se, g: &Se, clip: f64, o: &mut Eval) {
         let s = self.size;
-        let mut grad = [0.0; NPARAM];
+        o.grad = [0.0; NPARAM];
         let dg_du = [g.dp * h.dp, g.dp * h.dq, g.dq];
         let gx: [f64; 3] = std::array::from_fn(|i| dg_du[i] * sign(x[i]) / s[i]);
         let norm = (gx[0] * gx[0] + gx[1] * gx[1] + gx[2] * gx[2]).sqrt();
         if norm.is_nan() || norm <= 0.0 || !norm.is_finite() {
-            return Eval {
-                d: -s[0].min(s[1]).min(s[2]),
-                grad,
-            };
+            o.d = -s[0].min(s[1]).min(s[2]);
+            return;
         }
         let d = (g.s - 1.0) / norm;
+        o.d = d;
         // (NaN distances get no gradient either.)
         if d.is_nan() || d.abs() >= clip {
-            return Eval { d, grad };
+            return;
         }
         let u = self.normalized(x);
         let k = 1.0 / norm;
-        shape_gradient(&mut grad, k, g, h, dg_du, u, s);
-        self.pose_gradient(&mut grad, [k * gx[0], k * gx[1], k * gx[2]], x);
-        Eval { d, grad }
+        shape_gradient(&mut o.grad, k, g, h, dg_du, u, s);
+        self.pose_gradient(&mut o.grad, [k * gx[0], k * gx[1], k * gx[2]], x);
     }
 
     /// The superquadric moved by a step in the 11 parameters (rotation as a
@@ -555,13 +617,13 @@ mod tests {
                     d: 0.0,
                     grad: [0.0; NPARAM],
                 }; LANES];
-                sq.eval_block(&pts, taubin, f64::INFINITY, false, &mut ev);
+                sq.eval_block(&pts, taubin, f64::INFINITY, false, &mut Levels::new(), &mut ev);
                 // The single-precision levels: the same formulas, within f32's
                 // rounding of the double-precision values.
                 let mut d32 = [0.0; LANES];
                 sq.distance_block(&pts, taubin, true, &mut d32);
                 let mut ev32 = ev;
-                sq.eval_block(&pts, taubin, f64::INFINITY, true, &mut ev32);
+                sq.eval_block(&pts, taubin, f64::INFINITY, true, &mut Levels::new(), &mut ev32);
                 for (i, p) in pts.iter().enumerate() {
                     let one = if taubin { sq.eval_taubin(*p, true) } else { sq.eval(*p) };
                     let d1 = if taubin {
@@ -585,7 +647,7 @@ mod tests {
                 }
                 let clip = 0.1;
                 let mut clipped = ev;
-                sq.eval_block(&pts, taubin, clip, false, &mut clipped);
+                sq.eval_block(&pts, taubin, clip, false, &mut Levels::new(), &mut clipped);
                 let mut inside = 0;
                 for i in 0..pts.len() {
                     assert_eq!(clipped[i].d.to_bits(), ev[i].d.to_bits());
