@@ -3,7 +3,9 @@
 //! # Pipeline
 //!
 //! ```text
-//! mesh file ─read─> TriMesh ─normalize─> TSDF grid ─marching primitives─> superquadrics
+//! mesh file ─read─> TriMesh ─split─> parts (components; touching ones together)
+//!    ─normalize─> a TSDF grid per part (finer for thin parts; shells for parts with no inside)
+//!    ─marching primitives─> superquadrics (a translated copy of a part takes that part's)
 //!    ─classify (ε1, ε2)─> nine types ─refit per type─> ─refit the union, prune─> primitives
 //!    ─map back─> .prim
 //! .prim ─tessellate (polar forms)─> TriMesh ─write─> OBJ / STL / glTF / GLB
@@ -11,8 +13,9 @@
 //! ```
 //!
 //! Layers point one way: [`format`](mod@format) (bytes ↔ records) ← [`model`] (validated
-//! types, the nine shapes) ← [`tess`], [`io`], [`sdf`], [`fit`], [`metrics`], [`render`].
-//! The `prim` binary is glue over these.
+//! types, the nine shapes) ← [`tess`], [`io`], [`sdf`], [`fit`], [`metrics`], [`render`] ←
+//! [`import`] (the pipeline above as stages over one state, one file each). The `prim`
+//! binary is glue over these.
 //!
 //! The file format is specified normatively in `spec/prim-format.md`; code
 //! cites its sections as `spec §N.M`.
