@@ -1,15 +1,14 @@
 //! Parts that are translated copies of an earlier part, found at the start
-//! of the fit stage (`fit.rs`), which gives each copy its source's grid and
-//! fit, moved, instead of fitting it again.
+//! of the fit stage (`fit.rs`), which gives each copy its source's final
+//! primitives, moved, instead of fitting it again.
 //!
 //! Assemblies repeat parts: the two cups and two saucers of a tea set, the
 //! wheels of a cart, the bolts of a frame. A copy's own grid is its
 //! source's up to the rounding of the translation, so its fit would cost as
 //! much and come out the same up to that rounding, which is enough to flip
 //! a prune's decision (the tea set's saucers came out as 41 and 43
-//! primitives). With the source's grid moved, every stage after the fit
-//! sees the same evidence on the copy as on its source, so equal parts get
-//! equal parameters, which is what a person editing the file expects.
+//! primitives). Taking the source's result, equal parts get equal
+//! parameters, which is what a person editing the file expects.
 //!
 //! # The test
 //! Part `b` is a copy of part `a` when, with each part's positions taken

@@ -81,11 +81,11 @@ type PartFit = (Vec<Primitive>, FitReport, Option<(Tsdf, Option<f64>)>, bool);
 
 /// The stage: fits every part, sets [`State::primitives`] (sorted by part)
 /// and each part's fit report. A part that is a translated copy of an
-/// earlier one (`copies.rs`) takes that part's grid and fit report, and its
+/// earlier one (`copies.rs`) takes that part's fit report, and its
 /// primitives at the copies' stage ([`place_copies`]).
 pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     if opts.copies {
-        take_copies(&mut state.parts)?;
+        take_copies(&mut state.parts);
     }
     let total = state.parts.len();
     let min_half = min_half(state, opts);
@@ -150,12 +150,13 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
 }
 
 /// Marks the parts that are translated copies of an earlier part
-/// (`copies.rs`) and gives each its source's grid, moved: the same values
-/// under a normalization whose centre is moved by the offset, and its
-/// shell and thickness. Only where the two grids agree in size and in
-/// being solid or a shell of the same thickness (to 10⁻⁶); a part whose
-/// grid differs stays a part of its own.
-fn take_copies(parts: &mut [Part]) -> Result<()> {
+/// (`copies.rs`) and gives each its source's shell and thickness, so the
+/// last shell step treats both alike. Only where the grid stage treated the
+/// two alike: grids of one size, both solid or both shells of the same
+/// thickness (to 10⁻⁶); a part whose grid differs stays a part of its own.
+/// A copy keeps its own grid, which no stage reads while it holds no
+/// primitive ([`run`]).
+fn take_copies(parts: &mut [Part]) {
     let copies = super::copies::find_copies(parts);
     for (i, copy) in copies.into_iter().enumerate() {
         let Some(c) = copy else { continue };
@@ -172,25 +173,10 @@ fn take_copies(parts: &mut [Part]) -> Result<()> {
             continue;
         }
         let (shell, thickness) = (source.shell, source.thickness);
-        let mut norm = from.normalization();
-        for k in 0..3 {
-            norm.centre[k] += c.offset[k];
-        }
-        let grid = Tsdf::new(
-            from.n(),
-            from.lo(),
-            from.hi(),
-            from.truncation(),
-            norm,
-            from.values().to_vec(),
-        )?;
-        // The source's measures too, so the last shell step treats both alike.
-        parts[i].grid = Some(grid);
         parts[i].shell = shell;
         parts[i].thickness = thickness;
         parts[i].copy = Some(c);
     }
-    Ok(())
 }
 
 /// Fits one part (module docs): its bounding box when it is flat, else the
@@ -236,10 +222,10 @@ fn moved(p: &Primitive, offset: [f64; 3]) -> Result<Primitive> {
 /// The copies' stage, after every stage that refits or prunes per part:
 /// each copy that took its source's fit (it has held no primitive since,
 /// [`run`]) gets its source's final primitives, moved. Why not let the
-/// stages in between run on the copy, whose grid is its source's moved:
-/// a refit can land elsewhere from a start that differs by the rounding of
-/// the move (one of the tea set's 99 copied primitives came out 29 %
-/// longer in one axis), and the work would be the source's again.
+/// stages in between run on the copy, even on its source's grid moved
+/// (tried): a refit can land elsewhere from a start that differs by the
+/// rounding of the move (one of the tea set's 99 copied primitives came
+/// out 29 % longer in one axis), and the work would be the source's again.
 pub(crate) fn place_copies(state: &mut State, _opts: &ImportOptions) -> Result<()> {
     if state.parts.iter().all(|p| p.copy.is_none()) {
         return Ok(());

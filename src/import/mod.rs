@@ -6,7 +6,7 @@
 //! `grid.rs` (a grid per part, its resolution adapted to the part's
 //! thickness), `fit.rs` (Marching-Primitives per part, shells for parts with
 //! no interior; a part that is a translated copy of another, found by
-//! `copies.rs`, takes that part's grid and fit, moved), [`matching`] (the nine-type classification and exact-gauge
+//! `copies.rs`, takes that part's primitives, moved), [`matching`] (the nine-type classification and exact-gauge
 //! refits), `prune.rs` (volume and evidence prunes, and the stray rule),
 //! `refine.rs` (the union refit), `merge.rs` (merging touching primitives),
 //! `subtract.rs` (concave parts as a difference of primitives). [`fidelity`] measures a result against its source so an archive

@@ -51,7 +51,7 @@ pub struct Part {
     /// its bounding-box primitive (`fit.rs`).
     pub fallback: bool,
     /// The earlier part this one is a translated copy of (`copies.rs`), set
-    /// by the fit stage, which moved that part's grid and fit here.
+    /// by the fit stage; the copies' stage moves that part's primitives here.
     pub copy: Option<super::copies::CopyOf>,
 }
 
