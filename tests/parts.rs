@@ -244,6 +244,7 @@ fn a_solid_block_with_a_thin_panel_on_it_stays_solid() {
     let out = check("block and panel", &mesh_of(&prims));
     assert_eq!(out.import.parts.len(), 2, "the block and the panel apart");
     assert!(out.iou >= 0.95, "IoU {}", out.iou);
+    eprintln!("together: IoU {:.4}", out.iou);
     assert!(out.import.model.len() <= 3, "{} primitives", out.import.model.len());
 }
 
@@ -403,4 +404,53 @@ fn translated_copies_take_their_first_parts_fit() {
         own.iou,
         out.iou
     );
+}
+
+/// An open surface of revolution about z: the polyline `profile` of (r, z)
+/// points turned through `segments` steps, not closed from its last point
+/// to its first (points on the axis give triangles of no area).
+fn revolve_open(profile: &[(f32, f32)], segments: usize) -> TriMesh {
+    let ring = profile.len();
+    let v = (0..segments)
+        .flat_map(|s| {
+            let a = s as f32 / segments as f32 * std::f32::consts::TAU;
+            profile.iter().map(move |&(r, z)| [r * a.cos(), r * a.sin(), z])
+        })
+        .collect();
+    let mut t = Vec::new();
+    for s in 0..segments {
+        let s2 = (s + 1) % segments;
+        for k in 0..ring - 1 {
+            let (a, b, c, d) = (s * ring + k, s * ring + k + 1, s2 * ring + k, s2 * ring + k + 1);
+            t.push([a as u32, c as u32, b as u32]);
+            t.push([b as u32, c as u32, d as u32]);
+        }
+    }
+    TriMesh::new(v, t).unwrap()
+}
+
+#[test]
+fn a_lid_on_an_open_pot_is_fitted_with_it() {
+    // A pot of one surface, open at the top, and a domed lid of one
+    // surface 0.014 above its rim (0.8 % of the diagonal): the solid is
+    // the closed pot. Apart, each open surface would be signed alone.
+    let mut mesh = revolve_open(&[(0.0, 0.0), (0.5, 0.0), (0.5, 0.8)], 64);
+    mesh.append(&revolve_open(&[(0.49, 0.81), (0.3, 0.92), (0.0, 0.95)], 64))
+        .unwrap();
+    let out = check("pot and lid", &mesh);
+    assert_eq!(out.import.parts.len(), 1, "the lid joins the pot's part");
+    assert!(out.iou >= 0.95, "IoU {}", out.iou);
+    eprintln!("together: IoU {:.4}", out.iou);
+    let mut apart = ImportOptions::DEFAULT;
+    apart.close_tolerance = 0.0;
+    let out = run_with(&mesh, &apart);
+    eprintln!(
+        "apart: {} parts, {} primitives, IoU {:.4}, recall {:.4}, precision {:.4}",
+        out.import.parts.len(),
+        out.import.model.len(),
+        out.iou,
+        out.recall,
+        out.precision
+    );
+    assert_eq!(out.import.parts.len(), 2);
 }

@@ -5,9 +5,9 @@
 //! A part is normalized like a whole mesh (docs/design.md §5: its bounding box
 //! centred, its longest edge L scaled to [`TsdfOptions::longest_edge`] = 1.6
 //! inside [−1, 1]³), so its voxel spacing is `s = 2·L / (1.6·(N − 1))` input
-//! units. With the part's thickness t (the thinnest of its components
-//! carrying ≥ 5 % of its area, each measured as 2·volume / area, `parts.rs`),
-//! the grid has
+//! units. With the part's thickness t (the thinnest of its pieces carrying
+//! ≥ 5 % of its area, each measured as 2·volume / area; a piece is a
+//! component, or a lid with the pot it closes: `parts.rs`), the grid has
 //!
 //! `N = clamp(⌈1 + k·2·L / (1.6·t)⌉, N₀, N_max)`
 //!
@@ -139,10 +139,10 @@ fn measure(part: &Part, opts: &ImportOptions) -> Measured {
 /// Returns what it measured of each part in the new list: a part that is
 /// kept is measured once, here, and only new pieces are measured besides.
 fn split_thin_parts(state: &mut State, opts: &ImportOptions) -> Result<Vec<Measured>> {
-    let tol = opts.touch_tolerance
-        * state.mesh.bounds().map_or(0.0, |(lo, hi)| {
-            (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
-        });
+    let diag = state.mesh.bounds().map_or(0.0, |(lo, hi)| {
+        (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
+    });
+    let (tol, close_tol) = (opts.touch_tolerance * diag, opts.close_tolerance * diag);
     let before = std::mem::take(&mut state.parts);
     let mut budget = opts.max_parts.saturating_sub(before.len());
     let mut measured = Vec::with_capacity(before.len());
@@ -150,7 +150,7 @@ fn split_thin_parts(state: &mut State, opts: &ImportOptions) -> Result<Vec<Measu
         let m = measure(&part, opts);
         if opts.split_parts && is_thin(&part, m.flat, m.n, opts) {
             let s = spacing(&part, m.n, opts);
-            if let Some(pieces) = split_thin(&part, |t| t < opts.shell_below_voxels * s, tol)? {
+            if let Some(pieces) = split_thin(&part, |t| t < opts.shell_below_voxels * s, tol, close_tol)? {
                 if pieces.len() - 1 <= budget {
                     budget -= pieces.len() - 1;
                     measured.extend(pieces.iter().map(|p| measure(p, opts)));

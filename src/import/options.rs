@@ -86,8 +86,15 @@ pub struct ImportOptions {
     /// Two components closer than this share of the model's bounding-box
     /// diagonal (or one inside the other) are one part. Default: 0.002.
     pub touch_tolerance: f64,
+    /// An open component (one with boundary edges) whose every boundary
+    /// vertex lies closer than this share of the model's bounding-box
+    /// diagonal to another component closes that component's opening: the
+    /// two are one part, and their thickness is measured together
+    /// (`import/parts.rs`: a lid on a pot). Default: 0.02 (about 1.5
+    /// voxels of the whole model's 100³ grid).
+    pub close_tolerance: f64,
     /// Resolution that adapts to thickness (`import/grid.rs`): each part's N
-    /// is raised from `tsdf.resolution` until its thinnest component spans
+    /// is raised from `tsdf.resolution` until its thinnest piece spans
     /// [`ImportOptions::feature_voxels`] voxels, up to this cap. `None`
     /// keeps `tsdf.resolution` for every part (`prim import --resolution N`).
     /// Default: `Some(160)`: the 256 cost the homecart frame (one
@@ -185,6 +192,7 @@ impl ImportOptions {
         hints: true,
         copies: true,
         touch_tolerance: 0.002,
+        close_tolerance: 0.02,
         max_resolution: Some(160),
         feature_voxels: 3.0,
         max_total_voxels: 1 << 24,
@@ -282,7 +290,7 @@ pub struct PartReport {
     pub components: usize,
     /// Bounding box (min, max), input units.
     pub bounds: ([f64; 3], [f64; 3]),
-    /// The thinnest component's thickness estimate (2·volume / area), input units.
+    /// The thinnest piece's thickness estimate (2·volume / area), input units.
     pub thickness: f64,
     /// Grid points per axis of the part's grid.
     pub grid: usize,

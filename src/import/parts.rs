@@ -15,6 +15,21 @@
 //!    object is never split at a seam, and a leg pushed into a seat is
 //!    fitted with the seat: parts do not overlap, which is what lets the
 //!    grid stages run per part (`state.rs`).
+//!
+//!    **An open component that closes another's opening** joins it too:
+//!    every one of its boundary vertices (the ends of edges one triangle
+//!    alone uses, after welding; up to [`PROBES`], evenly spread) lies
+//!    within [`ImportOptions::close_tolerance`] (2 %, about 1.5 voxels of
+//!    the whole model's 100³ grid) of the other's triangles. A lid resting
+//!    on a pot, or a cap on a bottle, closes the opening of the other at
+//!    the resolution of any grid, so the solid is the two together: signed
+//!    apart, each open surface would enclose only what its own opening's
+//!    cap encloses. The two are one *piece* as well, measured together for
+//!    the part's thickness (`build_part`), since 2·volume / area of an open
+//!    surface alone is that cap's volume, not a thickness. The teapot (body,
+//!    spout, lid 1.1 % of its diagonal above the rim) was two parts, its
+//!    lid a 0.14-thick "part" of its own: 16 → 12 primitives, CD-L2 0.040 →
+//!    0.023 ×10⁻³, precision@0.01 0.936 → 0.997 (docs/bench-import.md).
 //! 4. **At most [`ImportOptions::max_parts`]**: while there are more, the
 //!    smallest part (by bounding-box diagonal) joins the part whose box is
 //!    nearest to its own, preferring a part of the same group (below). A
@@ -79,6 +94,9 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     if !(opts.touch_tolerance.is_finite() && opts.touch_tolerance >= 0.0) {
         return Err(Error::parameter("touch_tolerance", "must be finite and ≥ 0"));
     }
+    if !(opts.close_tolerance.is_finite() && opts.close_tolerance >= 0.0) {
+        return Err(Error::parameter("close_tolerance", "must be finite and ≥ 0"));
+    }
     let components = components(mesh);
     let labels = if opts.hints {
         triangle_groups(mesh, state.groups)?
@@ -99,17 +117,24 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             (components, counts)
         }
     };
-    let groups: Vec<Vec<usize>> = if !opts.split_parts || items.len() > MAX_COMPONENTS {
-        vec![(0..items.len()).collect()]
+    let diag = mesh.bounds().map_or(0.0, |b| diagonal(&b));
+    let (groups, piece) = if items.len() > MAX_COMPONENTS {
+        (vec![(0..items.len()).collect()], (0..items.len()).collect())
     } else {
-        let tol = opts.touch_tolerance * mesh.bounds().map_or(0.0, |b| diagonal(&b));
-        let joined = join_touching(mesh, &items, tol);
-        cap_parts(mesh, &items, labels.as_deref(), joined, opts.max_parts)
+        let tol = opts.touch_tolerance * diag;
+        let joined = join(mesh, &weld(mesh), &items, tol, opts.close_tolerance * diag);
+        // One part still measures a lid with its pot (the pieces).
+        let groups = if opts.split_parts {
+            cap_parts(mesh, &items, labels.as_deref(), joined.groups, opts.max_parts)
+        } else {
+            vec![(0..items.len()).collect()]
+        };
+        (groups, joined.piece)
     };
     state.parts = groups
         .into_iter()
         .map(|g| {
-            let mut part = build_part(mesh, &items, &g)?;
+            let mut part = build_part(mesh, &items, &g, &piece)?;
             part.components = g.iter().map(|&i| counts[i]).sum();
             Ok(part)
         })
@@ -238,20 +263,25 @@ fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
+/// The welded index of every vertex of `mesh`: vertices with bit-identical
+/// coordinates (±0 alike) share one.
+fn weld(mesh: &TriMesh) -> Vec<usize> {
+    let key = |p: [f32; 3]| p.map(|c| if c == 0.0 { 0u32 } else { c.to_bits() });
+    let mut ids: HashMap<[u32; 3], usize> = HashMap::new();
+    mesh.positions()
+        .iter()
+        .map(|&p| {
+            let next = ids.len();
+            *ids.entry(key(p)).or_insert(next)
+        })
+        .collect()
+}
+
 /// The connected components of `mesh` after welding, as triangle lists in
 /// order of their first triangle; components with no positive area are left out.
 pub fn components(mesh: &TriMesh) -> Vec<Vec<usize>> {
-    let key = |p: [f32; 3]| p.map(|c| if c == 0.0 { 0u32 } else { c.to_bits() });
-    let mut weld: HashMap<[u32; 3], usize> = HashMap::new();
-    let welded: Vec<usize> = mesh
-        .positions()
-        .iter()
-        .map(|&p| {
-            let next = weld.len();
-            *weld.entry(key(p)).or_insert(next)
-        })
-        .collect();
-    let mut parent: Vec<usize> = (0..weld.len()).collect();
+    let welded = weld(mesh);
+    let mut parent: Vec<usize> = (0..welded.len()).collect();
     for t in mesh.triangles() {
         let [a, b, c] = t.map(|v| welded[v as usize]);
         union(&mut parent, a, b);
@@ -270,6 +300,42 @@ pub fn components(mesh: &TriMesh) -> Vec<Vec<usize>> {
     }
     out.retain(|tris| tris.iter().any(|&i| area(&mesh.corners(i)) > 0.0));
     out
+}
+
+/// Up to [`PROBES`] vertices of the boundary of `tris` (the ends of its
+/// edges that one triangle alone uses, after welding), evenly spread in
+/// order of their welded index; empty when `tris` is closed.
+fn boundary_probes(mesh: &TriMesh, welded: &[usize], tris: &[usize]) -> Vec<[f64; 3]> {
+    let mut uses: HashMap<(usize, usize), u32> = HashMap::new();
+    for &t in tris {
+        let v = mesh.triangles()[t].map(|v| welded[v as usize]);
+        for (a, b) in [(v[0], v[1]), (v[1], v[2]), (v[2], v[0])] {
+            if a != b {
+                *uses.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+            }
+        }
+    }
+    let mut ends: Vec<usize> = uses
+        .into_iter()
+        .filter(|&(_, n)| n == 1)
+        .flat_map(|((a, b), _)| [a, b])
+        .collect();
+    // The map's order is not fixed; the probes must be.
+    ends.sort_unstable();
+    ends.dedup();
+    if ends.is_empty() {
+        return Vec::new();
+    }
+    let mut position: HashMap<usize, [f32; 3]> = HashMap::with_capacity(ends.len());
+    for &t in tris {
+        for v in mesh.triangles()[t] {
+            position
+                .entry(welded[v as usize])
+                .or_insert(mesh.positions()[v as usize]);
+        }
+    }
+    let step = ends.len().div_ceil(PROBES).max(1);
+    ends.iter().step_by(step).map(|w| position[w].map(f64::from)).collect()
 }
 
 fn bounds_of(mesh: &TriMesh, tris: &[usize]) -> ([f64; 3], [f64; 3]) {
@@ -324,51 +390,98 @@ fn probes(mesh: &TriMesh, tris: &[usize]) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// Joins components that come within `tol` (input units) of each other or
-/// interpenetrate; returns the groups of component indices, each sorted, in
-/// order of their first component.
-fn join_touching(mesh: &TriMesh, comps: &[Vec<usize>], tol: f64) -> Vec<Vec<usize>> {
-    let n = comps.len();
+/// What [`join`] finds of a list of items (components, or a soup's units).
+struct Joined {
+    /// The items that are one part: each sorted, in order of their first item.
+    groups: Vec<Vec<usize>>,
+    /// For every item, the least item of its piece: the items joined because
+    /// one closes another's opening, whose thickness is measured together.
+    piece: Vec<usize>,
+}
+
+/// Joins items that come within `tol` (input units) of each other or
+/// interpenetrate, or of which one closes the other's opening (every
+/// boundary probe of it within `close_tol` of the other's triangles: module
+/// docs, step 3).
+fn join(mesh: &TriMesh, welded: &[usize], items: &[Vec<usize>], tol: f64, close_tol: f64) -> Joined {
+    let n = items.len();
     if n < 2 {
-        return vec![(0..n).collect()];
+        return Joined {
+            groups: vec![(0..n).collect()],
+            piece: (0..n).collect(),
+        };
     }
-    let boxes: Vec<_> = comps.iter().map(|c| bounds_of(mesh, c)).collect();
+    let boxes: Vec<_> = items.iter().map(|c| bounds_of(mesh, c)).collect();
+    let reach = tol.max(close_tol);
     let pairs: Vec<(usize, usize)> = (0..n)
         .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
-        .filter(|&(i, j)| box_gap(&boxes[i], &boxes[j]) <= tol)
+        .filter(|&(i, j)| box_gap(&boxes[i], &boxes[j]) <= reach)
         .collect();
     let mut involved = vec![false; n];
     for &(i, j) in &pairs {
         involved[i] = true;
         involved[j] = true;
     }
-    // One winding-number hierarchy per component that has a candidate pair.
-    let solids: Vec<Option<(WindingNumber, Vec<[f64; 3]>)>> = (0..n)
+    // One winding-number hierarchy per item that has a candidate pair, its
+    // probes and its boundary's probes.
+    type Solid = (WindingNumber, Vec<[f64; 3]>, Vec<[f64; 3]>);
+    let solids: Vec<Option<Solid>> = (0..n)
         .into_par_iter()
         .map(|i| {
             if !involved[i] {
                 return Ok(None);
             }
-            let m = sub_mesh(mesh, &comps[i])?;
-            Ok(Some((WindingNumber::new(&m), probes(mesh, &comps[i]))))
+            let m = sub_mesh(mesh, &items[i])?;
+            let open = if close_tol > 0.0 {
+                boundary_probes(mesh, welded, &items[i])
+            } else {
+                Vec::new()
+            };
+            Ok(Some((WindingNumber::new(&m), probes(mesh, &items[i]), open)))
         })
         .collect::<Result<_>>()
         .unwrap_or_else(|_: Error| vec![None; n]);
     let reaches = |from: usize, to: usize| -> bool {
-        let (Some((_, pts)), Some((wn, _))) = (&solids[from], &solids[to]) else {
+        let (Some((_, pts, _)), Some((wn, _, _))) = (&solids[from], &solids[to]) else {
             return false;
         };
         pts.iter()
             .any(|&p| wn.distance_within(p, tol.max(f64::MIN_POSITIVE)) < tol || wn.winding(p).abs() >= 0.5)
     };
-    let touching: Vec<bool> = pairs.par_iter().map(|&(i, j)| reaches(i, j) || reaches(j, i)).collect();
+    let closes = |from: usize, to: usize| -> bool {
+        let (Some((_, _, open)), Some((wn, _, _))) = (&solids[from], &solids[to]) else {
+            return false;
+        };
+        !open.is_empty() && open.iter().all(|&p| wn.distance_within(p, close_tol) < close_tol)
+    };
+    let found: Vec<(bool, bool)> = pairs
+        .par_iter()
+        .map(|&(i, j)| {
+            let closed = closes(i, j) || closes(j, i);
+            let touch = closed || (box_gap(&boxes[i], &boxes[j]) <= tol && (reaches(i, j) || reaches(j, i)));
+            (touch, closed)
+        })
+        .collect();
     let mut parent: Vec<usize> = (0..n).collect();
-    for (&(i, j), &t) in pairs.iter().zip(&touching) {
-        if t {
+    let mut piece: Vec<usize> = (0..n).collect();
+    for (&(i, j), &(touch, closed)) in pairs.iter().zip(&found) {
+        if touch {
             union(&mut parent, i, j);
         }
+        if closed {
+            union(&mut piece, i, j);
+        }
     }
-    group_by_root(&mut parent)
+    let piece = group_by_root(&mut piece).into_iter().fold(vec![0; n], |mut out, g| {
+        for &i in &g {
+            out[i] = g[0];
+        }
+        out
+    });
+    Joined {
+        groups: group_by_root(&mut parent),
+        piece,
+    }
 }
 
 fn group_by_root(parent: &mut [usize]) -> Vec<Vec<usize>> {
@@ -499,7 +612,12 @@ pub const SPLIT_SHARE: f64 = 0.05;
 /// Why: a part is as thin as its thinnest real piece (`grid.rs`), so one
 /// thin panel put a whole cabinet, carcass and all, on a shell, and the
 /// volume its panels enclose was lost (IoU 0.944 → 0.795, docs/bench-import.md).
-pub(super) fn split_thin(part: &Part, thin: impl Fn(f64) -> bool, tol: f64) -> Result<Option<Vec<Part>>> {
+pub(super) fn split_thin(
+    part: &Part,
+    thin: impl Fn(f64) -> bool,
+    tol: f64,
+    close_tol: f64,
+) -> Result<Option<Vec<Part>>> {
     let mesh = &part.mesh;
     let comps = components(mesh);
     // A soup split by its groups (module docs) can reach here with more
@@ -507,36 +625,68 @@ pub(super) fn split_thin(part: &Part, thin: impl Fn(f64) -> bool, tol: f64) -> R
     if comps.len() > MAX_COMPONENTS {
         return Ok(None);
     }
-    let measured: Vec<(f64, f64)> = comps.iter().map(|c| thickness(mesh, c)).collect();
+    // The units are the pieces: a lid is thin or thick with the pot it closes.
+    let welded = weld(mesh);
+    let piece = join(mesh, &welded, &comps, tol, close_tol).piece;
+    let pieces: Vec<Vec<usize>> = (0..comps.len())
+        .filter(|&i| piece[i] == i)
+        .map(|p| {
+            let mut tris: Vec<usize> = (0..comps.len())
+                .filter(|&i| piece[i] == p)
+                .flat_map(|i| comps[i].iter().copied())
+                .collect();
+            tris.sort_unstable();
+            tris
+        })
+        .collect();
+    let measured: Vec<(f64, f64)> = pieces.iter().map(|c| thickness(mesh, c)).collect();
     let total: f64 = measured.iter().map(|m| m.1).sum();
-    let (thin_side, thick_side): (Vec<usize>, Vec<usize>) = (0..comps.len()).partition(|&i| thin(measured[i].0));
+    let (thin_side, thick_side): (Vec<usize>, Vec<usize>) = (0..pieces.len()).partition(|&i| thin(measured[i].0));
     let thick_area: f64 = thick_side.iter().map(|&i| measured[i].1).sum();
     if thin_side.is_empty() || thick_side.is_empty() || thick_area < SPLIT_SHARE * total {
         return Ok(None);
     }
     let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut in_piece: Vec<usize> = (0..pieces.len()).collect();
     for side in [&thick_side, &thin_side] {
-        let sub: Vec<Vec<usize>> = side.iter().map(|&i| comps[i].clone()).collect();
+        let sub: Vec<Vec<usize>> = side.iter().map(|&i| pieces[i].clone()).collect();
+        let joined = join(mesh, &welded, &sub, tol, close_tol);
+        for (k, &p) in joined.piece.iter().enumerate() {
+            in_piece[side[k]] = side[p];
+        }
         groups.extend(
-            join_touching(mesh, &sub, tol)
+            joined
+                .groups
                 .into_iter()
                 .map(|g| g.into_iter().map(|k| side[k]).collect::<Vec<usize>>()),
         );
     }
-    groups.sort_by_key(|g| g.iter().map(|&c| comps[c][0]).min().unwrap_or(usize::MAX));
+    groups.sort_by_key(|g| g.iter().map(|&c| pieces[c][0]).min().unwrap_or(usize::MAX));
     groups
         .iter()
-        .map(|g| build_part(mesh, &comps, g))
+        .map(|g| build_part(mesh, &pieces, g, &in_piece))
         .collect::<Result<Vec<_>>>()
         .map(Some)
 }
 
-fn build_part(mesh: &TriMesh, comps: &[Vec<usize>], group: &[usize]) -> Result<Part> {
-    let mut tris: Vec<usize> = group.iter().flat_map(|&c| comps[c].iter().copied()).collect();
+/// The part of the items `group`; its thickness is that of the thinnest of
+/// its pieces (`piece`: each item's piece, [`Joined::piece`]) carrying at
+/// least 5 % of its area.
+fn build_part(mesh: &TriMesh, items: &[Vec<usize>], group: &[usize], piece: &[usize]) -> Result<Part> {
+    let mut tris: Vec<usize> = group.iter().flat_map(|&c| items[c].iter().copied()).collect();
     tris.sort_unstable();
-    // The thinnest component that carries at least 5 % of the part's area:
-    // a part is as thin as its thinnest real piece, not its mean.
-    let measured: Vec<(f64, f64)> = group.iter().map(|&c| thickness(mesh, &comps[c])).collect();
+    // A part is as thin as its thinnest real piece, not its mean; a lid is
+    // measured with the pot it closes, since 2·volume / area of an open
+    // surface alone is the volume its opening's cap would enclose, not a
+    // thickness (module docs).
+    let mut pieces: Vec<(usize, Vec<usize>)> = Vec::new();
+    for &c in group {
+        match pieces.iter_mut().find(|p| p.0 == piece[c]) {
+            Some(p) => p.1.extend_from_slice(&items[c]),
+            None => pieces.push((piece[c], items[c].clone())),
+        }
+    }
+    let measured: Vec<(f64, f64)> = pieces.iter().map(|p| thickness(mesh, &p.1)).collect();
     let total: f64 = measured.iter().map(|m| m.1).sum();
     let thickness = measured
         .iter()
@@ -649,20 +799,87 @@ mod tests {
         let mut parts = split(&mesh, &ImportOptions::DEFAULT);
         assert_eq!(parts.len(), 1);
         let part = parts.remove(0);
-        let pieces = split_thin(&part, |t| t < 0.05, 1e-3).unwrap().unwrap();
+        let pieces = split_thin(&part, |t| t < 0.05, 1e-3, 0.0).unwrap().unwrap();
         assert_eq!(pieces.len(), 3, "block, and each panel on its own");
         let t: Vec<f64> = pieces.iter().map(|p| p.thickness).collect();
         assert!((t[0] - 1.0 / 3.0).abs() < 1e-6 && t[1] < 0.01 && t[2] < 0.01, "{t:?}");
         assert_eq!(pieces.iter().map(|p| p.mesh.triangle_count()).sum::<usize>(), 36);
         // Every component of one kind: nothing to split.
-        assert!(split_thin(&part, |_| true, 1e-3).unwrap().is_none());
-        assert!(split_thin(&part, |_| false, 1e-3).unwrap().is_none());
+        assert!(split_thin(&part, |_| true, 1e-3, 0.0).unwrap().is_none());
+        assert!(split_thin(&part, |_| false, 1e-3, 0.0).unwrap().is_none());
         // Thick pieces below the share are not worth a grid of their own.
         // (A plate 0.0098 thick by 2V/A, a cube of edge 0.06 on it: 0.02.)
         let plate = boxes(&[([0.0; 3], [1.0, 1.0, 0.01]), ([0.5, 0.5, 0.01], [0.56, 0.56, 0.07])]);
         let part = split(&plate, &ImportOptions::DEFAULT).remove(0);
         assert_eq!(part.components, 2);
-        assert!(split_thin(&part, |t| t < 0.015, 1e-3).unwrap().is_none());
+        assert!(split_thin(&part, |t| t < 0.015, 1e-3, 0.0).unwrap().is_none());
+    }
+
+    /// A unit box open at the top (no z = 1 face) and the quad `sheet`.
+    fn pot_with(sheet: [[f32; 3]; 4]) -> TriMesh {
+        let (v, t) = cube([0.0; 3], [1.0; 3]);
+        let top = |tri: &[u32; 3]| tri.iter().all(|&i| v[i as usize][2] == 1.0);
+        let open: Vec<[u32; 3]> = t.iter().copied().filter(|tri| !top(tri)).collect();
+        assert_eq!(open.len(), 10);
+        let mut m = TriMesh::new(v, open).unwrap();
+        m.append(&TriMesh::new(sheet.to_vec(), vec![[0, 1, 2], [0, 2, 3]]).unwrap())
+            .unwrap();
+        m
+    }
+
+    /// The box of [`pot_with`] with a lid just above its opening.
+    fn pot_and_lid() -> TriMesh {
+        let (lo, hi, z) = (0.01, 0.99, 1.01);
+        pot_with([[lo, lo, z], [hi, lo, z], [hi, hi, z], [lo, hi, z]])
+    }
+
+    #[test]
+    fn boundary_probes_are_the_ends_of_edges_one_triangle_uses() {
+        let mesh = pot_and_lid();
+        let welded = weld(&mesh);
+        let comps = components(&mesh);
+        assert_eq!(comps.len(), 2);
+        let mut rim = boundary_probes(&mesh, &welded, &comps[0]);
+        rim.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let expect: Vec<[f64; 3]> = [[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]]
+            .iter()
+            .map(|&[x, y]| [x, y, 1.0])
+            .collect();
+        assert_eq!(rim, expect, "the open box's rim");
+        assert_eq!(
+            boundary_probes(&mesh, &welded, &comps[1]).len(),
+            4,
+            "the sheet's corners"
+        );
+        let closed = boxes(&[([0.0; 3], [1.0; 3])]);
+        let all: Vec<usize> = (0..12).collect();
+        assert!(boundary_probes(&closed, &weld(&closed), &all).is_empty());
+    }
+
+    #[test]
+    fn a_lid_that_closes_an_opening_joins_its_part_and_its_thickness() {
+        // The sheet's rim is 0.017 from the box's, above the touch
+        // tolerance (0.0035) and below the closing one (0.035).
+        let mesh = pot_and_lid();
+        let parts = split(&mesh, &ImportOptions::DEFAULT);
+        assert_eq!(parts.len(), 1);
+        // Measured together, a box's 2V/A (1/3), not the flat sheet's 0.
+        assert!((parts[0].thickness - 1.0 / 3.0).abs() < 0.02, "{}", parts[0].thickness);
+        let mut off = ImportOptions::DEFAULT;
+        off.close_tolerance = 0.0;
+        assert_eq!(split(&mesh, &off).len(), 2);
+        // One part without the split still measures the pair as one piece.
+        let mut whole = ImportOptions::DEFAULT;
+        whole.split_parts = false;
+        assert!((split(&mesh, &whole)[0].thickness - 1.0 / 3.0).abs() < 0.02);
+        off.split_parts = false;
+        assert!(split(&mesh, &off)[0].thickness < 0.01);
+        // A flag beside the box, reaching 0.5 above it, closes nothing: its
+        // top corners are far from the box and the box's rim is far from
+        // it, so it is a part of its own.
+        let (x, y0, y1) = (1.01, 0.2, 0.8);
+        let flag = pot_with([[x, y0, 0.5], [x, y1, 0.5], [x, y1, 1.5], [x, y0, 1.5]]);
+        assert_eq!(split(&flag, &ImportOptions::DEFAULT).len(), 2);
     }
 
     fn split_grouped(mesh: &TriMesh, groups: &[MeshGroup], opts: &ImportOptions) -> Result<Vec<Part>> {
@@ -759,7 +976,7 @@ mod tests {
         let mut one = ImportOptions::DEFAULT;
         one.split_parts = false;
         let part = split(&mesh, &one).remove(0);
-        assert!(split_thin(&part, |t| t < 0.05, 1e-3).unwrap().is_none());
+        assert!(split_thin(&part, |t| t < 0.05, 1e-3, 0.0).unwrap().is_none());
     }
 
     #[test]

@@ -37,7 +37,8 @@ pub struct Part {
     pub components: usize,
     /// Bounding box (min, max), input units.
     pub bounds: ([f64; 3], [f64; 3]),
-    /// The thinnest component's thickness estimate, input units (`grid.rs`).
+    /// The thinnest piece's thickness estimate, input units (`grid.rs`; a
+    /// piece is a component, or a lid with the pot it closes: `parts.rs`).
     pub thickness: f64,
     /// Its grid, set by the grid stage (replaced by a shell grid when the
     /// part has no interior, `fit.rs`).
