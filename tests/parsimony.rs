@@ -484,7 +484,7 @@ fn die_sdf(p: [f64; 3]) -> f64 {
 // Issue 16 §3 / §5: the rounded die imports with no primitive reaching more
 // than one voxel outside the die.
 #[test]
-#[ignore = "measured 16 Dec 2026: 1.11 voxels outside the die with the one-voxel depth bound (over the test's 1.1), 1.17 with no stray rule; the default has no depth bound since it cost ketchup and teapot their precision (docs/bench-parsimony.md). Cause: the rule sees depth on the trilinear TSDF truncated at 1.2 voxels, not on the exact die"]
+#[ignore = "not met, measured 17 Dec 2026 (b633413): the default stray rule (10 % of the volume, no depth bound) leaves 25 of 58 primitives more than a voxel outside the die, the deepest 4.3 voxels (a cuboid over a pip); with the one-voxel depth bound (--stray-bound 0.1,1) 4 of 59, the deepest 1.27, at IoU 0.937 against 0.973. The depth is read on the TSDF, truncated at 1.2 voxels, and the pips are concavities a union can only tile (issue 18: the die as a difference)"]
 fn the_rounded_die_has_no_stray_primitive() {
     let m = marching_tetrahedra(die_sdf, -0.6, 0.6, 40);
     let out = import(&m);
