@@ -454,3 +454,24 @@ fn a_lid_on_an_open_pot_is_fitted_with_it() {
     );
     assert_eq!(out.import.parts.len(), 2);
 }
+
+// The corpus's teapot: body with handle, spout, and a lid whose rim lies
+// 1.1 % of the diagonal above the body's. The lid closes the body's
+// opening, so the three are one part, measured as one for its grid (the
+// lid alone, 2·V/A 0.14, had put it at 100³ on a part of its own).
+#[test]
+fn the_teapots_lid_joins_its_body() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/corpus/meshes/obj/teapot.obj");
+    let read = prim::io::read_mesh(std::path::Path::new(path), &prim::io::MeshReadOptions::DEFAULT).unwrap();
+    let run = |opts: &ImportOptions| {
+        prim::import::import_mesh_with_groups(&read.mesh, &read.groups, opts, &|_, _, _| {}).unwrap()
+    };
+    let out = run(&ImportOptions::DEFAULT);
+    assert_eq!(out.parts.len(), 1, "{:?}", out.parts);
+    assert_eq!(out.parts[0].components, 3);
+    // The spout is the thinnest piece; the lid no longer counts alone.
+    assert!(out.parts[0].thickness > 0.2, "{}", out.parts[0].thickness);
+    let mut off = ImportOptions::DEFAULT;
+    off.close_tolerance = 0.0;
+    assert_eq!(run(&off).parts.len(), 2);
+}
