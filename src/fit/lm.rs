@@ -61,8 +61,9 @@ pub(crate) fn cost(sq: &Sq, data: &Data) -> f64 {
             let base = ci * CHUNK;
             let mut acc = 0.0;
             let mut d = [0.0; LANES];
+            let mut levels = Levels::new();
             for (bi, block) in pts.chunks(LANES).enumerate() {
-                sq.distance_block(block, data.taubin, data.single, &mut d);
+                sq.distance_block(block, data.taubin, data.single, &mut levels, &mut d);
                 for (j, d) in d[..block.len()].iter().enumerate() {
                     let i = base + bi * LANES + j;
                     let r = data.sqrt_w[i] * (d.clamp(-t, t) - data.sdf[i]);

@@ -11,7 +11,7 @@
 //! - [`prune_by_evidence`] (over [`Signed`]): drop primitives while the
 //!   union's distance misfit to the TSDF does not rise beyond a tolerance.
 
-use super::sq::{Sq, LANES};
+use super::sq::{Levels, Sq, LANES};
 use crate::model::Primitive;
 use crate::sdf::Tsdf;
 use rayon::prelude::*;
@@ -537,9 +537,10 @@ impl Signed for SqDistance {
         self.sq.dilated_box(margin)
     }
     fn distances(&self, points: &[[f64; 3]], out: &mut [f64]) {
+        let mut levels = Levels::new();
         for (p, o) in points.chunks(LANES).zip(out.chunks_mut(LANES)) {
             let mut d = [0.0; LANES];
-            self.sq.distance_block(p, self.taubin, self.single, &mut d);
+            self.sq.distance_block(p, self.taubin, self.single, &mut levels, &mut d);
             o.copy_from_slice(&d[..p.len()]);
         }
     }

@@ -226,18 +226,25 @@ impl Sq {
 
     /// The distance (radial, or first-order when `taubin`) at every world point
     /// of `points` (at most [`LANES`]); the same values as the one-point calls.
-    pub fn distance_block(&self, points: &[[f64; 3]], taubin: bool, single: bool, out: &mut [f64]) {
+    /// `levels` is scratch, as in [`Sq::eval_block`].
+    pub fn distance_block(
+        &self,
+        points: &[[f64; 3]],
+        taubin: bool,
+        single: bool,
+        levels: &mut Levels,
+        out: &mut [f64],
+    ) {
         let local = self.locals_of(points);
         let local = &local[..points.len()];
         if taubin {
-            let mut levels = Levels::new();
-            self.levels_block(local, true, single, &mut levels);
-            let Levels { h, g, .. } = &levels;
+            self.levels_block(local, true, single, levels);
+            let Levels { h, g, .. } = levels;
             for (i, (x, o)) in local.iter().zip(out.iter_mut()).enumerate() {
                 *o = eval_with(|e| self.taubin_into(*x, &h.get(i), &g.get(i), 0.0, e)).d;
             }
         } else {
-            self.distance_local_block(local, single, &mut Levels::new(), out);
+            self.distance_local_block(local, single, levels, out);
         }
     }
 
@@ -584,6 +591,9 @@ mod tests {
         }
         let mut state = 3u64;
         let mut next = || crate::testing::lcg(&mut state);
+        // Scratch kept across every block, as the solver's cost pass keeps
+        // it: blocks of other sizes and the other distance leave stale lanes.
+        let mut kept = Levels::new();
         for round in 0..200 {
             let e = 0.05 + 3.0 * next();
             let mut p = [0.0; LANES];
@@ -612,7 +622,7 @@ mod tests {
                 .collect();
             for taubin in [false, true] {
                 let mut d = [0.0; LANES];
-                sq.distance_block(&pts, taubin, false, &mut d);
+                sq.distance_block(&pts, taubin, false, &mut kept, &mut d);
                 let mut ev = [Eval {
                     d: 0.0,
                     grad: [0.0; NPARAM],
@@ -621,7 +631,7 @@ mod tests {
                 // The single-precision levels: the same formulas, within f32's
                 // rounding of the double-precision values.
                 let mut d32 = [0.0; LANES];
-                sq.distance_block(&pts, taubin, true, &mut d32);
+                sq.distance_block(&pts, taubin, true, &mut kept, &mut d32);
                 let mut ev32 = ev;
                 sq.eval_block(&pts, taubin, f64::INFINITY, true, &mut Levels::new(), &mut ev32);
                 for (i, p) in pts.iter().enumerate() {

@@ -374,14 +374,32 @@ impl State {
         first_order: bool,
         out: &mut [(f64, DGrad)],
     ) {
+        self.each_in_block::<GRAD>(gauge, points, first_order, |i, r| out[i] = r);
+    }
+
+    /// Calls `f(i, distance_at(points[i]))` for every point of a block of
+    /// at most [`LANES`], in order, the gauge's levels evaluated as one
+    /// vector block (the one body of [`State::distance_block`] and
+    /// [`State::for_distances`]).
+    #[inline]
+    fn each_in_block<const GRAD: bool>(
+        &self,
+        gauge: &Gauge,
+        points: &[[f64; 3]],
+        first_order: bool,
+        mut f: impl FnMut(usize, (f64, DGrad)),
+    ) {
         let mut q = [[0.0; 3]; LANES];
         let mut u = [[0.0; 3]; LANES];
         for (i, p) in points.iter().enumerate() {
             (q[i], u[i]) = self.local(*p);
         }
         let levels = gauge.levels_block(&u[..points.len()]);
-        for (i, o) in out[..points.len()].iter_mut().enumerate() {
-            *o = self.distance_from::<GRAD>(gauge, q[i], u[i], levels.profile_level(i), levels.level(i), first_order);
+        for i in 0..points.len() {
+            f(
+                i,
+                self.distance_from::<GRAD>(gauge, q[i], u[i], levels.profile_level(i), levels.level(i), first_order),
+            );
         }
     }
 
@@ -394,12 +412,12 @@ impl State {
         first_order: bool,
         mut f: impl FnMut(usize, f64),
     ) {
-        let mut out = [(0.0, DGrad::default()); LANES];
+        // Each block's lanes are handed on as they are computed: an output
+        // array of (distance, derivatives) zeroed for every call was 3 kB
+        // of `memset` per grid row of the shell's scan, most rows far
+        // shorter than that.
         for (bi, block) in points.chunks(LANES).enumerate() {
-            self.distance_block::<false>(gauge, block, first_order, &mut out);
-            for (j, (d, _)) in out[..block.len()].iter().enumerate() {
-                f(bi * LANES + j, *d);
-            }
+            self.each_in_block::<false>(gauge, block, first_order, |i, (d, _)| f(bi * LANES + i, d));
         }
     }
 
