@@ -132,6 +132,9 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
             values: &values,
             single: opts.single_precision,
         };
+        // Regions too small to fit are masked as rejected ones are.
+        let (regions, small): (Vec<region::Region>, Vec<region::Region>) =
+            regions.into_iter().partition(|r| r.voxels.len() >= opts.min_fit_voxels);
         let fits: Vec<em::RegionFit> = regions
             .par_iter()
             .map(|r| em::fit_region(&view, r, tau, pad, min_voxels, opts))
@@ -141,6 +144,7 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
             level: pointer as u32,
             threshold: tau,
             regions: Vec::new(),
+            skipped: small.len(),
             millis: 0.0,
         };
         // Accept or reject in region order; every fit saw the same state.
@@ -154,6 +158,9 @@ pub fn fit(grid: &Tsdf, opts: &FitOptions) -> Result<Fit> {
                 mask.extend_from_slice(&r.voxels);
             }
             round.regions.push(RegionReport::new(r, f, share, accepted));
+        }
+        for r in &small {
+            mask.extend_from_slice(&r.voxels);
         }
         for i in mask {
             values[i] = f32::NAN;

@@ -111,6 +111,12 @@ pub struct FitOptions {
     pub max_rounds: u32,
     /// Smallest region, in voxels, as ceil(N / divisor) (MP `minArea = ceil(N/20)`). Default 20.
     pub min_region_divisor: u32,
+    /// Regions of fewer voxels than this are masked without a fit, as a
+    /// rejected fit's region is (0, the default, and MP: every region of at
+    /// least ceil(N / [`FitOptions::min_region_divisor`]) voxels is fitted).
+    /// A region of a few voxels costs a whole EM run over its padded ROI's
+    /// band, thousands of active voxels.
+    pub min_fit_voxels: usize,
     /// ROI padding in voxels = ceil(factor·truncation / spacing) (MP `12`). Default 12.
     pub padding_factor: f64,
     /// Initial semi-axes as a fraction of the ROI extent (MP `scaleInitRatio`). Default 0.1.
@@ -217,6 +223,7 @@ impl FitOptions {
         stop_ratio: 0.3,
         max_rounds: 50,
         min_region_divisor: 20,
+        min_fit_voxels: 0,
         padding_factor: 12.0,
         scale_init_ratio: 0.1,
         init: Init::Mp,

@@ -46,8 +46,10 @@ pub struct RoundReport {
     pub level: u32,
     /// The threshold τ, normalized units.
     pub threshold: f64,
-    /// The regions found, in region order.
+    /// The regions fitted, in region order.
     pub regions: Vec<RegionReport>,
+    /// Regions below [`FitOptions::min_fit_voxels`], masked without a fit.
+    pub skipped: usize,
     /// Wall time of the round, milliseconds.
     pub millis: f64,
 }
