@@ -207,7 +207,13 @@ impl GridView<'_> {
                 out
             })
             .collect();
-        slabs.into_iter().flatten().collect()
+        // One allocation of the total size: collecting the flattened slabs
+        // grew the vector by doubling, copying it each time.
+        let mut all = Vec::with_capacity(slabs.iter().map(Vec::len).sum());
+        for slab in slabs {
+            all.extend(slab);
+        }
+        all
     }
 }
 
@@ -619,9 +625,9 @@ fn e_step(view: &GridView, roi: &Roi, sq: &Sq, sigma2: f64, opts: &FitOptions, t
     let w = opts.outlier_prior;
     let konst = w / ((1.0 - w) * (2.0 * std::f64::consts::PI * sigma2).powf(-0.5) * t);
     let mut a = Active {
-        points: Vec::new(),
-        sdf: Vec::new(),
-        sqrt_w: Vec::new(),
+        points: Vec::with_capacity(vox.len()),
+        sdf: Vec::with_capacity(vox.len()),
+        sqrt_w: Vec::with_capacity(vox.len()),
         weight_sum: 0.0,
     };
     for v in vox.iter().filter(|v| !v.sdf.is_nan()) {
