@@ -1677,7 +1677,7 @@ mod tests {
     /// A lane of [`State::distance_block`] gives the one-point
     /// [`State::distance_at`]'s bits, value and derivatives, for every type,
     /// both distances, points inside, outside, on the axes and at the centre,
-    /// and a partial block.
+    /// and a partial block; so does [`State::distances`] over several blocks.
     #[test]
     fn blocks_give_the_one_point_bits() {
         let mut seed = 5u64;
@@ -1716,6 +1716,12 @@ mod tests {
                         for (p, d) in block.iter().zip(&d) {
                             assert_eq!(d.to_bits(), st.distance(&gauge, *p, first_order).to_bits());
                         }
+                    }
+                    // More than one block in one call: each lane lands at its point.
+                    let mut all = vec![0.0; points.len()];
+                    st.distances(&gauge, &points, first_order, &mut all);
+                    for (p, d) in points.iter().zip(&all) {
+                        assert_eq!(d.to_bits(), st.distance(&gauge, *p, first_order).to_bits());
                     }
                 }
             }
