@@ -290,7 +290,7 @@ fn a_mug_with_a_handle_imports_as_at_most_five_primitives() {
 }
 
 #[test]
-#[ignore = "not measured: 21 negatives in one boolean and an import of 100³ take minutes; run with --ignored"]
+#[ignore = "not met, measured 17 Dec 2026 (13 s of CPU): the union is 13 primitives (IoU 0.968, F1@0.01 0.897) and the stage leaves the part alone, its inside filling more than max_solidity 0.9 of its hull (the pips are about 2 % of its volume); at 0.995 one positive and no negative (the pips give the fit no region), voxel IoU 0.922 against 0.969. A 1 + 21 difference would not be smaller than this union"]
 fn a_rounded_die_imports_as_at_most_24_primitives() {
     check("die", die(), SEED, 24, 0.95);
 }
