@@ -97,7 +97,8 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
     if !(opts.close_tolerance.is_finite() && opts.close_tolerance >= 0.0) {
         return Err(Error::parameter("close_tolerance", "must be finite and ≥ 0"));
     }
-    let components = components(mesh);
+    let welded = weld(mesh);
+    let components = welded_components(mesh, &welded);
     let labels = if opts.hints {
         triangle_groups(mesh, state.groups)?
     } else {
@@ -122,7 +123,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
         (vec![(0..items.len()).collect()], (0..items.len()).collect())
     } else {
         let tol = opts.touch_tolerance * diag;
-        let joined = join(mesh, &weld(mesh), &items, tol, opts.close_tolerance * diag);
+        let joined = join(mesh, &welded, &items, tol, opts.close_tolerance * diag);
         // One part still measures a lid with its pot (the pieces).
         let groups = if opts.split_parts {
             cap_parts(mesh, &items, labels.as_deref(), joined.groups, opts.max_parts)
@@ -280,7 +281,11 @@ fn weld(mesh: &TriMesh) -> Vec<usize> {
 /// The connected components of `mesh` after welding, as triangle lists in
 /// order of their first triangle; components with no positive area are left out.
 pub fn components(mesh: &TriMesh) -> Vec<Vec<usize>> {
-    let welded = weld(mesh);
+    welded_components(mesh, &weld(mesh))
+}
+
+/// [`components`] with the welded indices ([`weld`]) already taken.
+fn welded_components(mesh: &TriMesh, welded: &[usize]) -> Vec<Vec<usize>> {
     let mut parent: Vec<usize> = (0..welded.len()).collect();
     for t in mesh.triangles() {
         let [a, b, c] = t.map(|v| welded[v as usize]);
@@ -619,26 +624,19 @@ pub(super) fn split_thin(
     close_tol: f64,
 ) -> Result<Option<Vec<Part>>> {
     let mesh = &part.mesh;
-    let comps = components(mesh);
+    let welded = weld(mesh);
+    let comps = welded_components(mesh, &welded);
     // A soup split by its groups (module docs) can reach here with more
     // components than the pairwise touch test is bounded for.
     if comps.len() > MAX_COMPONENTS {
         return Ok(None);
     }
     // The units are the pieces: a lid is thin or thick with the pot it closes.
-    let welded = weld(mesh);
     let piece = join(mesh, &welded, &comps, tol, close_tol).piece;
-    let pieces: Vec<Vec<usize>> = (0..comps.len())
-        .filter(|&i| piece[i] == i)
-        .map(|p| {
-            let mut tris: Vec<usize> = (0..comps.len())
-                .filter(|&i| piece[i] == p)
-                .flat_map(|i| comps[i].iter().copied())
-                .collect();
-            tris.sort_unstable();
-            tris
-        })
-        .collect();
+    let mut pieces = piece_triangles(&comps, 0..comps.len(), &piece);
+    for tris in &mut pieces {
+        tris.sort_unstable();
+    }
     let measured: Vec<(f64, f64)> = pieces.iter().map(|c| thickness(mesh, c)).collect();
     let total: f64 = measured.iter().map(|m| m.1).sum();
     let (thin_side, thick_side): (Vec<usize>, Vec<usize>) = (0..pieces.len()).partition(|&i| thin(measured[i].0));
@@ -669,6 +667,23 @@ pub(super) fn split_thin(
         .map(Some)
 }
 
+/// The triangles of each piece among the items `members` (`piece`: each
+/// item's piece, [`Joined::piece`]), in order of the pieces' first member,
+/// each piece's items concatenated in member order.
+fn piece_triangles(items: &[Vec<usize>], members: impl Iterator<Item = usize>, piece: &[usize]) -> Vec<Vec<usize>> {
+    let mut slot: HashMap<usize, usize> = HashMap::new();
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    for c in members {
+        let next = out.len();
+        let k = *slot.entry(piece[c]).or_insert(next);
+        if k == out.len() {
+            out.push(Vec::new());
+        }
+        out[k].extend_from_slice(&items[c]);
+    }
+    out
+}
+
 /// The part of the items `group`; its thickness is that of the thinnest of
 /// its pieces (`piece`: each item's piece, [`Joined::piece`]) carrying at
 /// least 5 % of its area.
@@ -679,14 +694,8 @@ fn build_part(mesh: &TriMesh, items: &[Vec<usize>], group: &[usize], piece: &[us
     // measured with the pot it closes, since 2·volume / area of an open
     // surface alone is the volume its opening's cap would enclose, not a
     // thickness (module docs).
-    let mut pieces: Vec<(usize, Vec<usize>)> = Vec::new();
-    for &c in group {
-        match pieces.iter_mut().find(|p| p.0 == piece[c]) {
-            Some(p) => p.1.extend_from_slice(&items[c]),
-            None => pieces.push((piece[c], items[c].clone())),
-        }
-    }
-    let measured: Vec<(f64, f64)> = pieces.iter().map(|p| thickness(mesh, &p.1)).collect();
+    let pieces = piece_triangles(items, group.iter().copied(), piece);
+    let measured: Vec<(f64, f64)> = pieces.iter().map(|tris| thickness(mesh, tris)).collect();
     let total: f64 = measured.iter().map(|m| m.1).sum();
     let thickness = measured
         .iter()
