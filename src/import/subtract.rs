@@ -229,6 +229,7 @@ fn posed(prims: &[Primitive]) -> Vec<(Primitive, Pose)> {
 }
 
 /// The smallest box holding every primitive of `prims`.
+#[cfg(test)]
 fn boxes(prims: &[Primitive]) -> ([f64; 3], [f64; 3]) {
     prims
         .iter()
@@ -255,8 +256,10 @@ impl<'a> Inside<'a> {
 
     /// Voxel IoU against the inside points of the solid of `prims`, the
     /// first `positives` of them positive and the rest negative, on every
-    /// grid point (the solid lies in its positives' box, so only that box
-    /// is visited).
+    /// counted grid point of the positives' box (the solid lies in it), each
+    /// point testing every primitive: the plain count that [`Tally`] keeps
+    /// by parts.
+    #[cfg(test)]
     fn iou(&self, prims: &[Primitive], positives: usize) -> f64 {
         let (pos, neg) = prims.split_at(positives.min(prims.len()));
         let (pp, pn) = (posed(pos), posed(neg));
@@ -265,6 +268,12 @@ impl<'a> Inside<'a> {
                 && pn.iter().all(|(q, o)| q.gauge_local(o.to_local(x)) > 1.0);
             [u64::from(s && inside), u64::from(s)]
         });
+        self.ratio(inter, solid)
+    }
+
+    /// The voxel IoU of a solid of `solid` counted points, `inter` of them
+    /// inside.
+    fn ratio(&self, inter: u64, solid: u64) -> f64 {
         let union = self.count + solid - inter;
         if union == 0 {
             1.0
@@ -290,6 +299,235 @@ impl<'a> Inside<'a> {
             }
         });
         inside as f64 - OUTSIDE_WEIGHT * outside as f64
+    }
+}
+
+/// What a search scores (module docs, step 4): the primitives of a solid,
+/// each of which may be replaced or dropped, and a score of the solid.
+trait Scored {
+    /// The score of the solid as it is.
+    fn score(&self) -> f64;
+    /// The score with primitive `i` replaced by `c` (dropped when `None`);
+    /// the solid stays as it is.
+    fn score_with(&mut self, i: usize, c: Option<&Primitive>) -> f64;
+    /// Replaces primitive `i` by `c` (drops it when `None`).
+    fn set(&mut self, i: usize, c: Option<&Primitive>);
+}
+
+/// One positive scored by [`Inside::cover`].
+struct Cover<'a> {
+    inside: &'a Inside<'a>,
+    primitive: Primitive,
+}
+
+impl Scored for Cover<'_> {
+    fn score(&self) -> f64 {
+        self.inside.cover(&self.primitive)
+    }
+
+    fn score_with(&mut self, _: usize, c: Option<&Primitive>) -> f64 {
+        c.map_or(0.0, |c| self.inside.cover(c))
+    }
+
+    fn set(&mut self, _: usize, c: Option<&Primitive>) {
+        if let Some(c) = c {
+            self.primitive = *c;
+        }
+    }
+}
+
+/// The voxel IoU of a difference against the inside points of an
+/// [`Inside`], kept as integer counts. Per counted point of the grid: how
+/// many positives hold it (gauge below 1) and how many negatives do not
+/// leave it out (gauge not above 1); the point is the solid's when the
+/// first count is positive and the second zero. The solid's points and
+/// those of them inside are summed, and the IoU is taken from those sums
+/// as [`Inside`] takes it.
+///
+/// A gauge is no less than the largest of its normalized coordinates, so a
+/// primitive holds no point outside its box ([`Primitive::world_aabb`]):
+/// replacing or dropping one primitive changes the counts only in the box
+/// around its old and new boxes, and only that box is scanned. There the
+/// old primitive's inside test is read from a cache (kept for the last
+/// primitive changed, which a search changes many times in a row), and the
+/// new one's is taken only at points whose membership in the solid the
+/// others' counts leave open: not held by another positive, nor left out by
+/// another negative when the primitive is positive; held by a positive and
+/// left out by no other negative when it is negative. The integer sums are
+/// those of a count of the whole solid at every point, so every decision
+/// read from them is the same.
+struct Tally<'a> {
+    inside: &'a Inside<'a>,
+    /// Every primitive, the first `positives` positive; `None` once dropped.
+    prims: Vec<Option<Primitive>>,
+    positives: usize,
+    /// Counted points per axis (every `stride`-th grid point).
+    side: usize,
+    /// Per counted point (x-major): [positives holding it, negatives not
+    /// leaving it out], and whether primitive `cached` holds it.
+    counts: Vec<([u32; 2], bool)>,
+    cached: Option<usize>,
+    /// Counted points of the solid inside the part, and of the solid.
+    inter: u64,
+    solid: u64,
+}
+
+/// A primitive with its pose, for inside tests.
+type PosedPrimitive = (Primitive, crate::model::Pose);
+
+impl<'a> Tally<'a> {
+    /// The counts of the solid of `prims`, the first `positives` positive,
+    /// each primitive scanning its own box.
+    fn new(inside: &'a Inside<'a>, prims: &[Primitive], positives: usize) -> Tally<'a> {
+        let side = (inside.grid.n() - 1) / inside.stride + 1;
+        let mut tally = Tally {
+            inside,
+            prims: vec![None; prims.len()],
+            positives: positives.min(prims.len()),
+            side,
+            counts: vec![([0; 2], false); side * side * side],
+            cached: None,
+            inter: 0,
+            solid: 0,
+        };
+        for (i, p) in prims.iter().enumerate() {
+            tally.set(i, Some(p));
+        }
+        tally
+    }
+
+    /// Whether `q` holds the point `x` as a positive (gauge below 1) or,
+    /// when `negative`, as a negative (gauge not above 1).
+    fn holds(q: &Option<PosedPrimitive>, negative: bool, x: [f64; 3]) -> bool {
+        q.as_ref().is_some_and(|(p, o)| {
+            let g = p.gauge_local(o.to_local(x));
+            if negative {
+                !(g > 1.0)
+            } else {
+                g < 1.0
+            }
+        })
+    }
+
+    /// `f(grid index, point, counts)` summed over the counted points of the
+    /// box of the boxes of `prims` (none when there is none), x slabs in
+    /// parallel.
+    fn walk(
+        &mut self,
+        prims: &[&Option<PosedPrimitive>],
+        f: impl Fn([usize; 3], [f64; 3], &mut ([u32; 2], bool)) -> [i64; 2] + Sync,
+    ) -> [i64; 2] {
+        let Some((lo, hi)) = prims
+            .iter()
+            .filter_map(|q| q.as_ref().map(|(p, _)| p.world_aabb()))
+            .reduce(|(lo, hi), (a, b)| ([0, 1, 2].map(|k| lo[k].min(a[k])), [0, 1, 2].map(|k| hi[k].max(b[k]))))
+        else {
+            return [0, 0];
+        };
+        let (grid, stride, side) = (self.inside.grid, self.inside.stride, self.side);
+        // Counted indices of the box's grid points.
+        let [(x0, x1), (y0, y1), (z0, z1)] = grid.index_box(lo, hi).map(|(a, b)| (a.div_ceil(stride), b / stride));
+        self.counts
+            .par_chunks_mut(side * side)
+            .enumerate()
+            .filter(|(a, _)| (x0..=x1).contains(a))
+            .map(|(a, slab)| {
+                let mut d = [0i64; 2];
+                for b in y0..=y1 {
+                    for c in z0..=z1 {
+                        let at = [a, b, c].map(|v| v * stride);
+                        let e = f(at, grid.point(at[0], at[1], at[2]), &mut slab[b * side + c]);
+                        d[0] += e[0];
+                        d[1] += e[1];
+                    }
+                }
+                d
+            })
+            .reduce(|| [0, 0], |a, b| [a[0] + b[0], a[1] + b[1]])
+    }
+
+    /// The change of (inside points of the solid, points of the solid)
+    /// when primitive `i` becomes `c` (is dropped when `None`); the counts
+    /// and the cache updated when `commit`.
+    fn change(&mut self, i: usize, c: Option<&Primitive>, commit: bool) -> [i64; 2] {
+        let negative = i >= self.positives;
+        let old = self.prims[i].map(|p| (p, p.pose()));
+        let new = c.map(|p| (*p, p.pose()));
+        if self.cached != Some(i) {
+            // The flags are set only in the box of the cached primitive.
+            if let Some(prev) = self.cached {
+                let p = self.prims[prev].map(|p| (p, p.pose()));
+                self.walk(&[&p], |_, _, k| {
+                    k.1 = false;
+                    [0, 0]
+                });
+            }
+            self.walk(&[&old], |_, x, k| {
+                k.1 = Self::holds(&old, negative, x);
+                [0, 0]
+            });
+            self.cached = Some(i);
+        }
+        let grid = self.inside.grid;
+        let j = usize::from(negative);
+        let delta = self.walk(&[&old, &new], |at, x, k| {
+            let (counts, was) = *k;
+            // The others' counts.
+            let mut others = counts;
+            others[j] -= u32::from(was);
+            let open = if negative {
+                others[0] > 0 && others[1] == 0
+            } else {
+                others == [0, 0]
+            };
+            if !open && !commit {
+                return [0, 0];
+            }
+            let is = Self::holds(&new, negative, x);
+            if was == is {
+                return [0, 0];
+            }
+            let mut after = others;
+            after[j] += u32::from(is);
+            if commit {
+                *k = (after, is);
+            }
+            let member = |k: [u32; 2]| k[0] > 0 && k[1] == 0;
+            if member(counts) == member(after) {
+                return [0, 0];
+            }
+            let s = if member(after) { 1 } else { -1 };
+            let inside = grid.get(at[0], at[1], at[2]) < 0.0;
+            [if inside { s } else { 0 }, s]
+        });
+        if commit {
+            self.prims[i] = c.copied();
+        }
+        delta
+    }
+
+    /// The IoU of sums moved by `d`.
+    fn ratio(&self, d: [i64; 2]) -> f64 {
+        let shift = |v: u64, d: i64| v.checked_add_signed(d).unwrap_or(0);
+        self.inside.ratio(shift(self.inter, d[0]), shift(self.solid, d[1]))
+    }
+}
+
+impl Scored for Tally<'_> {
+    fn score(&self) -> f64 {
+        self.ratio([0, 0])
+    }
+
+    fn score_with(&mut self, i: usize, c: Option<&Primitive>) -> f64 {
+        let d = self.change(i, c, false);
+        self.ratio(d)
+    }
+
+    fn set(&mut self, i: usize, c: Option<&Primitive>) {
+        let d = self.change(i, c, true);
+        let shift = |v: u64, d: i64| v.checked_add_signed(d).unwrap_or(0);
+        self.inter = shift(self.inter, d[0]);
+        self.solid = shift(self.solid, d[1]);
     }
 }
 
@@ -380,19 +618,20 @@ fn one_primitive(
         return Ok(None);
     };
     let mut one = vec![p];
-    tighten(&mut one, field.spacing(), |v| inside.cover(&v[0]))?;
+    let mut cover = Cover { inside, primitive: p };
+    tighten(&mut one, field.spacing(), &mut cover)?;
     Ok(Some(one[0]))
 }
 
 /// Coordinate search on the faces of every primitive of `prims`: each face
 /// (local axis, side) moved out or in by a quarter and a half voxel (`h`),
-/// keeping each move that raises `score`, for at most [`TIGHTEN_SWEEPS`]
-/// sweeps. The matching stage's refit to a convex hull's field came back
+/// keeping each move that raises the score of `scored` (which holds the
+/// same primitives), for at most [`TIGHTEN_SWEEPS`] sweeps. The matching stage's refit to a convex hull's field came back
 /// 0.8 voxel wide of a tube's outside, which cost the tube's wall (5
 /// voxels thick) 0.1 of IoU; a face moved alone (not a semi-axis about the
 /// centre) deepens a pocket without lifting its floor.
-fn tighten(prims: &mut [Primitive], h: f64, score: impl Fn(&[Primitive]) -> f64) -> Result<()> {
-    let mut best = score(prims);
+fn tighten(prims: &mut [Primitive], h: f64, scored: &mut impl Scored) -> Result<()> {
+    let mut best = scored.score();
     for _ in 0..TIGHTEN_SWEEPS {
         let mut moved = false;
         for i in 0..prims.len() {
@@ -403,15 +642,14 @@ fn tighten(prims: &mut [Primitive], h: f64, score: impl Fn(&[Primitive]) -> f64)
                     let Some(c) = apply_move(&q, m, step, h)? else {
                         continue;
                     };
-                    prims[i] = c;
-                    let s = score(prims);
+                    let s = scored.score_with(i, Some(&c));
                     if s > best && pick.as_ref().is_none_or(|(b, _)| s > *b) {
                         pick = Some((s, c));
                     }
                 }
-                prims[i] = q;
                 if let Some((s, c)) = pick {
                     best = s;
+                    scored.set(i, Some(&c));
                     prims[i] = c;
                     moved = true;
                 }
@@ -528,20 +766,18 @@ const GROW_SHARE: f64 = 0.1;
 
 /// Drops negatives, smallest first, whose removal lowers the difference's
 /// voxel IoU by at most `gain` (`prims`: the positives, then the
-/// negatives).
-fn prune_negatives(prims: &mut Vec<Primitive>, positives: usize, inside: &Inside, gain: f64) {
+/// negatives; `scored` holds the same primitives and scores their IoU).
+fn prune_negatives(prims: &mut Vec<Primitive>, positives: usize, scored: &mut impl Scored, gain: f64) {
     let mut order: Vec<usize> = (positives..prims.len()).collect();
     order.sort_by(|&a, &b| prims[a].volume().total_cmp(&prims[b].volume()).then(a.cmp(&b)));
     let mut keep = vec![true; prims.len()];
-    let mut current = inside.iou(prims, positives);
+    let mut current = scored.score();
     for i in order {
-        keep[i] = false;
-        let rest: Vec<Primitive> = (0..prims.len()).filter(|&j| keep[j]).map(|j| prims[j]).collect();
-        let without = inside.iou(&rest, positives);
+        let without = scored.score_with(i, None);
         if without >= current - gain {
             current = without;
-        } else {
-            keep[i] = true;
+            scored.set(i, None);
+            keep[i] = false;
         }
     }
     let mut j = 0;
@@ -594,12 +830,15 @@ fn searched(
     for q in import_field(carved, opts)? {
         prims.push(map_primitive(&q, &norm, true)?);
     }
-    prune_negatives(&mut prims, 1, &inside, sub.negative_gain);
+    let mut tally = Tally::new(&inside, &prims, 1);
+    prune_negatives(&mut prims, 1, &mut tally, sub.negative_gain);
     if prims.len() > 1 {
         let (pos, neg) = prims.split_at_mut(1);
         grow_negatives(pos, neg, grid)?;
-        tighten(&mut prims, grid.spacing(), |v| inside.iou(v, 1))?;
-        prune_negatives(&mut prims, 1, &inside, sub.negative_gain);
+        // The grown negatives, counted afresh.
+        let mut tally = Tally::new(&inside, &prims, 1);
+        tighten(&mut prims, grid.spacing(), &mut tally)?;
+        prune_negatives(&mut prims, 1, &mut tally, sub.negative_gain);
     }
     Ok(Some(prims))
 }
@@ -614,14 +853,14 @@ fn refitted(
     sub: &SubtractOptions,
     opts: &ImportOptions,
 ) -> Result<(Vec<Primitive>, f64, f64)> {
-    let search_iou = fine.iou(&prims, 1);
+    let search_iou = Tally::new(fine, &prims, 1).score();
     let mut difference_iou = search_iou;
     if prims.len() > 1 && sub.refit_sweeps > 0 {
         // The refit minimizes the misfit to the TSDF, not the voxel IoU the
         // decision reads; where it lowers that IoU, the searched difference
         // stays.
         let refit = refine_solid(&prims, 1, grid, &opts.matching, sub.refit_sweeps)?;
-        let iou = fine.iou(&refit, 1);
+        let iou = Tally::new(fine, &refit, 1).score();
         if iou >= search_iou {
             prims = refit;
             difference_iou = iou;
@@ -778,7 +1017,7 @@ fn try_part(
         return Ok(None);
     };
     let fine = Inside::new(grid, 1);
-    let union_iou = fine.iou(union, union.len());
+    let union_iou = Tally::new(&fine, union, union.len()).score();
     let keeps = |(prims, _, iou): &(Vec<Primitive>, f64, f64)| {
         prims.len() > 1 && prims.len() < union.len() && *iou >= union_iou - sub.tolerance
     };
@@ -906,6 +1145,151 @@ mod tests {
             assert!((v - f64::from(grid.get(ix, iy, iz))).abs() < 1e-6, "{ix} {iy} {iz}");
         }
         assert_eq!(sample(&grid, [2.0, 0.0, 0.0]), grid.truncation());
+    }
+
+    /// A TSDF with a hollow (a ball less a box) and primitives about it,
+    /// drawn from `seed`: `positives` positives, then up to five negatives.
+    fn random_case(seed: u64, positives: usize) -> (Tsdf, Vec<Primitive>) {
+        let mut state = seed;
+        let mut next = || crate::testing::lcg(&mut state);
+        let n = 17 + (next() * 10.0) as usize;
+        let (r, c) = (0.5 + 0.3 * next(), 0.3 * next() - 0.15);
+        let grid = crate::testing::grid_from(n, 1.2, |p| {
+            let ball = dot(&p, &p).sqrt() - r;
+            let hole = (p[0].abs() - 0.3).max((p[1] - c).abs() - 0.25).max(p[2].abs() - 0.6);
+            ball.max(-hole)
+        });
+        let kinds = [
+            PrimType::Superquadric,
+            PrimType::Cuboid,
+            PrimType::SuperellipticCylinder,
+            PrimType::Superellipsoid,
+            PrimType::RectangularDome,
+            PrimType::Star,
+        ];
+        let total = positives + (next() * 6.0) as usize;
+        let mut prims = Vec::new();
+        while prims.len() < total {
+            let kind = kinds[(next() * kinds.len() as f64) as usize % kinds.len()];
+            let size = [0, 1, 2].map(|_| (0.1 + 0.6 * next()) as f32);
+            let eps = [0, 1].map(|_| (0.1 + 1.8 * next()) as f32);
+            let t = [0, 1, 2].map(|_| (next() - 0.5) as f32);
+            let rot = [0, 1, 2].map(|_| (6.0 * next() - 3.0) as f32);
+            if let Ok(p) = Primitive::new(kind, size, eps, t, rot) {
+                prims.push(p);
+            }
+        }
+        (grid, prims)
+    }
+
+    /// A random change of `q` drawn from `next`: a move of the search, a
+    /// primitive elsewhere, or nothing (a drop).
+    fn random_change(q: &Primitive, h: f64, next: &mut impl FnMut() -> f64) -> Option<Primitive> {
+        let pick = next();
+        if pick < 0.15 {
+            return None;
+        }
+        if pick < 0.3 {
+            let t = [0, 1, 2].map(|_| (next() - 0.5) as f32);
+            return Primitive::new(q.kind(), q.size(), q.eps(), t, q.rotation()).ok();
+        }
+        let m = (next() * MOVES as f64) as usize % MOVES;
+        let step = [-1.0, -0.5, 0.5, 1.0][(next() * 4.0) as usize % 4];
+        apply_move(q, m, step, 4.0 * h).ok().flatten().or(Some(*q))
+    }
+
+    /// The plain count of [`Inside::iou`] as a [`Scored`]: every score
+    /// tests every primitive at every point of the positives' box.
+    struct Plain<'a> {
+        inside: &'a Inside<'a>,
+        prims: Vec<Option<Primitive>>,
+        positives: usize,
+    }
+
+    impl Plain<'_> {
+        fn iou_of(&self, prims: &[Option<Primitive>]) -> f64 {
+            let positives = prims[..self.positives].iter().flatten().count();
+            let v: Vec<Primitive> = prims.iter().flatten().copied().collect();
+            self.inside.iou(&v, positives)
+        }
+    }
+
+    impl Scored for Plain<'_> {
+        fn score(&self) -> f64 {
+            self.iou_of(&self.prims)
+        }
+
+        fn score_with(&mut self, i: usize, c: Option<&Primitive>) -> f64 {
+            let mut v = self.prims.clone();
+            v[i] = c.copied();
+            self.iou_of(&v)
+        }
+
+        fn set(&mut self, i: usize, c: Option<&Primitive>) {
+            self.prims[i] = c.copied();
+        }
+    }
+
+    /// The tally's IoU is the plain count's, bit for bit, on random solids
+    /// under random changes and drops of random primitives, at strides 1
+    /// and 2.
+    #[test]
+    fn the_tally_counts_as_the_plain_iou() {
+        for seed in 0..24u64 {
+            let positives = 1 + (seed % 3) as usize;
+            let (grid, prims) = random_case(seed, positives);
+            let inside = Inside::new(&grid, 1 + (seed % 2) as usize);
+            let mut tally = Tally::new(&inside, &prims, positives);
+            let mut plain = Plain {
+                inside: &inside,
+                prims: prims.iter().copied().map(Some).collect(),
+                positives,
+            };
+            assert_eq!(tally.score().to_bits(), plain.score().to_bits(), "seed {seed}");
+            let mut state = seed ^ 0x5eed;
+            let mut next = || crate::testing::lcg(&mut state);
+            for round in 0..40 {
+                let i = (next() * prims.len() as f64) as usize % prims.len();
+                let Some(q) = plain.prims[i].or(Some(prims[i])) else {
+                    continue;
+                };
+                let c = random_change(&q, grid.spacing(), &mut next);
+                let (t, p) = (tally.score_with(i, c.as_ref()), plain.score_with(i, c.as_ref()));
+                assert_eq!(t.to_bits(), p.to_bits(), "seed {seed} round {round}: {t} vs {p}");
+                if next() < 0.5 {
+                    tally.set(i, c.as_ref());
+                    plain.set(i, c.as_ref());
+                    assert_eq!(
+                        tally.score().to_bits(),
+                        plain.score().to_bits(),
+                        "seed {seed} round {round}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The search and the prune make the same primitives counting by
+    /// tally as by the plain count.
+    #[test]
+    fn the_search_and_the_prune_decide_as_with_the_plain_count() {
+        for seed in 100..106u64 {
+            let (grid, prims) = random_case(seed, 1);
+            let inside = Inside::new(&grid, 2);
+            let plain_scored = |prims: &[Primitive]| Plain {
+                inside: &inside,
+                prims: prims.iter().copied().map(Some).collect(),
+                positives: 1,
+            };
+            let (mut a, mut b) = (prims.clone(), prims.clone());
+            tighten(&mut a, grid.spacing(), &mut Tally::new(&inside, &prims, 1)).unwrap();
+            tighten(&mut b, grid.spacing(), &mut plain_scored(&prims)).unwrap();
+            assert_eq!(a, b, "seed {seed}");
+            let (mut a, mut b) = (prims.clone(), prims.clone());
+            prune_negatives(&mut a, 1, &mut Tally::new(&inside, &prims, 1), 0.01);
+            prune_negatives(&mut b, 1, &mut plain_scored(&prims), 0.01);
+            assert_eq!(a, b, "seed {seed}");
+        }
     }
 
     #[test]
