@@ -361,8 +361,6 @@ struct Tally<'a> {
     /// Every primitive, the first `positives` positive; `None` once dropped.
     prims: Vec<Option<Primitive>>,
     positives: usize,
-    /// Counted points per axis (every `stride`-th grid point).
-    side: usize,
     /// Per counted point (x-major): [positives holding it, negatives not
     /// leaving it out], and whether primitive `cached` holds it.
     counts: Vec<([u32; 2], bool)>,
@@ -384,7 +382,6 @@ impl<'a> Tally<'a> {
             inside,
             prims: vec![None; prims.len()],
             positives: positives.min(prims.len()),
-            side,
             counts: vec![([0; 2], false); side * side * side],
             cached: None,
             inter: 0,
@@ -424,26 +421,7 @@ impl<'a> Tally<'a> {
         else {
             return [0, 0];
         };
-        let (grid, stride, side) = (self.inside.grid, self.inside.stride, self.side);
-        // Counted indices of the box's grid points.
-        let [(x0, x1), (y0, y1), (z0, z1)] = grid.index_box(lo, hi).map(|(a, b)| (a.div_ceil(stride), b / stride));
-        self.counts
-            .par_chunks_mut(side * side)
-            .enumerate()
-            .filter(|(a, _)| (x0..=x1).contains(a))
-            .map(|(a, slab)| {
-                let mut d = [0i64; 2];
-                for b in y0..=y1 {
-                    for c in z0..=z1 {
-                        let at = [a, b, c].map(|v| v * stride);
-                        let e = f(at, grid.point(at[0], at[1], at[2]), &mut slab[b * side + c]);
-                        d[0] += e[0];
-                        d[1] += e[1];
-                    }
-                }
-                d
-            })
-            .reduce(|| [0, 0], |a, b| [a[0] + b[0], a[1] + b[1]])
+        in_box(self.inside.grid, self.inside.stride, &mut self.counts, (lo, hi), f)
     }
 
     /// The change of (inside points of the solid, points of the solid)
@@ -729,33 +707,182 @@ fn move_face(q: &Primitive, axis: usize, side: f64, d: f64) -> Result<Option<Pri
 /// positives at most [`GROW_SHARE`] of what it carves (module docs, step
 /// 4): through an open end the step carves empty space, into a floor or a
 /// wall it carves the part. A step that carves nothing (past the
-/// positives) is free.
+/// positives) is free. Each step's points are counted by [`Growth`].
 fn grow_negatives(positives: &[Primitive], negatives: &mut [Primitive], grid: &Tsdf) -> Result<()> {
-    let step = grid.spacing();
-    let pp = posed(positives);
+    grow_with(negatives, grid.spacing(), &mut Growth::new(positives, grid))
+}
+
+/// [`grow_negatives`] with the points of each step counted by `carve`.
+fn grow_with(negatives: &mut [Primitive], step: f64, carve: &mut impl Carve) -> Result<()> {
     for q in negatives.iter_mut() {
+        carve.start(q);
         for axis in 0..3 {
             for side in [1.0, -1.0] {
                 for _ in 0..GROW_STEPS {
                     let Some(grown) = move_face(q, axis, side, step)? else {
                         break;
                     };
-                    let (g, o) = (grown.pose(), q.pose());
-                    let [part, carved] = sum_in_box(grid, grown.world_aabb(), 1, |x, inside| {
-                        let c = grown.gauge_local(g.to_local(x)) < 1.0
-                            && q.gauge_local(o.to_local(x)) >= 1.0
-                            && pp.iter().any(|(p, po)| p.gauge_local(po.to_local(x)) < 1.0);
-                        [u64::from(c && inside), u64::from(c)]
-                    });
+                    let [part, carved] = carve.count(q, &grown);
                     if part as f64 > GROW_SHARE * carved as f64 {
                         break;
                     }
+                    carve.accept(q, &grown);
                     *q = grown;
                 }
             }
         }
     }
     Ok(())
+}
+
+/// The count of a growth step of [`grow_negatives`]: the grid points of the
+/// grown negative's box that it holds (gauge below 1), the negative before
+/// the step leaves out (gauge at least 1) and a positive holds, and those of
+/// them inside the part.
+trait Carve {
+    /// The growth of `q` begins.
+    fn start(&mut self, q: &Primitive);
+    /// The count of the step from `q` to `grown`.
+    fn count(&mut self, q: &Primitive, grown: &Primitive) -> [u64; 2];
+    /// `q` has grown into `grown` (the last step counted).
+    fn accept(&mut self, q: &Primitive, grown: &Primitive);
+}
+
+/// [`Carve`] with the positives' inside tests taken once per grid point and
+/// the negative's from the step before: each step tests only the grown
+/// negative, at the points a positive holds.
+struct Growth<'a> {
+    grid: &'a Tsdf,
+    /// Per grid point: a positive holds it.
+    held: Vec<bool>,
+    /// Per grid point a positive holds: the negative does not leave it out.
+    before: Vec<bool>,
+    /// The same for the grown negative of the last step counted.
+    after: Vec<bool>,
+}
+
+impl<'a> Growth<'a> {
+    fn new(positives: &[Primitive], grid: &'a Tsdf) -> Growth<'a> {
+        let n = grid.n();
+        let mut held = vec![false; n * n * n];
+        for (p, o) in posed(positives) {
+            in_box(grid, 1, &mut held, p.world_aabb(), |_, x, h| {
+                *h = *h || p.gauge_local(o.to_local(x)) < 1.0;
+                [0, 0]
+            });
+        }
+        Growth {
+            grid,
+            held,
+            before: vec![false; n * n * n],
+            after: vec![false; n * n * n],
+        }
+    }
+}
+
+/// `f(grid index, point, value)` summed over every `stride`-th grid point
+/// per axis in the box (lo, hi), `values` holding one value per such point
+/// (x-major); x slabs in parallel.
+fn in_box<T: Send>(
+    grid: &Tsdf,
+    stride: usize,
+    values: &mut [T],
+    (lo, hi): ([f64; 3], [f64; 3]),
+    f: impl Fn([usize; 3], [f64; 3], &mut T) -> [i64; 2] + Sync,
+) -> [i64; 2] {
+    let side = (grid.n() - 1) / stride + 1;
+    // Indices of the box's counted points.
+    let [(x0, x1), (y0, y1), (z0, z1)] = grid.index_box(lo, hi).map(|(a, b)| (a.div_ceil(stride), b / stride));
+    values
+        .par_chunks_mut(side * side)
+        .enumerate()
+        .filter(|(a, _)| (x0..=x1).contains(a))
+        .map(|(a, slab)| {
+            let mut d = [0i64; 2];
+            for b in y0..=y1 {
+                for c in z0..=z1 {
+                    let at = [a, b, c].map(|v| v * stride);
+                    let e = f(at, grid.point(at[0], at[1], at[2]), &mut slab[b * side + c]);
+                    d[0] += e[0];
+                    d[1] += e[1];
+                }
+            }
+            d
+        })
+        .reduce(|| [0, 0], |a, b| [a[0] + b[0], a[1] + b[1]])
+}
+
+impl Carve for Growth<'_> {
+    fn start(&mut self, q: &Primitive) {
+        let (n, o) = (self.grid.n(), q.pose());
+        let held = &self.held;
+        self.before.fill(false);
+        in_box(self.grid, 1, &mut self.before, q.world_aabb(), |[ix, iy, iz], x, b| {
+            *b = held[(ix * n + iy) * n + iz] && !(q.gauge_local(o.to_local(x)) >= 1.0);
+            [0, 0]
+        });
+    }
+
+    fn count(&mut self, _: &Primitive, grown: &Primitive) -> [u64; 2] {
+        let (grid, held, before, g) = (self.grid, &self.held, &self.before, grown.pose());
+        let n = grid.n();
+        let [part, carved] = in_box(grid, 1, &mut self.after, grown.world_aabb(), |[ix, iy, iz], x, a| {
+            let i = (ix * n + iy) * n + iz;
+            *a = false;
+            if !held[i] {
+                return [0, 0];
+            }
+            let v = grown.gauge_local(g.to_local(x));
+            *a = !(v >= 1.0);
+            let c = v < 1.0 && !before[i];
+            [i64::from(c && grid.get(ix, iy, iz) < 0.0), i64::from(c)]
+        });
+        [part, carved].map(|v| v.unsigned_abs())
+    }
+
+    fn accept(&mut self, q: &Primitive, grown: &Primitive) {
+        let n = self.grid.n();
+        in_box(self.grid, 1, &mut self.before, q.world_aabb(), |_, _, b| {
+            *b = false;
+            [0, 0]
+        });
+        let after = &self.after;
+        in_box(
+            self.grid,
+            1,
+            &mut self.before,
+            grown.world_aabb(),
+            |[ix, iy, iz], _, b| {
+                *b = after[(ix * n + iy) * n + iz];
+                [0, 0]
+            },
+        );
+    }
+}
+
+/// [`Carve`] by the plain count: every step tests the grown negative, the
+/// negative before it and the positives at every point of the grown box.
+#[cfg(test)]
+struct PlainCarve<'a> {
+    grid: &'a Tsdf,
+    positives: Vec<(Primitive, crate::model::Pose)>,
+}
+
+#[cfg(test)]
+impl Carve for PlainCarve<'_> {
+    fn start(&mut self, _: &Primitive) {}
+
+    fn count(&mut self, q: &Primitive, grown: &Primitive) -> [u64; 2] {
+        let (g, o, pp) = (grown.pose(), q.pose(), &self.positives);
+        sum_in_box(self.grid, grown.world_aabb(), 1, |x, inside| {
+            let c = grown.gauge_local(g.to_local(x)) < 1.0
+                && q.gauge_local(o.to_local(x)) >= 1.0
+                && pp.iter().any(|(p, po)| p.gauge_local(po.to_local(x)) < 1.0);
+            [u64::from(c && inside), u64::from(c)]
+        })
+    }
+
+    fn accept(&mut self, _: &Primitive, _: &Primitive) {}
 }
 
 /// At most this many voxels a negative grows out of each face.
@@ -1273,6 +1400,7 @@ mod tests {
     /// tally as by the plain count.
     #[test]
     fn the_search_and_the_prune_decide_as_with_the_plain_count() {
+        let (mut moved, mut pruned) = (0, 0);
         for seed in 100..106u64 {
             let (grid, prims) = random_case(seed, 1);
             let inside = Inside::new(&grid, 2);
@@ -1285,11 +1413,39 @@ mod tests {
             tighten(&mut a, grid.spacing(), &mut Tally::new(&inside, &prims, 1)).unwrap();
             tighten(&mut b, grid.spacing(), &mut plain_scored(&prims)).unwrap();
             assert_eq!(a, b, "seed {seed}");
+            moved += usize::from(a != prims);
             let (mut a, mut b) = (prims.clone(), prims.clone());
             prune_negatives(&mut a, 1, &mut Tally::new(&inside, &prims, 1), 0.01);
             prune_negatives(&mut b, 1, &mut plain_scored(&prims), 0.01);
             assert_eq!(a, b, "seed {seed}");
+            pruned += usize::from(a.len() < prims.len());
         }
+        // The draws are not all trivial: the search moved and the prune
+        // dropped something.
+        assert!(moved > 0 && pruned > 0, "{moved} {pruned}");
+    }
+
+    /// The negatives grow as with the plain count, on random solids with
+    /// one and two positives.
+    #[test]
+    fn the_negatives_grow_as_with_the_plain_count() {
+        let mut grew = 0;
+        for seed in 200..212u64 {
+            let positives = 1 + (seed % 2) as usize;
+            let (grid, prims) = random_case(seed, positives);
+            let (pos, neg) = prims.split_at(positives);
+            let (mut a, mut b) = (neg.to_vec(), neg.to_vec());
+            grow_with(&mut a, grid.spacing(), &mut Growth::new(pos, &grid)).unwrap();
+            let mut plain = PlainCarve {
+                grid: &grid,
+                positives: posed(pos),
+            };
+            grow_with(&mut b, grid.spacing(), &mut plain).unwrap();
+            assert_eq!(a, b, "seed {seed}");
+            grew += usize::from(a != neg);
+        }
+        // The draws are not all trivial: some negatives grew.
+        assert!(grew > 0);
     }
 
     #[test]
