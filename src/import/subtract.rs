@@ -399,7 +399,7 @@ impl<'a> Tally<'a> {
         q.as_ref().is_some_and(|(p, o)| {
             let g = p.gauge_local(o.to_local(x));
             if negative {
-                !(g > 1.0)
+                g <= 1.0 || g.is_nan()
             } else {
                 g < 1.0
             }
@@ -612,10 +612,10 @@ fn tighten(prims: &mut [Primitive], h: f64, scored: &mut impl Scored) -> Result<
     let mut best = scored.score();
     for _ in 0..TIGHTEN_SWEEPS {
         let mut moved = false;
-        for i in 0..prims.len() {
+        for (i, p) in prims.iter_mut().enumerate() {
             for m in 0..MOVES {
                 let mut pick: Option<(f64, Primitive)> = None;
-                let q = prims[i];
+                let q = *p;
                 for step in [-1.0, -0.5, 0.5, 1.0] {
                     let Some(c) = apply_move(&q, m, step, h)? else {
                         continue;
@@ -628,7 +628,7 @@ fn tighten(prims: &mut [Primitive], h: f64, scored: &mut impl Scored) -> Result<
                 if let Some((s, c)) = pick {
                     best = s;
                     scored.set(i, Some(&c));
-                    prims[i] = c;
+                    *p = c;
                     moved = true;
                 }
             }
@@ -818,7 +818,10 @@ impl Carve for Growth<'_> {
         let held = &self.held;
         self.before.fill(false);
         in_box(self.grid, 1, &mut self.before, q.world_aabb(), |[ix, iy, iz], x, b| {
-            *b = held[(ix * n + iy) * n + iz] && !(q.gauge_local(o.to_local(x)) >= 1.0);
+            *b = held[(ix * n + iy) * n + iz] && {
+                let v = q.gauge_local(o.to_local(x));
+                v < 1.0 || v.is_nan()
+            };
             [0, 0]
         });
     }
@@ -833,7 +836,7 @@ impl Carve for Growth<'_> {
                 return [0, 0];
             }
             let v = grown.gauge_local(g.to_local(x));
-            *a = !(v >= 1.0);
+            *a = v < 1.0 || v.is_nan();
             let c = v < 1.0 && !before[i];
             [i64::from(c && grid.get(ix, iy, iz) < 0.0), i64::from(c)]
         });
