@@ -24,7 +24,10 @@
 //!    open ends ([`grow_negatives`]); a coordinate search on every
 //!    primitive's faces, free exponents and small turns raises the voxel
 //!    IoU ([`tighten`]); negatives that do not pay are dropped
-//!    ([`prune_negatives`]).
+//!    ([`prune_negatives`]). Their IoUs are kept as integer counts per
+//!    grid point ([`Tally`]), so a move of one primitive rescans only the
+//!    box around its old and new boxes; the growth takes the positives'
+//!    inside tests once ([`Growth`]). Both give the plain count's integers.
 //! 5. **Least-squares refit** of the whole difference against the part's
 //!    TSDF: the solid's distance `max(min_i d⁺_i, −min_j d⁻_j)` fitted by
 //!    Levenberg–Marquardt, primitive by primitive against the others'
@@ -222,6 +225,23 @@ fn sum_in_box(
         .reduce(|| [0, 0], |a, b| [a[0] + b[0], a[1] + b[1]])
 }
 
+/// The gauge of `p` (posed by `pose`) at the world point `x`, or, when `x`
+/// lies outside the primitive's local box, its largest normalized
+/// coordinate, a value above 1 that the gauge is no less than (each
+/// combination of two arguments is their larger one times a factor of at
+/// least 1): either compares with 1 as the gauge does, and the box test
+/// spares the powers of the points of the world box outside the local one.
+fn gauge_or_beyond(p: &Primitive, pose: &crate::model::Pose, x: [f64; 3]) -> f64 {
+    let l = pose.to_local(x);
+    let s = p.size();
+    let far = (0..3).map(|k| (l[k] / s[k] as f64).abs()).fold(0.0, f64::max);
+    if far > 1.0 {
+        far
+    } else {
+        p.gauge_local(l)
+    }
+}
+
 /// Each primitive with its pose (a pose's rotation costs three `sin_cos`;
 /// the inside tests below run it once per primitive, not per point).
 fn posed(prims: &[Primitive]) -> Vec<(Primitive, Pose)> {
@@ -291,7 +311,7 @@ impl<'a> Inside<'a> {
     fn cover(&self, p: &Primitive) -> f64 {
         let pose = p.pose();
         let [inside, outside] = sum_in_box(self.grid, p.world_aabb(), self.stride, |x, inside| {
-            let c = u64::from(p.gauge_local(pose.to_local(x)) < 1.0);
+            let c = u64::from(gauge_or_beyond(p, &pose, x) < 1.0);
             if inside {
                 [c, 0]
             } else {
@@ -397,7 +417,7 @@ impl<'a> Tally<'a> {
     /// when `negative`, as a negative (gauge not above 1).
     fn holds(q: &Option<PosedPrimitive>, negative: bool, x: [f64; 3]) -> bool {
         q.as_ref().is_some_and(|(p, o)| {
-            let g = p.gauge_local(o.to_local(x));
+            let g = gauge_or_beyond(p, o, x);
             if negative {
                 g <= 1.0 || g.is_nan()
             } else {
@@ -767,7 +787,7 @@ impl<'a> Growth<'a> {
         let mut held = vec![false; n * n * n];
         for (p, o) in posed(positives) {
             in_box(grid, 1, &mut held, p.world_aabb(), |_, x, h| {
-                *h = *h || p.gauge_local(o.to_local(x)) < 1.0;
+                *h = *h || gauge_or_beyond(&p, &o, x) < 1.0;
                 [0, 0]
             });
         }
@@ -819,7 +839,7 @@ impl Carve for Growth<'_> {
         self.before.fill(false);
         in_box(self.grid, 1, &mut self.before, q.world_aabb(), |[ix, iy, iz], x, b| {
             *b = held[(ix * n + iy) * n + iz] && {
-                let v = q.gauge_local(o.to_local(x));
+                let v = gauge_or_beyond(q, &o, x);
                 v < 1.0 || v.is_nan()
             };
             [0, 0]
@@ -835,7 +855,7 @@ impl Carve for Growth<'_> {
             if !held[i] {
                 return [0, 0];
             }
-            let v = grown.gauge_local(g.to_local(x));
+            let v = gauge_or_beyond(grown, &g, x);
             *a = v < 1.0 || v.is_nan();
             let c = v < 1.0 && !before[i];
             [i64::from(c && grid.get(ix, iy, iz) < 0.0), i64::from(c)]
@@ -1449,6 +1469,43 @@ mod tests {
         }
         // The draws are not all trivial: some negatives grew.
         assert!(grew > 0);
+    }
+
+    /// The box test of [`gauge_or_beyond`] compares with 1 as the gauge
+    /// does, at random points about random primitives of every type, some
+    /// on the local box's faces.
+    #[test]
+    fn the_box_test_compares_with_one_as_the_gauge() {
+        let mut state = 11u64;
+        let mut next = || crate::testing::lcg(&mut state);
+        let mut beyond = 0;
+        for round in 0..400 {
+            let kind = PrimType::ALL[round % PrimType::ALL.len()];
+            let size = [0, 1, 2].map(|_| (0.05 + 0.8 * next()) as f32);
+            let eps = [0, 1].map(|_| (0.1 + 1.8 * next()) as f32);
+            let t = [0, 1, 2].map(|_| (next() - 0.5) as f32);
+            let rot = [0, 1, 2].map(|_| (6.0 * next() - 3.0) as f32);
+            let Ok(p) = Primitive::new(kind, size, eps, t, rot) else {
+                continue;
+            };
+            let pose = p.pose();
+            for _ in 0..200 {
+                let mut l = [0, 1, 2].map(|k| (2.4 * next() - 1.2) * f64::from(size[k]));
+                if next() < 0.2 {
+                    let k = (next() * 3.0) as usize % 3;
+                    l[k] = f64::from(size[k]) * if next() < 0.5 { 1.0 } else { -1.0 };
+                }
+                let x = pose.to_world(l);
+                let (g, b) = (p.gauge_local(pose.to_local(x)), gauge_or_beyond(&p, &pose, x));
+                assert_eq!(
+                    (g < 1.0, g > 1.0, g >= 1.0),
+                    (b < 1.0, b > 1.0, b >= 1.0),
+                    "{p:?} {x:?}"
+                );
+                beyond += usize::from(g != b);
+            }
+        }
+        assert!(beyond > 0);
     }
 
     #[test]
