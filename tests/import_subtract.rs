@@ -8,7 +8,7 @@
 //!
 //! The tube (one pose), the box with a pocket and the thick ring (two poses
 //! each) run in CI, with the switch's and the binary's tests about 24 s of
-//! CPU in release, and the bowl (one pose, about 18 s: its plain difference
+//! CPU in release, and the bowl (one pose, about 14 s: its plain difference
 //! is searched before the cut one); the others are ignored with the figure
 //! measured when the target is not met yet. Run them with `cargo test
 //! --release --test import_subtract -- --ignored --nocapture`.
@@ -280,7 +280,7 @@ fn a_thick_ring_with_a_square_hole_imports_as_two_primitives() {
 
 /// Measured 17 Dec 2026: 1 sphere − 1 sphere − 1 cut box (voxel IoU 0.996
 /// against the union's 0.905 with 46, IoU 0.996, F1@0.01 1.000 at seed 18)
-/// in about 18 s of CPU (docs/bench-subspeed.md).
+/// in about 14 s of CPU (docs/bench-subspeed.md).
 #[test]
 fn a_bowl_imports_as_at_most_four_primitives() {
     check("bowl", bowl(), SEED, 4, 0.95);
