@@ -295,6 +295,31 @@ fn a_rounded_die_imports_as_at_most_24_primitives() {
     check("die", die(), SEED, 24, 0.95);
 }
 
+/// A cube less a ball that pokes out of its six faces (the difference of
+/// OpenSCAD's CSG example, `corpus/meshes/stl/openscad_CSG_ascii.stl`):
+/// what is left is the cube's frame of edges and corners, thin and open on
+/// every face. The ball's negative reaches past the cube's faces, where it
+/// carves nothing.
+fn frame() -> Model {
+    let mut m = Model::new(vec![p(PrimType::Cuboid, [0.75; 3], [0.1, 0.1], [0.0; 3])]);
+    m.push_negative(p(PrimType::Superellipsoid, [1.0; 3], [1.0, 1.0], [0.0; 3]));
+    m
+}
+
+// Issue 18 §3: a negative is free outside the positive and the part (the
+// carved region's field holds no evidence there), so the ball may reach past
+// the cube's faces. The union is over 100 primitives. Measured 17 Dec 2026 at
+// seeds 18 and 1–4: the plain difference's negative comes out a cube (the
+// marching fit of the carved region, ε 0.01), not the ball, and the
+// difference kept is the cut one (step 6 of `subtract.rs`: the frame
+// mirrored in a face, less a box), 1 + 3 to 1 + 5 at IoU 0.976–0.988,
+// F1@0.01 1.000; the exact description is 2 (at the corpus model's pose,
+// axis-aligned, it is found: `openscad_CSG_ascii.stl`'s third part).
+#[test]
+fn a_cube_less_a_ball_imports_as_a_difference_of_at_most_six_primitives() {
+    check("frame", frame(), SEED, 6, 0.95);
+}
+
 /// The NaN primitive the subtraction stage once met (its carved region's
 /// field was shallower than the fit's threshold): a grid imported alone
 /// whose inside the fit finds no region in has no mesh to take a bounding

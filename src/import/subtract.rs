@@ -16,10 +16,20 @@
 //! 2. **One positive**: five typed starts at the principal-axes box of the
 //!    part's vertices, each refitted to the hull's field by the matching
 //!    stage's exact-gauge fit; the best cover of the part's inside is kept
-//!    and its faces moved to the best cover ([`one_primitive`]).
+//!    and its faces moved to the best cover ([`one_primitive`]). The cover
+//!    counts the inside points a primitive holds less the outside points it
+//!    holds weighted by [`OUTSIDE_WEIGHT`] times the part's solidity (its
+//!    inside points over its hull's): the cavity is the negatives' to carve,
+//!    so the hull's primitive always covers best, also for a part that is
+//!    a thin frame of its hull.
 //! 3. **Negatives**: the whole import of the carved region's field,
 //!    inside the positive shrunk by a voxel and outside the part,
-//!    `max(d_positive + h, −TSDF)`.
+//!    `max(d_positive + h, −TSDF)`, without its stray rule. Where a point is
+//!    outside both the positive and the part, a negative would carve
+//!    nothing: the field holds no evidence there (NaN, the fit's mask), so a
+//!    negative may reach through an open end or past a face (a bore runs
+//!    out of the tube, a ball pokes out of the cube it is taken from)
+//!    instead of stopping at the positive's surface.
 //! 4. **Grow, search, prune.** Negatives grow out of their faces through
 //!    open ends ([`grow_negatives`]); a coordinate search on every
 //!    primitive's faces, free exponents and small turns raises the voxel
@@ -33,7 +43,8 @@
 //!    difference). The search moves faces by quarter voxels on every second
 //!    grid point; the refit places them to a fraction of a voxel. Kept when
 //!    it does not lower the voxel IoU.
-//! 6. **Cut.** When that difference is not kept and the part has a flat
+//! 6. **Cut.** When that difference is not kept, or kept with more than
+//!    one negative, and the part has a flat
 //!    face in a plane it lies wholly below ([`support_plane`]: a bowl's
 //!    rim), steps 1–5 run again on the part and its mirror image in that
 //!    plane ([`mirrored`]), and a box beyond the plane is added as a last
@@ -44,7 +55,10 @@
 //! 7. **Decision.** The difference replaces the part's union only when it has
 //!    fewer primitives and its voxel IoU against the part's inside voxels is
 //!    no lower than the union's less [`SubtractOptions::tolerance`]. Both
-//!    IoUs are taken on every grid point with the exact inside tests.
+//!    IoUs are taken on every grid point with the exact inside tests. Of
+//!    two differences that both qualify (step 6), the one with fewer
+//!    primitives at a voxel IoU within the tolerance, or as few at a higher
+//!    one, is taken.
 //!
 //! The stage runs after the prunes, which reason about a union: it keeps or
 //! replaces each part's final union whole. `--no-subtract` leaves it out.
@@ -274,12 +288,12 @@ impl<'a> Inside<'a> {
     }
 
     /// How well `p` covers the inside as the one positive of a difference:
-    /// the inside points it holds less [`OUTSIDE_WEIGHT`] times the outside
+    /// the inside points it holds less `weight` (below 1) times the outside
     /// points it holds. Moving a face out past the part's surface then
     /// costs and moving it in loses more, so the best is the tightest
     /// cover; a cavity inside `p` costs the same whatever the size of `p`
     /// and does not pull it in.
-    fn cover(&self, p: &Primitive) -> f64 {
+    fn cover(&self, p: &Primitive, weight: f64) -> f64 {
         let pose = p.pose();
         let [inside, outside] = sum_in_box(self.grid, p.world_aabb(), self.stride, |x, inside| {
             let c = u64::from(p.gauge_local(pose.to_local(x)) < 1.0);
@@ -289,12 +303,12 @@ impl<'a> Inside<'a> {
                 [0, c]
             }
         });
-        inside as f64 - OUTSIDE_WEIGHT * outside as f64
+        inside as f64 - weight * outside as f64
     }
 }
 
-/// The weight of an outside point in [`Inside::cover`] (below 1, so covering
-/// the whole inside pays).
+/// The weight of an outside point in [`Inside::cover`] for a part as solid
+/// as its hull, scaled by the part's solidity (module docs, step 2).
 const OUTSIDE_WEIGHT: f64 = 0.5;
 
 /// The primitives the import makes of `field` alone (fit, match, the
@@ -304,6 +318,10 @@ fn import_field(field: Tsdf, opts: &ImportOptions) -> Result<Vec<Primitive>> {
     let mut inner = opts.clone();
     inner.subtract = None;
     inner.max_primitives = None;
+    // The carved field has no evidence where a negative carves nothing
+    // (`searched`); the stray rule would read that as empty space and cut
+    // a bore's negative back to the positive's faces.
+    inner.strays = None;
     match import_grid(field, &inner, &|_, _, _| {}) {
         Ok(import) => Ok(import.model.primitives().to_vec()),
         Err(e) if matches!(e.kind(), ErrorKind::Parameter { .. }) => Ok(Vec::new()),
@@ -315,11 +333,12 @@ fn import_field(field: Tsdf, opts: &ImportOptions) -> Result<Vec<Primitive>> {
 /// starts at the principal-axes box of `points` (grid frame) as a cuboid, a
 /// cylinder along each axis and an ellipsoid, each refitted to the hull's
 /// `field` by the matching stage's exact-gauge fit; the best cover of the
-/// part's inside (the first on a tie), its faces then moved to the best
-/// cover ([`tighten`]).
+/// part's inside at the outside points' `weight` (the first on a tie), its
+/// faces then moved to the best cover ([`tighten`]).
 fn one_primitive(
     field: &Tsdf,
     inside: &Inside,
+    weight: f64,
     points: &[[f64; 3]],
     opts: &ImportOptions,
 ) -> Result<Option<Primitive>> {
@@ -371,7 +390,7 @@ fn one_primitive(
         .collect::<Result<_>>()?;
     let mut best: Option<(f64, Primitive)> = None;
     for p in fitted {
-        let s = inside.cover(&p);
+        let s = inside.cover(&p, weight);
         if best.is_none_or(|(b, _)| s > b) {
             best = Some((s, p));
         }
@@ -380,7 +399,7 @@ fn one_primitive(
         return Ok(None);
     };
     let mut one = vec![p];
-    tighten(&mut one, field.spacing(), |v| inside.cover(&v[0]))?;
+    tighten(&mut one, field.spacing(), |v| inside.cover(&v[0], weight))?;
     Ok(Some(one[0]))
 }
 
@@ -575,7 +594,13 @@ fn searched(
     if hull_inside == 0 || count as f64 > sub.max_solidity * hull_inside as f64 {
         return Ok(None);
     }
-    let Some(positive) = one_primitive(&hull, &inside, points, opts)? else {
+    // The cavity is the negatives' to carve: an outside point costs the
+    // positive in proportion to the part's solidity, so that covering the
+    // whole hull always pays. At the full weight a cube less a ball (its
+    // frame of edges and corners, 8 % of the cube) got as its positive a
+    // ball inside the cube that covered none of the frame.
+    let weight = OUTSIDE_WEIGHT * count as f64 / hull_inside as f64;
+    let Some(positive) = one_primitive(&hull, &inside, weight, points, opts)? else {
         return Ok(None);
     };
     // The carved region: inside the positive shrunk by a voxel, outside
@@ -587,7 +612,19 @@ fn searched(
     let carved_values: Vec<f64> = grid_map(grid, |x| positive.radial_distance_world(x) + shrink)
         .iter()
         .zip(grid.values())
-        .map(|(&h, &g)| h.max(-f64::from(g)))
+        .map(|(&h, &g)| {
+            let g = f64::from(g);
+            if h > 0.0 && g > 0.0 {
+                // Outside the (shrunk) positive and outside the part a
+                // negative carves nothing: no evidence either way (the
+                // fit's mask), so a bore runs out through its open end and
+                // a ball past the cube's face, instead of stopping at the
+                // positive's surface.
+                f64::NAN
+            } else {
+                h.max(-g)
+            }
+        })
         .collect();
     let carved = truncated(grid, &carved_values)?;
     let mut prims = vec![positive];
@@ -755,6 +792,13 @@ fn cut_box(positive: &Primitive, (n, off): ([f64; 3], f64)) -> Result<Primitive>
     )
 }
 
+/// True when the difference `a` (primitives, search IoU, voxel IoU) is to
+/// be preferred to `b`, both kept: fewer primitives at a voxel IoU no more
+/// than `tolerance` below, or as few at a higher one.
+fn preferred(a: &(Vec<Primitive>, f64, f64), b: &(Vec<Primitive>, f64, f64), tolerance: f64) -> bool {
+    (a.0.len() < b.0.len() && a.2 >= b.2 - tolerance) || (a.0.len() == b.0.len() && a.2 > b.2)
+}
+
 fn try_part(
     state: &State,
     part: usize,
@@ -784,14 +828,21 @@ fn try_part(
     };
     let mut best = refitted(plain, grid, &fine, sub, opts)?;
     let mut cut = false;
-    if sub.cut && !keeps(&best) {
+    // A kept difference of the positive and one negative is as small as a
+    // difference gets; with more negatives the cut may still be smaller.
+    if sub.cut && (!keeps(&best) || best.0.len() > 2) {
         // Step 6 of the module docs.
         if let Some(plane) = support_plane(&p.mesh, &points, 0.5 * grid.spacing()) {
             let (mgrid, mpoints) = mirrored(grid, &points, plane)?;
             if let Some(mut m) = searched(&mgrid, &mpoints, sub, opts)? {
                 m.push(cut_box(&m[0], plane)?);
                 let tried = refitted(m, grid, &fine, sub, opts)?;
-                if keeps(&tried) || tried.2 > best.2 {
+                let better = if keeps(&best) {
+                    keeps(&tried) && preferred(&tried, &best, sub.tolerance)
+                } else {
+                    keeps(&tried) || tried.2 > best.2
+                };
+                if better {
                     best = tried;
                     cut = true;
                 }
