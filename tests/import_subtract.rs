@@ -284,13 +284,13 @@ fn a_bowl_imports_as_at_most_four_primitives() {
 }
 
 #[test]
-#[ignore = "not met: one positive per part cannot hold a body and a handle: 1 + 12 at voxel IoU 0.884 against the union's 0.970 with 35 (seed 18), so the union was kept"]
+#[ignore = "not met, measured 17 Dec 2026 (767727b): one positive per part cannot hold a body and a handle: 1 + 12 at voxel IoU 0.922 against the union's 0.970 with 35 (seed 18), so the union was kept"]
 fn a_mug_with_a_handle_imports_as_at_most_five_primitives() {
     check("mug", mug(), SEED, 5, 0.95);
 }
 
 #[test]
-#[ignore = "not met, measured 17 Dec 2026 (13 s of CPU): the union is 13 primitives (IoU 0.968, F1@0.01 0.897) and the stage leaves the part alone, its inside filling more than max_solidity 0.9 of its hull (the pips are about 2 % of its volume); at 0.995 one positive and no negative (the pips give the fit no region), voxel IoU 0.922 against 0.969. A 1 + 21 difference would not be smaller than this union"]
+#[ignore = "not met, measured 17 Dec 2026 (767727b): the union is 13 primitives (IoU 0.968, F1@0.01 0.897) and the stage leaves the part alone, its inside filling more than max_solidity 0.9 of its hull (the pips are about 2 % of its volume). With max_solidity 0.995 and negative_gain 0.0001 (each pip is about 0.1 % of the voxel IoU, below the default gain of 0.002) the difference is 1 + 21, the 21 pips, at voxel IoU 0.9987 against the union's 0.969, in 195 s of CPU, and is not kept: 22 primitives are not fewer than 13"]
 fn a_rounded_die_imports_as_at_most_24_primitives() {
     check("die", die(), SEED, 24, 0.95);
 }
