@@ -213,30 +213,20 @@ fn truncated(grid: &Tsdf, values: &[f64]) -> Result<Tsdf> {
 
 /// Sums `f(point, inside)` over every `stride`-th point per axis of `grid`
 /// in the box (lo, hi), `inside` when the grid's value there is negative;
-/// x slabs in parallel.
+/// x slabs in parallel ([`in_box`] with no value per point).
 fn sum_in_box(
     grid: &Tsdf,
-    (lo, hi): ([f64; 3], [f64; 3]),
+    bounds: ([f64; 3], [f64; 3]),
     stride: usize,
     f: impl Fn([f64; 3], bool) -> [u64; 2] + Sync,
 ) -> [u64; 2] {
-    let [(x0, x1), (y0, y1), (z0, z1)] = grid.index_box(lo, hi);
-    let on = |i: usize| i.is_multiple_of(stride);
-    (x0..=x1)
-        .into_par_iter()
-        .filter(|&i| on(i))
-        .map(|ix| {
-            let mut acc = [0u64; 2];
-            for iy in (y0..=y1).filter(|&i| on(i)) {
-                for iz in (z0..=z1).filter(|&i| on(i)) {
-                    let c = f(grid.point(ix, iy, iz), grid.get(ix, iy, iz) < 0.0);
-                    acc[0] += c[0];
-                    acc[1] += c[1];
-                }
-            }
-            acc
-        })
-        .reduce(|| [0, 0], |a, b| [a[0] + b[0], a[1] + b[1]])
+    let side = (grid.n() - 1) / stride + 1;
+    // Zero-sized: the walk's slots, no memory.
+    let mut none = vec![(); side * side * side];
+    let sums = in_box(grid, stride, &mut none, bounds, |[ix, iy, iz], x, _| {
+        f(x, grid.get(ix, iy, iz) < 0.0).map(|c| c as i64)
+    });
+    sums.map(i64::unsigned_abs)
 }
 
 /// The gauge of `p` (posed by `pose`) at the world point `x`, or, when `x`
@@ -519,10 +509,16 @@ impl<'a> Tally<'a> {
         delta
     }
 
+    /// The sums (inside points of the solid, points of the solid) moved by `d`.
+    fn shifted(&self, d: [i64; 2]) -> [u64; 2] {
+        let shift = |v: u64, d: i64| v.checked_add_signed(d).unwrap_or(0);
+        [shift(self.inter, d[0]), shift(self.solid, d[1])]
+    }
+
     /// The IoU of sums moved by `d`.
     fn ratio(&self, d: [i64; 2]) -> f64 {
-        let shift = |v: u64, d: i64| v.checked_add_signed(d).unwrap_or(0);
-        self.inside.ratio(shift(self.inter, d[0]), shift(self.solid, d[1]))
+        let [inter, solid] = self.shifted(d);
+        self.inside.ratio(inter, solid)
     }
 }
 
@@ -538,9 +534,7 @@ impl Scored for Tally<'_> {
 
     fn set(&mut self, i: usize, c: Option<&Primitive>) {
         let d = self.change(i, c, true);
-        let shift = |v: u64, d: i64| v.checked_add_signed(d).unwrap_or(0);
-        self.inter = shift(self.inter, d[0]);
-        self.solid = shift(self.solid, d[1]);
+        [self.inter, self.solid] = self.shifted(d);
     }
 }
 
@@ -858,11 +852,11 @@ fn in_box<T: Send>(
 
 impl Carve for Growth<'_> {
     fn start(&mut self, q: &Primitive) {
-        let (n, o) = (self.grid.n(), q.pose());
+        let (grid, o) = (self.grid, q.pose());
         let held = &self.held;
         self.before.fill(false);
-        in_box(self.grid, 1, &mut self.before, q.world_aabb(), |[ix, iy, iz], x, b| {
-            *b = held[(ix * n + iy) * n + iz] && {
+        in_box(grid, 1, &mut self.before, q.world_aabb(), |[ix, iy, iz], x, b| {
+            *b = held[grid.index(ix, iy, iz)] && {
                 let v = gauge_or_beyond(q, &o, x);
                 v < 1.0 || v.is_nan()
             };
@@ -872,9 +866,8 @@ impl Carve for Growth<'_> {
 
     fn count(&mut self, _: &Primitive, grown: &Primitive) -> [u64; 2] {
         let (grid, held, before, g) = (self.grid, &self.held, &self.before, grown.pose());
-        let n = grid.n();
         let [part, carved] = in_box(grid, 1, &mut self.after, grown.world_aabb(), |[ix, iy, iz], x, a| {
-            let i = (ix * n + iy) * n + iz;
+            let i = grid.index(ix, iy, iz);
             *a = false;
             if !held[i] {
                 return [0, 0];
@@ -888,22 +881,16 @@ impl Carve for Growth<'_> {
     }
 
     fn accept(&mut self, q: &Primitive, grown: &Primitive) {
-        let n = self.grid.n();
-        in_box(self.grid, 1, &mut self.before, q.world_aabb(), |_, _, b| {
+        let grid = self.grid;
+        in_box(grid, 1, &mut self.before, q.world_aabb(), |_, _, b| {
             *b = false;
             [0, 0]
         });
         let after = &self.after;
-        in_box(
-            self.grid,
-            1,
-            &mut self.before,
-            grown.world_aabb(),
-            |[ix, iy, iz], _, b| {
-                *b = after[(ix * n + iy) * n + iz];
-                [0, 0]
-            },
-        );
+        in_box(grid, 1, &mut self.before, grown.world_aabb(), |[ix, iy, iz], _, b| {
+            *b = after[grid.index(ix, iy, iz)];
+            [0, 0]
+        });
     }
 }
 
