@@ -13,6 +13,8 @@
 //! measured when the target is not met yet. Run them with `cargo test
 //! --release --test import_subtract -- --ignored --nocapture`.
 
+mod common;
+
 use prim::import::{import_mesh, ImportOptions, SubtractOptions};
 use prim::metrics::{evaluate, tess_options_for, EvalOptions, EvalShape};
 use prim::model::{Model, PrimType, Primitive, TriMesh};
@@ -321,6 +323,44 @@ fn frame() -> Model {
 #[test]
 fn a_cube_less_a_ball_imports_as_a_difference_of_at_most_six_primitives() {
     check("frame", frame(), SEED, 6, 0.95);
+}
+
+/// The file's solid is one difference, every positive less every negative
+/// (spec §7.5), so a part's negatives must not reach into another part or
+/// into a translated copy of its own (step 8 of `subtract.rs`). Before that
+/// rule, OpenSCAD's CSG example lost the faces of two parts to the eight
+/// cuboids that cornered its cube ∩ ball (IoU 0.980 → 0.962, CD-L2 three
+/// times the union's), and example016's two copies carved each other (IoU
+/// 0.997 → 0.988). Measured 17 Dec 2026: CSG 158 → 19 primitives at IoU
+/// 0.983 (0.980 without the stage), example016 24 and 0.997 both ways.
+#[test]
+fn negatives_carve_no_other_part_of_the_corpus_examples() {
+    let root = common::corpus();
+    for name in [
+        "stl/openscad_CSG_ascii.stl",
+        "stl/openscad_example016_shipped_binary_colorheader.stl",
+    ] {
+        let mesh = prim::io::read_mesh(&root.join(name), &prim::io::MeshReadOptions::DEFAULT)
+            .unwrap()
+            .mesh;
+        let without = import(&mesh, &ImportOptions::DEFAULT);
+        let mut on = ImportOptions::DEFAULT;
+        on.subtract = Some(SubtractOptions::DEFAULT);
+        let with = import(&mesh, &on);
+        eprintln!(
+            "{name}: {}+{}− at IoU {:.4} F1 {:.3}, the union {} at {:.4} {:.3}; {:?}",
+            with.positives, with.negatives, with.iou, with.f1, without.positives, without.iou, without.f1, with.records
+        );
+        assert!(with.positives + with.negatives <= without.positives, "{name}");
+        assert!(
+            with.iou >= without.iou - 0.002 && with.f1 >= without.f1 - 0.005,
+            "{name}: IoU {:.4} F1 {:.3} against the union's {:.4} {:.3}",
+            with.iou,
+            with.f1,
+            without.iou,
+            without.f1
+        );
+    }
 }
 
 /// The NaN primitive the subtraction stage once met (its carved region's

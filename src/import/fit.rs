@@ -213,7 +213,7 @@ fn fit_part(part: &Part, min_half: f64, opts: &ImportOptions) -> Result<PartFit>
 }
 
 /// The primitive moved by `offset` (input units).
-fn moved(p: &Primitive, offset: [f64; 3]) -> Result<Primitive> {
+pub(super) fn moved(p: &Primitive, offset: [f64; 3]) -> Result<Primitive> {
     let t = p.translation();
     let t = [0, 1, 2].map(|k| (f64::from(t[k]) + offset[k]) as f32);
     Primitive::new(p.kind(), p.size(), p.eps(), t, p.rotation())

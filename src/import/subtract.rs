@@ -62,12 +62,22 @@
 //!    two differences that both qualify (step 6), the one with fewer
 //!    primitives at a voxel IoU within the tolerance, or as few at a higher
 //!    one, is taken.
+//! 8. **Other parts.** The file's solid is one difference, every positive
+//!    less every negative (spec §7.5), so a negative that reaches out of
+//!    its part (step 3 leaves it free there) carves any other part in its
+//!    way: OpenSCAD's cube ∩ ball, cornered by eight cuboids, took the
+//!    faces off the two parts beside it. The parts' differences are taken
+//!    in order of the primitives they save (ties by index); one is kept
+//!    only if none of its negatives holds a point deeper than a voxel of
+//!    its part inside a primitive another part keeps, and no negative kept
+//!    so far holds such a point of its positive ([`carves`]).
 //!
 //! The stage runs after the prunes, which reason about a union: it keeps or
 //! replaces each part's final union whole. `--no-subtract` leaves it out.
 
 use rayon::prelude::*;
 
+use super::fit::moved;
 use super::matching::{match_primitives, refine_solid};
 use super::options::ImportOptions;
 use super::pipeline::import_grid;
@@ -147,6 +157,10 @@ pub struct SubtractRecord {
     pub cut: bool,
     /// True when the difference replaced the union.
     pub kept: bool,
+    /// The part whose material the difference would have carved, or whose
+    /// negatives would have carved the difference's positive, when that
+    /// kept the union (step 8 of the module docs); `None` otherwise.
+    pub carves_part: Option<usize>,
 }
 
 /// `k` unit vectors spread evenly over the sphere (Fibonacci lattice).
@@ -1242,6 +1256,7 @@ fn try_part(
         difference_iou,
         cut,
         kept,
+        carves_part: None,
     };
     let back = |v: &[Primitive]| {
         v.iter()
@@ -1249,6 +1264,111 @@ fn try_part(
             .collect::<Result<Vec<_>>>()
     };
     Ok(Some((back(&prims[..1])?, back(&prims[1..])?, record)))
+}
+
+/// Step 8 of the module docs: the kept differences (input frame) that carve
+/// another part's kept primitives, or whose positives another kept
+/// difference carves, keep their part's union instead (`kept` false,
+/// `carves_part` set); greedily, the differences that save the most
+/// primitives first.
+fn beside_each_other(
+    state: &State,
+    ranges: &[std::ops::Range<usize>],
+    mut tried: Vec<Option<Tried>>,
+) -> Result<Vec<Option<Tried>>> {
+    // What each part puts into the solid so far: its union, no negatives.
+    let mut solid: Vec<(Vec<Primitive>, Vec<Primitive>)> = ranges
+        .iter()
+        .map(|r| {
+            (
+                state.primitives[r.clone()].iter().map(|p| p.primitive).collect(),
+                Vec::new(),
+            )
+        })
+        .collect();
+    // Where each part's primitives will stand: a translated copy (placed
+    // after this stage, `fit::place_copies`) holds its source's, moved.
+    let at: Vec<(usize, [f64; 3])> = state
+        .parts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| p.copy.map_or((i, [0.0; 3]), |c| (c.source, c.offset)))
+        .collect();
+    // A voxel of each part's grid, input units (a part without a grid, a
+    // bounding-box fallback, has no negatives to test).
+    let voxel: Vec<f64> = state
+        .parts
+        .iter()
+        .map(|p| p.grid().map_or(0.0, |g| g.spacing() / g.normalization().scale))
+        .collect();
+    let saving = |t: &Option<Tried>| {
+        t.as_ref()
+            .filter(|t| t.2.kept)
+            .map(|t| t.2.union_primitives as i64 - (t.0.len() + t.1.len()) as i64)
+    };
+    let mut order: Vec<usize> = (0..tried.len()).filter(|&k| saving(&tried[k]).is_some()).collect();
+    order.sort_by_key(|&k| (std::cmp::Reverse(saving(&tried[k])), k));
+    for k in order {
+        let Some((pos, neg, record)) = tried[k].as_mut() else {
+            continue;
+        };
+        let mut clash = None;
+        // Every place of part k against every other place, its own copies'
+        // included (they hold the same difference).
+        'places: for (a, &(_, oa)) in at.iter().enumerate().filter(|(_, (s, _))| *s == k) {
+            for (b, &(src, ob)) in at.iter().enumerate().filter(|&(b, _)| b != a) {
+                let (bp, bn) = if src == k {
+                    (&*pos, &*neg)
+                } else {
+                    (&solid[src].0, &solid[src].1)
+                };
+                let shift = [0, 1, 2].map(|i| ob[i] - oa[i]);
+                let bp = bp.iter().map(|p| moved(p, shift)).collect::<Result<Vec<_>>>()?;
+                let bn = bn.iter().map(|p| moved(p, shift)).collect::<Result<Vec<_>>>()?;
+                if neg.iter().any(|q| bp.iter().any(|p| carves(q, p, voxel[k])))
+                    || bn.iter().any(|q| pos.iter().any(|p| carves(q, p, voxel[src])))
+                {
+                    clash = Some(b);
+                    break 'places;
+                }
+            }
+        }
+        match clash {
+            Some(b) => {
+                record.kept = false;
+                record.carves_part = Some(b);
+            }
+            None => solid[k] = (pos.clone(), neg.clone()),
+        }
+    }
+    Ok(tried)
+}
+
+/// At most this many lattice points per axis [`carves`] tests.
+const CARVE_LATTICE: usize = 32;
+
+/// True when the negative `q` holds a point more than `depth` (or a quarter
+/// of `p`'s least semi-axis, if less) inside the positive `p`, both in the
+/// same frame: tested at the cell centres of a lattice over the two
+/// primitives' common box, `depth` apart or [`CARVE_LATTICE`] per axis.
+fn carves(q: &Primitive, p: &Primitive, depth: f64) -> bool {
+    let (a, b) = (q.world_aabb(), p.world_aabb());
+    let lo = [0, 1, 2].map(|k| a.0[k].max(b.0[k]));
+    let hi = [0, 1, 2].map(|k| a.1[k].min(b.1[k]));
+    // NaN bounds (none a valid primitive has) count as apart.
+    if (0..3).any(|k| lo[k].partial_cmp(&hi[k]) != Some(std::cmp::Ordering::Less)) {
+        return false;
+    }
+    let least = p.size().iter().fold(f64::INFINITY, |m, &v| m.min(f64::from(v)));
+    let depth = depth.min(0.25 * least);
+    let cells = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / depth).ceil().clamp(1.0, CARVE_LATTICE as f64) as usize);
+    let step = [0, 1, 2].map(|k| (hi[k] - lo[k]) / cells[k] as f64);
+    let (qo, po) = (q.pose(), p.pose());
+    (0..cells[0] * cells[1] * cells[2]).any(|i| {
+        let c = [i % cells[0], (i / cells[0]) % cells[1], i / (cells[0] * cells[1])];
+        let x = [0, 1, 2].map(|k| lo[k] + (c[k] as f64 + 0.5) * step[k]);
+        q.gauge_local(qo.to_local(x)) < 1.0 && p.radial_distance_local(po.to_local(x)) < -depth
+    })
 }
 
 /// The stage (module docs).
@@ -1270,6 +1390,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
             try_part(st, part, &union, &sub, opts)
         })
         .collect::<Result<_>>()?;
+    let tried = beside_each_other(state, &ranges, tried)?;
     let mut out = Vec::with_capacity(state.primitives.len());
     for (part, (r, t)) in ranges.iter().zip(tried).enumerate() {
         match t {
@@ -1299,6 +1420,33 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_negative_carves_a_primitive_only_deeper_than_the_depth() {
+        let cube = |x: f32, half: f32| {
+            Primitive::new(PrimType::Cuboid, [half; 3], [0.1, 0.1], [x, 0.0, 0.0], [0.0; 3]).unwrap()
+        };
+        let q = cube(0.0, 1.0);
+        // Half a unit of overlap, a tenth of a unit deep at least.
+        assert!(carves(&q, &cube(1.5, 1.0), 0.1));
+        // Face to face, apart, and an overlap shallower than the depth.
+        assert!(!carves(&q, &cube(2.0, 1.0), 0.1));
+        assert!(!carves(&q, &cube(3.0, 1.0), 0.1));
+        assert!(!carves(&q, &cube(1.95, 1.0), 0.1));
+        // A small primitive wholly inside: its own quarter least semi-axis
+        // stands for the depth.
+        assert!(carves(&q, &cube(0.5, 0.01), 0.1));
+        // A turned one, poking in by an edge 0.41 deep.
+        let turned = Primitive::new(
+            PrimType::Cuboid,
+            [1.0; 3],
+            [0.1, 0.1],
+            [2.0, 0.0, 0.0],
+            [0.0, 0.0, 0.785],
+        )
+        .unwrap();
+        assert!(carves(&q, &turned, 0.1));
+    }
 
     /// The cut box holds everything of the positive beyond the plane and
     /// nothing below it; reflecting twice is the identity; the grid's
