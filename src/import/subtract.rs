@@ -34,7 +34,9 @@
 //!    open ends ([`grow_negatives`]); a coordinate search on every
 //!    primitive's faces, free exponents and small turns raises the voxel
 //!    IoU ([`tighten`]); negatives that do not pay are dropped
-//!    ([`prune_negatives`]). Their IoUs are kept as integer counts per
+//!    ([`prune_negatives`]); a difference that after the first prune has
+//!    more than [`SEARCH_SLACK`] primitives over what could be kept is
+//!    neither searched nor refitted. Their IoUs are kept as integer counts per
 //!    grid point ([`Tally`]), so a move of one primitive rescans only the
 //!    box around its old and new boxes; the growth takes the positives'
 //!    inside tests once ([`Growth`]). Both give the plain count's integers.
@@ -61,7 +63,12 @@
 //!    IoUs are taken on every grid point with the exact inside tests. Of
 //!    two differences that both qualify (step 6), the one with fewer
 //!    primitives at a voxel IoU within the tolerance, or as few at a higher
-//!    one, is taken.
+//!    one, is taken. A difference kept has its negatives' faces drawn in as
+//!    far as its voxel IoU stays ([`retract`]), then a voxel back out, since
+//!    the IoU cannot see between grid points: outside its part a negative
+//!    carves nothing of it, and its reach there only carves other parts
+//!    (step 8). A face is not drawn in where that would uncover the
+//!    positive off the grid ([`exposes`]).
 //! 8. **Other parts.** The file's solid is one difference, every positive
 //!    less every negative (spec §7.5), so a negative that reaches out of
 //!    its part (step 3 leaves it free there) carves any other part in its
@@ -150,7 +157,8 @@ pub struct SubtractRecord {
     /// Voxel IoU of the difference after the coordinate search, before
     /// the least-squares refit.
     pub search_iou: f64,
-    /// Voxel IoU of the difference.
+    /// Voxel IoU of the difference (after the refit and, when kept, the
+    /// negatives drawn in).
     pub difference_iou: f64,
     /// True when the difference is that of the part mirrored in a flat
     /// face's plane, less a box beyond that plane (the last negative).
@@ -969,10 +977,13 @@ type Tried = (Vec<Primitive>, Vec<Primitive>, SubtractRecord);
 /// The difference searched for the part whose grid is `grid` and whose
 /// vertices (grid frame) are `points` (module docs, steps 1–4): the
 /// positive first, then the negatives; `None` when the part is convex
-/// enough or no positive was found.
+/// enough or no positive was found. A difference of more than `most` +
+/// [`SEARCH_SLACK`] primitives after the first prune is returned as it is,
+/// not searched further: it cannot be kept.
 fn searched(
     grid: &Tsdf,
     points: &[[f64; 3]],
+    most: usize,
     sub: &SubtractOptions,
     opts: &ImportOptions,
 ) -> Result<Option<Vec<Primitive>>> {
@@ -1025,7 +1036,7 @@ fn searched(
     }
     let mut tally = Tally::new(&inside, &prims, 1);
     prune_negatives(&mut prims, 1, &mut tally, sub.negative_gain);
-    if prims.len() > 1 {
+    if prims.len() > 1 && prims.len() <= most + SEARCH_SLACK {
         let (pos, neg) = prims.split_at_mut(1);
         grow_negatives(pos, neg, grid)?;
         // The grown negatives, counted afresh.
@@ -1036,19 +1047,111 @@ fn searched(
     Ok(Some(prims))
 }
 
+/// Draws each negative's faces in (module docs, step 7) as far as the
+/// voxel IoU of `prims` (one positive, then negatives) on `fine` stays no
+/// lower and no point of the positive off the grid comes out of the
+/// negatives ([`exposes`]): in steps of half the semi-axis, halved down to
+/// a quarter voxel, face by face. Returns the IoU after.
+fn retract(prims: &mut [Primitive], fine: &Inside) -> Result<f64> {
+    let mut tally = Tally::new(fine, prims, 1);
+    let mut best = tally.score();
+    let quarter = 0.25 * fine.grid.spacing();
+    for i in 1..prims.len() {
+        for face in 0..6 {
+            let (axis, side) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
+            let mut step = f64::from(prims[i].size()[axis]);
+            let mut moved_in = 0.0;
+            while step >= quarter {
+                let took = match move_face(&prims[i], axis, side, -step)? {
+                    Some(c) if !exposes(prims, i, &c, fine.grid) => {
+                        let s = tally.score_with(i, Some(&c));
+                        (s >= best).then_some((s, c))
+                    }
+                    _ => None,
+                };
+                match took {
+                    Some((s, c)) => {
+                        best = s;
+                        tally.set(i, Some(&c));
+                        prims[i] = c;
+                        moved_in += step;
+                    }
+                    None => step *= 0.5,
+                }
+            }
+            // The voxel IoU cannot see between grid points: a face drawn
+            // in goes back out by up to a voxel, so that no sliver of the
+            // positive thinner than a voxel comes out of the negative (a
+            // slab under example016's cuboid left one 0.12 thick).
+            if moved_in > 0.0 {
+                if let Some(c) = move_face(&prims[i], axis, side, moved_in.min(4.0 * quarter))? {
+                    let s = tally.score_with(i, Some(&c));
+                    if s >= best {
+                        best = s;
+                        tally.set(i, Some(&c));
+                        prims[i] = c;
+                    }
+                }
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// Lattice points per axis of [`exposes`].
+const EXPOSE_LATTICE: usize = 24;
+
+/// True when negative `i` of `prims` (one positive, then negatives; grid
+/// frame) replaced by `c` would leave a point of the positive outside
+/// `grid`'s box uncarved that it carved: tested on a lattice over the
+/// common box of the positive and negative `i` beyond the grid, where the
+/// voxel IoU cannot see.
+fn exposes(prims: &[Primitive], i: usize, c: &Primitive, grid: &Tsdf) -> bool {
+    let (a, b) = (prims[0].world_aabb(), prims[i].world_aabb());
+    let lo = [0, 1, 2].map(|k| a.0[k].max(b.0[k]));
+    let hi = [0, 1, 2].map(|k| a.1[k].min(b.1[k]));
+    let (glo, ghi) = (grid.lo(), grid.hi());
+    if (0..3).any(|k| lo[k].partial_cmp(&hi[k]) != Some(std::cmp::Ordering::Less))
+        || (0..3).all(|k| lo[k] >= glo && hi[k] <= ghi)
+    {
+        return false;
+    }
+    let step = [0, 1, 2].map(|k| (hi[k] - lo[k]) / EXPOSE_LATTICE as f64);
+    let n = EXPOSE_LATTICE;
+    (0..n * n * n).any(|j| {
+        let at = [j % n, (j / n) % n, j / (n * n)];
+        let x = [0, 1, 2].map(|k| lo[k] + (at[k] as f64 + 0.5) * step[k]);
+        (0..3).any(|k| x[k] < glo || x[k] > ghi)
+            && prims[0].contains(x)
+            && prims[i].contains(x)
+            && !c.contains(x)
+            && !prims[1..].iter().enumerate().any(|(k, q)| k + 1 != i && q.contains(x))
+    })
+}
+
+/// How many primitives more than the most a kept difference may have the
+/// search and its second prune are still run on (step 4): over the corpus
+/// they dropped at most two negatives (17 Dec 2026: the Duck 22 → 22, the
+/// chair 21 → 21, the teapot 16 → 16, the bench 14 → 14 and 21 → 19),
+/// while a difference of eight or more over the union's count is common
+/// (the Duck 22 against 11) and the search is a third of the stage's time.
+const SEARCH_SLACK: usize = 3;
+
 /// `prims` (one positive, then negatives) after the least-squares refit
 /// against `grid` (module docs, step 5), with its voxel IoU before and
-/// after.
+/// after; no refit for more than `most` primitives (the refit keeps the
+/// count, so such a difference cannot be kept).
 fn refitted(
     mut prims: Vec<Primitive>,
     grid: &Tsdf,
     fine: &Inside,
+    most: usize,
     sub: &SubtractOptions,
     opts: &ImportOptions,
 ) -> Result<(Vec<Primitive>, f64, f64)> {
     let search_iou = Tally::new(fine, &prims, 1).score();
     let mut difference_iou = search_iou;
-    if prims.len() > 1 && sub.refit_sweeps > 0 {
+    if prims.len() > 1 && prims.len() <= most && sub.refit_sweeps > 0 {
         // The refit minimizes the misfit to the TSDF, not the voxel IoU the
         // decision reads; where it lowers that IoU, the searched difference
         // stays.
@@ -1213,7 +1316,9 @@ fn try_part(
     if points.len() < 4 {
         return Ok(None);
     }
-    let Some(plain) = searched(grid, &points, sub, opts)? else {
+    // A kept difference has fewer primitives than the union (step 7).
+    let most = union.len().saturating_sub(1);
+    let Some(plain) = searched(grid, &points, most, sub, opts)? else {
         return Ok(None);
     };
     let fine = Inside::new(grid, 1);
@@ -1221,7 +1326,7 @@ fn try_part(
     let keeps = |(prims, _, iou): &(Vec<Primitive>, f64, f64)| {
         prims.len() > 1 && prims.len() < union.len() && *iou >= union_iou - sub.tolerance
     };
-    let mut best = refitted(plain, grid, &fine, sub, opts)?;
+    let mut best = refitted(plain, grid, &fine, most, sub, opts)?;
     let mut cut = false;
     // A kept difference of the positive and one negative is as small as a
     // difference gets; with more negatives the cut may still be smaller.
@@ -1229,9 +1334,10 @@ fn try_part(
         // Step 6 of the module docs.
         if let Some(plane) = support_plane(&p.mesh, &points, 0.5 * grid.spacing()) {
             let (mgrid, mpoints) = mirrored(grid, &points, plane)?;
-            if let Some(mut m) = searched(&mgrid, &mpoints, sub, opts)? {
+            // The cut box comes on top of the searched difference.
+            if let Some(mut m) = searched(&mgrid, &mpoints, most.saturating_sub(1), sub, opts)? {
                 m.push(cut_box(&m[0], plane)?);
-                let tried = refitted(m, grid, &fine, sub, opts)?;
+                let tried = refitted(m, grid, &fine, most, sub, opts)?;
                 let better = if keeps(&best) {
                     keeps(&tried) && preferred(&tried, &best, sub.tolerance)
                 } else {
@@ -1245,6 +1351,9 @@ fn try_part(
         }
     }
     let kept = keeps(&best);
+    if kept {
+        best.2 = retract(&mut best.0, &fine)?;
+    }
     let (prims, search_iou, difference_iou) = best;
     let record = SubtractRecord {
         part,
@@ -1420,6 +1529,65 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Box sdf (exact outside, the largest face distance inside).
+    fn box_sdf(p: [f64; 3], c: [f64; 3], half: [f64; 3]) -> f64 {
+        let q: [f64; 3] = [0, 1, 2].map(|k| (p[k] - c[k]).abs() - half[k]);
+        let out = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+        out + q.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v)).min(0.0)
+    }
+
+    fn cuboid(c: [f64; 3], half: [f64; 3]) -> Primitive {
+        Primitive::new(
+            PrimType::Cuboid,
+            half.map(|v| v as f32),
+            [0.1, 0.1],
+            c.map(|v| v as f32),
+            [0.0; 3],
+        )
+        .unwrap()
+    }
+
+    /// A pocket's negative reaching far out of the grid through the open
+    /// top is drawn in to within a voxel of the positive, carving the same;
+    /// a negative that carves the positive where it lies off the grid is
+    /// not drawn in there, though the voxel IoU cannot see it.
+    #[test]
+    fn retract_draws_negatives_in_without_exposing_the_positive() {
+        // A cube of half 0.5 with a pocket [−0.2, 0.2]² × [0.2, 0.5].
+        let grid = crate::testing::grid_from(41, 2.0, |p| {
+            box_sdf(p, [0.0; 3], [0.5; 3]).max(-box_sdf(p, [0.0, 0.0, 0.6], [0.2, 0.2, 0.4]))
+        });
+        let h = grid.spacing();
+        let fine = Inside::new(&grid, 1);
+        let mut prims = vec![cuboid([0.0; 3], [0.5; 3]), cuboid([0.0, 0.0, 2.0], [0.2, 0.2, 1.8])];
+        let before = Tally::new(&fine, &prims, 1).score();
+        let after = retract(&mut prims, &fine).unwrap();
+        assert!(after >= before, "{after} < {before}");
+        let (lo, hi) = prims[1].world_aabb();
+        assert!(hi[2] > 0.5 && hi[2] <= 0.5 + 1.5 * h, "top at {}", hi[2]);
+        assert!((lo[2] - 0.2).abs() < 0.5 * h, "floor at {}", lo[2]);
+        assert!(
+            (0..2).all(|k| (hi[k] - 0.2).abs() <= h && (lo[k] + 0.2).abs() <= h),
+            "{lo:?} {hi:?}"
+        );
+        // The positive reaches 0.3 above the grid (z ≤ 1); a slab carves
+        // that, resting on the grid's top face.
+        let grid = crate::testing::grid_from(41, 2.0, |p| box_sdf(p, [0.0, 0.0, 0.75], [0.5, 0.5, 0.25]));
+        let fine = Inside::new(&grid, 1);
+        let mut prims = vec![
+            cuboid([0.0, 0.0, 0.8], [0.5, 0.5, 0.5]),
+            cuboid([0.0, 0.0, 1.25], [0.7, 0.7, 0.25]),
+        ];
+        retract(&mut prims, &fine).unwrap();
+        for x in [[0.0, 0.0, 1.1], [0.45, -0.45, 1.25], [-0.3, 0.2, 1.28]] {
+            assert!(
+                prims[0].contains(x) && prims[1].contains(x),
+                "{x:?} uncarved: {:?}",
+                prims[1]
+            );
+        }
+    }
 
     #[test]
     fn a_negative_carves_a_primitive_only_deeper_than_the_depth() {
