@@ -68,7 +68,10 @@
 //!    the IoU cannot see between grid points: outside its part a negative
 //!    carves nothing of it, and its reach there only carves other parts
 //!    (step 8). A face is not drawn in where that would uncover the
-//!    positive off the grid ([`exposes`]).
+//!    positive off the grid ([`exposes`]). Last, every face is moved by
+//!    quarter and half voxels while the difference's misfit to the TSDF
+//!    falls ([`polish`]): the voxel IoU cannot place a face between grid
+//!    points, the TSDF can; kept when the voxel IoU still qualifies.
 //! 8. **Other parts.** The file's solid is one difference, every positive
 //!    less every negative (spec §7.5), so a negative that reaches out of
 //!    its part (step 3 leaves it free there) carves any other part in its
@@ -85,7 +88,7 @@
 use rayon::prelude::*;
 
 use super::fit::moved;
-use super::matching::{match_primitives, refine_solid};
+use super::matching::{match_primitives, refine_solid, State as Fitted};
 use super::options::ImportOptions;
 use super::pipeline::import_grid;
 use super::state::{map_primitive, Placed, State};
@@ -1098,6 +1101,97 @@ fn retract(prims: &mut [Primitive], fine: &Inside) -> Result<f64> {
     Ok(best)
 }
 
+/// The distances of `p` (grid frame) at `points` under the matching's
+/// distance (first-order or radial), in parallel blocks.
+fn distances_of(p: &Primitive, points: &[[f64; 3]], first_order: bool) -> Vec<f64> {
+    let state = Fitted::from_primitive(p);
+    let gauge = state.gauge();
+    let mut out = vec![0.0; points.len()];
+    out.par_chunks_mut(1024)
+        .zip(points.par_chunks(1024))
+        .for_each(|(o, x)| state.distances(&gauge, x, first_order, o));
+    out
+}
+
+/// Sweeps of [`polish`].
+const POLISH_SWEEPS: usize = 2;
+
+/// Moves each face of each primitive of `prims` (one positive, then
+/// negatives; grid frame) by a quarter or half voxel in or out while that
+/// lowers the solid's misfit to `grid`'s TSDF, Σ (clip(d, ±τ) − clip(TSDF,
+/// ±τ))² with `d = max(d⁺, −min_j d⁻_j)` (the least-squares refit's
+/// objective, module docs step 5), counted on the grid points within τ and
+/// a voxel of the primitive's box; for [`POLISH_SWEEPS`] sweeps. The voxel
+/// IoU cannot place a face between grid points; the TSDF can: example016's
+/// slab under its cuboid ended a third of a voxel inside the part's
+/// bottom face, 0.7 % of its volume.
+fn polish(prims: &mut [Primitive], grid: &Tsdf, first_order: bool) -> Result<()> {
+    let (trunc, h) = (grid.truncation(), grid.spacing());
+    for _ in 0..POLISH_SWEEPS {
+        let mut moved = false;
+        for i in 0..prims.len() {
+            let (lo, hi) = Fitted::from_primitive(&prims[i]).dilated_box(trunc + h);
+            let [(x0, x1), (y0, y1), (z0, z1)] = grid.index_box(lo, hi);
+            let mut points = Vec::new();
+            let mut sdf = Vec::new();
+            for ix in x0..=x1 {
+                for iy in y0..=y1 {
+                    for iz in z0..=z1 {
+                        let v = f64::from(grid.get(ix, iy, iz));
+                        if v.is_finite() {
+                            points.push(grid.point(ix, iy, iz));
+                            sdf.push(v.clamp(-trunc, trunc));
+                        }
+                    }
+                }
+            }
+            if points.is_empty() {
+                continue;
+            }
+            // The others' nearest positive and negative at the points.
+            let mut near = [vec![trunc; points.len()], vec![trunc; points.len()]];
+            for (j, q) in prims.iter().enumerate().filter(|&(j, _)| j != i) {
+                let slot = &mut near[usize::from(j > 0)];
+                for (v, d) in slot.iter_mut().zip(distances_of(q, &points, first_order)) {
+                    *v = v.min(d);
+                }
+            }
+            let negative = i > 0;
+            let cost = |d: &[f64]| -> f64 {
+                (0..points.len())
+                    .map(|k| {
+                        let (p, q) = if negative {
+                            (near[0][k], near[1][k].min(d[k]))
+                        } else {
+                            (near[0][k].min(d[k]), near[1][k])
+                        };
+                        let r = p.max(-q).clamp(-trunc, trunc) - sdf[k];
+                        r * r
+                    })
+                    .sum()
+            };
+            let mut best = cost(&distances_of(&prims[i], &points, first_order));
+            for m in 0..6 {
+                for step in [-1.0, -0.5, 0.5, 1.0] {
+                    let Some(c) = apply_move(&prims[i], m, step, h)? else {
+                        continue;
+                    };
+                    let c_cost = cost(&distances_of(&c, &points, first_order));
+                    if c_cost < best {
+                        best = c_cost;
+                        prims[i] = c;
+                        moved = true;
+                    }
+                }
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    Ok(())
+}
+
 /// Lattice points per axis of [`exposes`].
 const EXPOSE_LATTICE: usize = 24;
 
@@ -1353,6 +1447,13 @@ fn try_part(
     let kept = keeps(&best);
     if kept {
         best.2 = retract(&mut best.0, &fine)?;
+        let mut polished = best.0.clone();
+        polish(&mut polished, grid, opts.matching.first_order)?;
+        let iou = Tally::new(&fine, &polished, 1).score();
+        if iou >= union_iou - sub.tolerance {
+            best.0 = polished;
+            best.2 = iou;
+        }
     }
     let (prims, search_iou, difference_iou) = best;
     let record = SubtractRecord {
@@ -1587,6 +1688,35 @@ mod tests {
                 prims[1]
             );
         }
+    }
+
+    /// A pocket's floor placed 0.6 voxel too deep, which no voxel count
+    /// between two grid layers sees, is put back to within a quarter voxel
+    /// by the TSDF misfit; the exact walls stay.
+    #[test]
+    fn polish_puts_a_face_between_grid_points() {
+        let grid = crate::testing::grid_from(41, 2.0, |p| {
+            box_sdf(p, [0.0; 3], [0.5; 3]).max(-box_sdf(p, [0.0, 0.0, 0.6], [0.2, 0.2, 0.4]))
+        });
+        let h = grid.spacing();
+        // Floor at 0.2 − 0.6 h, top well above the cube.
+        let floor = 0.2 - 0.6 * h;
+        let mut prims = vec![
+            cuboid([0.0; 3], [0.5; 3]),
+            cuboid([0.0, 0.0, 0.5 * (floor + 0.7)], [0.2, 0.2, 0.5 * (0.7 - floor)]),
+        ];
+        polish(&mut prims, &grid, true).unwrap();
+        let (lo, hi) = prims[1].world_aabb();
+        assert!((lo[2] - 0.2).abs() <= 0.26 * h, "floor at {} (h {h})", lo[2]);
+        assert!(
+            (0..2).all(|k| (hi[k] - 0.2).abs() <= 0.26 * h && (lo[k] + 0.2).abs() <= 0.26 * h),
+            "{lo:?} {hi:?}"
+        );
+        let (plo, phi) = prims[0].world_aabb();
+        assert!(
+            (0..3).all(|k| (plo[k] + 0.5).abs() <= 0.26 * h && (phi[k] - 0.5).abs() <= 0.26 * h),
+            "{plo:?} {phi:?}"
+        );
     }
 
     #[test]
