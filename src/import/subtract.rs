@@ -1064,6 +1064,13 @@ fn retract(prims: &mut [Primitive], fine: &Inside) -> Result<f64> {
             let (axis, side) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
             let mut step = f64::from(prims[i].size()[axis]);
             let mut moved_in = 0.0;
+            // Most faces carve up to the part's surface and cannot move at
+            // all: a quarter voxel tells, before the halving from the
+            // semi-axis down (nine tries).
+            let probe = move_face(&prims[i], axis, side, -quarter)?;
+            if probe.is_none_or(|c| exposes(prims, i, &c, fine.grid) || tally.score_with(i, Some(&c)) < best) {
+                continue;
+            }
             while step >= quarter {
                 let took = match move_face(&prims[i], axis, side, -step)? {
                     Some(c) if !exposes(prims, i, &c, fine.grid) => {
@@ -1145,6 +1152,22 @@ fn polish(prims: &mut [Primitive], grid: &Tsdf, first_order: bool) -> Result<()>
                     }
                 }
             }
+            // Where the primitive's own distance is beyond τ by more than
+            // its faces can move in a sweep (three quarters of a voxel each,
+            // a corner's three together under two voxels), its clipped
+            // distance, and so the solid's, stays what it is.
+            let own = distances_of(&prims[i], &points, first_order);
+            let near_surface: Vec<bool> = own.iter().map(|d| d.abs() <= trunc + 2.0 * h).collect();
+            let mut k = 0;
+            points.retain(|_| {
+                k += 1;
+                near_surface[k - 1]
+            });
+            let mut k = 0;
+            sdf.retain(|_| {
+                k += 1;
+                near_surface[k - 1]
+            });
             if points.is_empty() {
                 continue;
             }
@@ -1446,9 +1469,12 @@ fn try_part(
     }
     let kept = keeps(&best);
     if kept {
+        let t = std::time::Instant::now();
         best.2 = retract(&mut best.0, &fine)?;
+        eprintln!("T retract {:?}", t.elapsed());
         let mut polished = best.0.clone();
         polish(&mut polished, grid, opts.matching.first_order)?;
+        eprintln!("T polish {:?}", t.elapsed());
         let iou = Tally::new(&fine, &polished, 1).score();
         if iou >= union_iou - sub.tolerance {
             best.0 = polished;
