@@ -8,8 +8,9 @@
 //!
 //! The tube (one pose), the box with a pocket and the thick ring (two poses
 //! each) run in CI, with the switch's and the binary's tests about 24 s of
-//! CPU in release, and the bowl (one pose, about 14 s: its plain difference
-//! is searched before the cut one); the others are ignored with the figure
+//! CPU in release, the bowl (one pose, about 14 s: its plain difference
+//! is searched before the cut one) and two multi-part corpus models (about
+//! 30 s); the others are ignored with the figure
 //! measured when the target is not met yet. Run them with `cargo test
 //! --release --test import_subtract -- --ignored --nocapture`.
 
