@@ -431,4 +431,18 @@ fn the_binary_imports_a_tube_with_a_negative_under_subtract() {
     };
     assert!(negatives("--subtract") >= 1);
     assert_eq!(negatives(""), 0);
+    // `-q` prints nothing but errors, the stage's work included.
+    let prim = dir.path().join("quiet.prim");
+    let out = std::process::Command::new(bin)
+        .args(["import".as_ref(), obj.as_os_str(), "-o".as_ref(), prim.as_os_str()])
+        .args(["--subtract", "-q"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(
+        out.stdout.is_empty() && out.stderr.is_empty(),
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

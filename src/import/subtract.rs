@@ -1469,12 +1469,9 @@ fn try_part(
     }
     let kept = keeps(&best);
     if kept {
-        let t = std::time::Instant::now();
         best.2 = retract(&mut best.0, &fine)?;
-        eprintln!("T retract {:?}", t.elapsed());
         let mut polished = best.0.clone();
         polish(&mut polished, grid, opts.matching.first_order)?;
-        eprintln!("T polish {:?}", t.elapsed());
         let iou = Tally::new(&fine, &polished, 1).score();
         if iou >= union_iou - sub.tolerance {
             best.0 = polished;
