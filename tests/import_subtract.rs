@@ -9,8 +9,8 @@
 //! The tube (one pose), the box with a pocket and the thick ring (two poses
 //! each) run in CI, with the switch's and the binary's tests about 24 s of
 //! CPU in release, the bowl (one pose, about 14 s: its plain difference
-//! is searched before the cut one) and two multi-part corpus models (about
-//! 30 s); the others are ignored with the figure
+//! is searched before the cut one), two multi-part corpus models (about
+//! 30 s) and a ball in a bowl (about 20 s); the others are ignored with the figure
 //! measured when the target is not met yet. Run them with `cargo test
 //! --release --test import_subtract -- --ignored --nocapture`.
 
@@ -367,6 +367,55 @@ fn negatives_carve_no_other_part_of_the_corpus_examples() {
             without.f1
         );
     }
+}
+
+/// Step 8 of `subtract.rs` on nested parts: a ball lying in a bowl's
+/// cavity, apart from it. The bowl's best difference (a sphere less a
+/// sphere less a cut box) would carve the ball with its inner sphere, so
+/// the bowl keeps its union, and the ball stays whole. Without step 8 the
+/// difference (2 + 2) is kept and the ball is gone, though the whole
+/// model's IoU and F1@0.01 rise (0.912 → 0.923, 0.931 → 0.966: the bowl's
+/// difference is that much closer than its union of 46), so the test reads
+/// the ball's inside, not the metrics.
+#[test]
+fn a_ball_in_a_bowl_stays_whole_under_the_stage() {
+    let r = random_pose(SEED);
+    let mut mesh = mesh_of(&posed(&bowl(), r));
+    let centre = [0.0f32, 0.0, -0.35];
+    let ball = Model::new(vec![p(PrimType::Superellipsoid, [0.2; 3], [1.0, 1.0], centre)]);
+    mesh.append(&mesh_of(&posed(&ball, r))).unwrap();
+    let mut on = ImportOptions::DEFAULT;
+    on.subtract = Some(SubtractOptions::DEFAULT);
+    let out = import_mesh(&mesh, &on, &|_, _, _| {}).unwrap();
+    eprintln!(
+        "bowl and ball at {r:?}: {} primitives; {:?}",
+        out.model.len(),
+        out.subtract
+    );
+    // The ball's centre and six points half-way out, turned as the mesh.
+    let rot = prim::model::rotation_matrix(r);
+    let turned = |x: [f64; 3]| -> [f64; 3] { [0, 1, 2].map(|k| (0..3).map(|j| rot[k][j] * x[j]).sum()) };
+    let c = centre.map(f64::from);
+    let mut inside = vec![c];
+    for k in 0..3 {
+        for s in [-0.1, 0.1] {
+            let mut x = c;
+            x[k] += s;
+            inside.push(x);
+        }
+    }
+    for x in inside {
+        assert!(
+            out.model.contains(turned(x)),
+            "the ball is carved at {x:?}: {:?}",
+            out.subtract
+        );
+    }
+    assert!(
+        out.subtract.iter().any(|r| r.carves_part.is_some()),
+        "the bowl's difference was not refused: {:?}",
+        out.subtract
+    );
 }
 
 /// The NaN primitive the subtraction stage once met (its carved region's
