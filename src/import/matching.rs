@@ -1501,7 +1501,7 @@ pub(crate) fn run(state: &mut super::state::State, opts: &super::ImportOptions) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::import::prune::tests::{boxes_tsdf, cuboid};
+    use crate::import::prune::tests::{box_sdf, boxes_tsdf, cuboid};
 
     /// A random state of `kind` with exponents inside its classes.
     fn random_state(kind: PrimType, next: &mut impl FnMut() -> f64) -> State {
@@ -1852,8 +1852,7 @@ mod tests {
     #[test]
     fn difference_refit_recovers_a_pocket() {
         let (body, hole) = (([0.0; 3], [0.5, 0.35, 0.3]), ([0.0, 0.0, 0.2], [0.3, 0.2, 0.3]));
-        let sd = |p: [f64; 3], (c, e): ([f64; 3], [f64; 3])| box_sdf([0, 1, 2].map(|k| p[k] - c[k]), e);
-        let grid = crate::testing::grid_from(41, 2.0, |p| sd(p, body).max(-sd(p, hole)));
+        let grid = crate::testing::grid_from(41, 2.0, |p| box_sdf(p, body).max(-box_sdf(p, hole)));
         let h = grid.spacing() as f32;
         // The positive a voxel too wide in x, the negative a voxel too
         // shallow (its floor a voxel high) and half a voxel narrow in y.
@@ -1954,7 +1953,7 @@ mod tests {
                 })
                 .collect()
         }
-        let grid = grid_from(41, |p| box_sdf([p[0] - 0.05, p[1], p[2] + 0.1], [0.6, 0.45, 0.5]));
+        let grid = grid_from(41, |p| box_sdf(p, ([0.05, 0.0, -0.1], [0.6, 0.45, 0.5])));
         let src = State::from_primitive(
             &Primitive::new(
                 PrimType::Superquadric,
@@ -2051,16 +2050,10 @@ mod tests {
         crate::testing::grid_from(n, 1.2, sdf)
     }
 
-    fn box_sdf(p: [f64; 3], h: [f64; 3]) -> f64 {
-        let q = [p[0].abs() - h[0], p[1].abs() - h[1], p[2].abs() - h[2]];
-        let out = (q[0].max(0.0).powi(2) + q[1].max(0.0).powi(2) + q[2].max(0.0).powi(2)).sqrt();
-        out + q[0].max(q[1]).max(q[2]).min(0.0)
-    }
-
     #[test]
     fn a_boxy_superquadric_becomes_an_exact_cuboid() {
         let h = [0.5, 0.3, 0.2];
-        let grid = grid_from(60, |p| box_sdf(p, h));
+        let grid = grid_from(60, |p| box_sdf(p, ([0.0; 3], h)));
         let sq = Primitive::new(
             PrimType::Superquadric,
             [0.47, 0.31, 0.19],
@@ -2107,7 +2100,7 @@ mod tests {
         let c = std::f64::consts::FRAC_1_SQRT_2;
         let grid = grid_from(60, |p| {
             let q = [c * p[0] + c * p[1], -c * p[0] + c * p[1], p[2]];
-            box_sdf(q, [0.2, 0.2, 0.6])
+            box_sdf(q, ([0.0; 3], [0.2, 0.2, 0.6]))
         });
         let sq = Primitive::new(
             PrimType::Superquadric,

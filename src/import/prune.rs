@@ -407,16 +407,19 @@ pub(crate) mod tests {
         assert_eq!(prune_redundant(&[prims[0], sliver], 0.1), vec![0]);
     }
 
+    /// The exact signed distance at `p` of the axis-aligned box (centre,
+    /// half sizes).
+    pub(crate) fn box_sdf(p: [f64; 3], (c, e): ([f64; 3], [f64; 3])) -> f64 {
+        let q = [0, 1, 2].map(|k| (p[k] - c[k]).abs() - e[k]);
+        let out = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+        out + q[0].max(q[1]).max(q[2]).min(0.0)
+    }
+
     /// The exact TSDF of a union of axis-aligned boxes (centre, half sizes)
     /// on an n³ grid over [−1, 1]³, truncated at two voxels.
     pub(crate) fn boxes_tsdf(n: usize, boxes: &[([f64; 3], [f64; 3])]) -> Tsdf {
-        let sd = |p: [f64; 3], (c, e): ([f64; 3], [f64; 3])| {
-            let q = [0, 1, 2].map(|k| (p[k] - c[k]).abs() - e[k]);
-            let out = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
-            out + q[0].max(q[1]).max(q[2]).min(0.0)
-        };
         crate::testing::grid_from(n, 2.0, |p| {
-            boxes.iter().map(|b| sd(p, *b)).fold(f64::INFINITY, f64::min)
+            boxes.iter().map(|b| box_sdf(p, *b)).fold(f64::INFINITY, f64::min)
         })
     }
 

@@ -1653,24 +1653,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// Box sdf (exact outside, the largest face distance inside).
-    fn box_sdf(p: [f64; 3], c: [f64; 3], half: [f64; 3]) -> f64 {
-        let q: [f64; 3] = [0, 1, 2].map(|k| (p[k] - c[k]).abs() - half[k]);
-        let out = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
-        out + q.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v)).min(0.0)
-    }
-
-    fn cuboid(c: [f64; 3], half: [f64; 3]) -> Primitive {
-        Primitive::new(
-            PrimType::Cuboid,
-            half.map(|v| v as f32),
-            [0.1, 0.1],
-            c.map(|v| v as f32),
-            [0.0; 3],
-        )
-        .unwrap()
-    }
+    use crate::import::prune::tests::{box_sdf, cuboid};
 
     /// A pocket's negative reaching far out of the grid through the open
     /// top is drawn in to within a voxel of the positive, carving the same;
@@ -1680,7 +1663,7 @@ mod tests {
     fn retract_draws_negatives_in_without_exposing_the_positive() {
         // A cube of half 0.5 with a pocket [−0.2, 0.2]² × [0.2, 0.5].
         let grid = crate::testing::grid_from(41, 2.0, |p| {
-            box_sdf(p, [0.0; 3], [0.5; 3]).max(-box_sdf(p, [0.0, 0.0, 0.6], [0.2, 0.2, 0.4]))
+            box_sdf(p, ([0.0; 3], [0.5; 3])).max(-box_sdf(p, ([0.0, 0.0, 0.6], [0.2, 0.2, 0.4])))
         });
         let h = grid.spacing();
         let fine = Inside::new(&grid, 1);
@@ -1697,7 +1680,7 @@ mod tests {
         );
         // The positive reaches 0.3 above the grid (z ≤ 1); a slab carves
         // that, resting on the grid's top face.
-        let grid = crate::testing::grid_from(41, 2.0, |p| box_sdf(p, [0.0, 0.0, 0.75], [0.5, 0.5, 0.25]));
+        let grid = crate::testing::grid_from(41, 2.0, |p| box_sdf(p, ([0.0, 0.0, 0.75], [0.5, 0.5, 0.25])));
         let fine = Inside::new(&grid, 1);
         let mut prims = vec![
             cuboid([0.0, 0.0, 0.8], [0.5, 0.5, 0.5]),
@@ -1719,14 +1702,17 @@ mod tests {
     #[test]
     fn polish_puts_a_face_between_grid_points() {
         let grid = crate::testing::grid_from(41, 2.0, |p| {
-            box_sdf(p, [0.0; 3], [0.5; 3]).max(-box_sdf(p, [0.0, 0.0, 0.6], [0.2, 0.2, 0.4]))
+            box_sdf(p, ([0.0; 3], [0.5; 3])).max(-box_sdf(p, ([0.0, 0.0, 0.6], [0.2, 0.2, 0.4])))
         });
         let h = grid.spacing();
         // Floor at 0.2 − 0.6 h, top well above the cube.
         let floor = 0.2 - 0.6 * h;
         let mut prims = vec![
             cuboid([0.0; 3], [0.5; 3]),
-            cuboid([0.0, 0.0, 0.5 * (floor + 0.7)], [0.2, 0.2, 0.5 * (0.7 - floor)]),
+            cuboid(
+                [0.0, 0.0, (0.5 * (floor + 0.7)) as f32],
+                [0.2, 0.2, (0.5 * (0.7 - floor)) as f32],
+            ),
         ];
         polish(&mut prims, &grid, true).unwrap();
         let (lo, hi) = prims[1].world_aabb();
