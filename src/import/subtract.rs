@@ -1068,17 +1068,12 @@ fn retract(prims: &mut [Primitive], fine: &Inside) -> Result<f64> {
             // all: a quarter voxel tells, before the halving from the
             // semi-axis down (nine tries).
             let probe = move_face(&prims[i], axis, side, -quarter)?;
-            if probe.is_none_or(|c| exposes(prims, i, &c, fine.grid) || tally.score_with(i, Some(&c)) < best) {
+            if probe.and_then(|c| drawn_in(prims, i, c, &mut tally, best)).is_none() {
                 continue;
             }
             while step >= quarter {
-                let took = match move_face(&prims[i], axis, side, -step)? {
-                    Some(c) if !exposes(prims, i, &c, fine.grid) => {
-                        let s = tally.score_with(i, Some(&c));
-                        (s >= best).then_some((s, c))
-                    }
-                    _ => None,
-                };
+                let took =
+                    move_face(&prims[i], axis, side, -step)?.and_then(|c| drawn_in(prims, i, c, &mut tally, best));
                 match took {
                     Some((s, c)) => {
                         best = s;
@@ -1106,6 +1101,17 @@ fn retract(prims: &mut [Primitive], fine: &Inside) -> Result<f64> {
         }
     }
     Ok(best)
+}
+
+/// `c` for negative `i` of `prims` with the voxel IoU of `tally` it gives,
+/// when that is `best` or higher and `c` uncovers no point of the positive
+/// off the grid ([`retract`]).
+fn drawn_in(prims: &[Primitive], i: usize, c: Primitive, tally: &mut Tally, best: f64) -> Option<(f64, Primitive)> {
+    if exposes(prims, i, &c, tally.inside.grid) {
+        return None;
+    }
+    let s = tally.score_with(i, Some(&c));
+    (s >= best).then_some((s, c))
 }
 
 /// The distances of `p` (grid frame) at `points` under the matching's
@@ -1157,17 +1163,11 @@ fn polish(prims: &mut [Primitive], grid: &Tsdf, first_order: bool) -> Result<()>
             // a corner's three together under two voxels), its clipped
             // distance, and so the solid's, stays what it is.
             let own = distances_of(&prims[i], &points, first_order);
-            let near_surface: Vec<bool> = own.iter().map(|d| d.abs() <= trunc + 2.0 * h).collect();
-            let mut k = 0;
-            points.retain(|_| {
-                k += 1;
-                near_surface[k - 1]
-            });
-            let mut k = 0;
-            sdf.retain(|_| {
-                k += 1;
-                near_surface[k - 1]
-            });
+            let (points, (sdf, own)): (Vec<_>, (Vec<_>, Vec<_>)) = points
+                .into_iter()
+                .zip(sdf.into_iter().zip(own))
+                .filter(|(_, (_, d))| d.abs() <= trunc + 2.0 * h)
+                .unzip();
             if points.is_empty() {
                 continue;
             }
@@ -1193,7 +1193,7 @@ fn polish(prims: &mut [Primitive], grid: &Tsdf, first_order: bool) -> Result<()>
                     })
                     .sum()
             };
-            let mut best = cost(&distances_of(&prims[i], &points, first_order));
+            let mut best = cost(&own);
             for m in 0..6 {
                 for step in [-1.0, -0.5, 0.5, 1.0] {
                     let Some(c) = apply_move(&prims[i], m, step, h)? else {
@@ -1224,20 +1224,14 @@ const EXPOSE_LATTICE: usize = 24;
 /// common box of the positive and negative `i` beyond the grid, where the
 /// voxel IoU cannot see.
 fn exposes(prims: &[Primitive], i: usize, c: &Primitive, grid: &Tsdf) -> bool {
-    let (a, b) = (prims[0].world_aabb(), prims[i].world_aabb());
-    let lo = [0, 1, 2].map(|k| a.0[k].max(b.0[k]));
-    let hi = [0, 1, 2].map(|k| a.1[k].min(b.1[k]));
+    let Some((lo, hi)) = common_box(prims[0].world_aabb(), prims[i].world_aabb()) else {
+        return false;
+    };
     let (glo, ghi) = (grid.lo(), grid.hi());
-    if (0..3).any(|k| lo[k].partial_cmp(&hi[k]) != Some(std::cmp::Ordering::Less))
-        || (0..3).all(|k| lo[k] >= glo && hi[k] <= ghi)
-    {
+    if (0..3).all(|k| lo[k] >= glo && hi[k] <= ghi) {
         return false;
     }
-    let step = [0, 1, 2].map(|k| (hi[k] - lo[k]) / EXPOSE_LATTICE as f64);
-    let n = EXPOSE_LATTICE;
-    (0..n * n * n).any(|j| {
-        let at = [j % n, (j / n) % n, j / (n * n)];
-        let x = [0, 1, 2].map(|k| lo[k] + (at[k] as f64 + 0.5) * step[k]);
+    any_cell((lo, hi), [EXPOSE_LATTICE; 3], |x| {
         (0..3).any(|k| x[k] < glo || x[k] > ghi)
             && prims[0].contains(x)
             && prims[i].contains(x)
@@ -1585,22 +1579,35 @@ const CARVE_LATTICE: usize = 32;
 /// same frame: tested at the cell centres of a lattice over the two
 /// primitives' common box, `depth` apart or [`CARVE_LATTICE`] per axis.
 fn carves(q: &Primitive, p: &Primitive, depth: f64) -> bool {
-    let (a, b) = (q.world_aabb(), p.world_aabb());
-    let lo = [0, 1, 2].map(|k| a.0[k].max(b.0[k]));
-    let hi = [0, 1, 2].map(|k| a.1[k].min(b.1[k]));
-    // NaN bounds (none a valid primitive has) count as apart.
-    if (0..3).any(|k| lo[k].partial_cmp(&hi[k]) != Some(std::cmp::Ordering::Less)) {
+    let Some((lo, hi)) = common_box(q.world_aabb(), p.world_aabb()) else {
         return false;
-    }
+    };
     let least = p.size().iter().fold(f64::INFINITY, |m, &v| m.min(f64::from(v)));
     let depth = depth.min(0.25 * least);
     let cells = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / depth).ceil().clamp(1.0, CARVE_LATTICE as f64) as usize);
-    let step = [0, 1, 2].map(|k| (hi[k] - lo[k]) / cells[k] as f64);
     let (qo, po) = (q.pose(), p.pose());
+    any_cell((lo, hi), cells, |x| {
+        q.gauge_local(qo.to_local(x)) < 1.0 && p.radial_distance_local(po.to_local(x)) < -depth
+    })
+}
+
+/// The box two boxes have in common, `None` when they do not overlap (NaN
+/// bounds, which no valid primitive has, count as apart).
+fn common_box(a: ([f64; 3], [f64; 3]), b: ([f64; 3], [f64; 3])) -> Option<([f64; 3], [f64; 3])> {
+    let lo = [0, 1, 2].map(|k| a.0[k].max(b.0[k]));
+    let hi = [0, 1, 2].map(|k| a.1[k].min(b.1[k]));
+    (0..3)
+        .all(|k| lo[k].partial_cmp(&hi[k]) == Some(std::cmp::Ordering::Less))
+        .then_some((lo, hi))
+}
+
+/// True when `f` holds at some cell centre of the lattice of `cells` cells
+/// per axis over the box (lo, hi).
+fn any_cell((lo, hi): ([f64; 3], [f64; 3]), cells: [usize; 3], f: impl Fn([f64; 3]) -> bool) -> bool {
+    let step = [0, 1, 2].map(|k| (hi[k] - lo[k]) / cells[k] as f64);
     (0..cells[0] * cells[1] * cells[2]).any(|i| {
         let c = [i % cells[0], (i / cells[0]) % cells[1], i / (cells[0] * cells[1])];
-        let x = [0, 1, 2].map(|k| lo[k] + (c[k] as f64 + 0.5) * step[k]);
-        q.gauge_local(qo.to_local(x)) < 1.0 && p.radial_distance_local(po.to_local(x)) < -depth
+        f([0, 1, 2].map(|k| lo[k] + (c[k] as f64 + 0.5) * step[k]))
     })
 }
 
