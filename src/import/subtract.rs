@@ -88,7 +88,7 @@
 use rayon::prelude::*;
 
 use super::fit::moved;
-use super::matching::{match_primitives, refine_solid, State as Fitted};
+use super::matching::{match_primitives, refine_solid, State as Fitted, Union};
 use super::options::ImportOptions;
 use super::pipeline::import_grid;
 use super::state::{map_primitive, Placed, State};
@@ -1171,15 +1171,20 @@ fn polish(prims: &mut [Primitive], grid: &Tsdf, first_order: bool) -> Result<()>
             if points.is_empty() {
                 continue;
             }
-            // The others' nearest positive and negative at the points.
-            let mut near = [vec![trunc; points.len()], vec![trunc; points.len()]];
-            for (j, q) in prims.iter().enumerate().filter(|&(j, _)| j != i) {
-                let slot = &mut near[usize::from(j > 0)];
-                for (v, d) in slot.iter_mut().zip(distances_of(q, &points, first_order)) {
-                    *v = v.min(d);
-                }
-            }
+            // The others' nearest positive and negative at the points, as
+            // the refit reads them (`matching::refine_solid`).
             let negative = i > 0;
+            let (pos, neg) = prims.split_at(1);
+            // The positive skips itself at 0, a negative at i − 1.
+            let (skip_pos, skip_neg) = if negative {
+                (vec![], vec![i - 1])
+            } else {
+                (vec![0], vec![])
+            };
+            let near = [
+                Union::new(pos, trunc).others_distance(&points, &skip_pos, first_order),
+                Union::new(neg, trunc).others_distance(&points, &skip_neg, first_order),
+            ];
             let cost = |d: &[f64]| -> f64 {
                 (0..points.len())
                     .map(|k| {
