@@ -9,10 +9,10 @@
 //! The tube (one pose), the box with a pocket and the thick ring (two poses
 //! each) run in CI, with the switch's and the binary's tests about 24 s of
 //! CPU in release, the bowl (one pose, about 14 s: its plain difference
-//! is searched before the cut one), two multi-part corpus models (about
-//! 30 s) and a ball in a bowl (about 20 s); the others are ignored with the figure
-//! measured when the target is not met yet. Run them with `cargo test
-//! --release --test import_subtract -- --ignored --nocapture`.
+//! is searched before the cut one), a mug (about 8 s), two multi-part
+//! corpus models (about 30 s) and a ball in a bowl (about 20 s); the die is
+//! ignored with the figure measured, its target not met yet. Run it with
+//! `cargo test --release --test import_subtract -- --ignored --nocapture`.
 
 mod common;
 
@@ -289,8 +289,12 @@ fn a_bowl_imports_as_at_most_four_primitives() {
     check("bowl", bowl(), SEED, 4, 0.95);
 }
 
+/// Measured 17 Dec 2026: two positives (the body, the handle) less two
+/// negatives (the bore, the handle's hole) at voxel IoU 0.999 against the
+/// union's 0.970 with 35 (seed 18; IoU 0.999 and F1@0.01 1.000 against the
+/// mesh) in about 8 s; with one positive per part it was 1 + 12 at 0.922
+/// and the union was kept.
 #[test]
-#[ignore = "not met, measured 17 Dec 2026 (767727b): one positive per part cannot hold a body and a handle: 1 + 12 at voxel IoU 0.922 against the union's 0.970 with 35 (seed 18), so the union was kept"]
 fn a_mug_with_a_handle_imports_as_at_most_five_primitives() {
     check("mug", mug(), SEED, 5, 0.95);
 }

@@ -107,8 +107,8 @@ pub fn settings_metadata(opts: &ImportOptions) -> Vec<(String, String)> {
             "import.subtract".to_string(),
             opts.subtract.map_or("off".to_string(), |s| {
                 format!(
-                    "min_primitives {} max_solidity {} tolerance {}",
-                    s.min_primitives, s.max_solidity, s.tolerance
+                    "min_primitives {} max_solidity {} tolerance {} max_positives {}",
+                    s.min_primitives, s.max_solidity, s.tolerance, s.max_positives
                 )
             }),
         ));

@@ -13,19 +13,28 @@
 //!    polytope, a lower bound of the distance outside. A part whose inside
 //!    voxels fill more than [`SubtractOptions::max_solidity`] of the hull's
 //!    is convex enough that nothing would be carved: it is left as it is.
-//! 2. **One positive**: five typed starts at the principal-axes box of the
+//! 2. **Positives**: five typed starts at the principal-axes box of the
 //!    part's vertices, each refitted to the hull's field by the matching
-//!    stage's exact-gauge fit; the best cover of the part's inside is kept
-//!    and its faces moved to the best cover ([`one_primitive`]). The cover
-//!    counts the inside points a primitive holds less the outside points it
-//!    holds weighted by [`OUTSIDE_WEIGHT`] times the part's solidity (its
-//!    inside points over its hull's): the cavity is the negatives' to carve,
-//!    so the hull's primitive always covers best, also for a part that is
-//!    a thin frame of its hull.
+//!    stage's exact-gauge fit; the best cover of the part's inside is kept,
+//!    its faces drawn in by large steps while the cover rises
+//!    ([`draw_in`]) and then moved to the best cover ([`one_primitive`]).
+//!    The cover counts the inside points a primitive holds less the
+//!    outside points it holds weighted by [`OUTSIDE_WEIGHT`] times the
+//!    part's solidity (its inside points over its hull's): the cavity is
+//!    the negatives' to carve, so the hull's primitive always covers best,
+//!    also for a part that is a thin frame of its hull. What the positives
+//!    leave of the part's inside, more than a voxel away from them, is
+//!    then looked at ([`remainder`]): while its largest connected piece
+//!    holds [`SubtractOptions::positive_share`] of the part's inside,
+//!    another positive is fitted the same way to that piece's hull, the
+//!    points inside the positives so far counting neither way (a mug's
+//!    handle beside its body), up to [`SubtractOptions::max_positives`]
+//!    ([`positives_of`]). An extra positive that does not pay is pruned
+//!    with the negatives (step 4).
 //! 3. **Negatives**: the whole import of the carved region's field,
-//!    inside the positive shrunk by a voxel and outside the part,
-//!    `max(d_positive + h, −TSDF)`, without its stray rule. Where a point is
-//!    outside both the positive and the part, a negative would carve
+//!    inside the positives shrunk by a voxel and outside the part,
+//!    `max(min_i d⁺_i + h, −TSDF)`, without its stray rule. Where a point is
+//!    outside both the positives and the part, a negative would carve
 //!    nothing: the field holds no evidence there (NaN, the fit's mask), so a
 //!    negative may reach through an open end or past a face (a bore runs
 //!    out of the tube, a ball pokes out of the cube it is taken from)
@@ -33,8 +42,8 @@
 //! 4. **Grow, search, prune.** Negatives grow out of their faces through
 //!    open ends ([`grow_negatives`]); a coordinate search on every
 //!    primitive's faces, free exponents and small turns raises the voxel
-//!    IoU ([`tighten`]); negatives that do not pay are dropped
-//!    ([`prune_negatives`]); a difference that after the first prune has
+//!    IoU ([`tighten`]); negatives and extra positives that do not pay are
+//!    dropped ([`prune_primitives`]); a difference that after the first prune has
 //!    more than [`SEARCH_SLACK`] primitives over what could be kept is
 //!    neither searched nor refitted. Their IoUs are kept as integer counts per
 //!    grid point ([`Tally`]), so a move of one primitive rescans only the
@@ -52,8 +61,9 @@
 //!    one negative, and the part has a flat
 //!    face in a plane it lies wholly below ([`support_plane`]: a bowl's
 //!    rim), steps 1–5 run again on the part and its mirror image in that
-//!    plane ([`mirrored`]), and a box beyond the plane is added as a last
-//!    negative ([`cut_box`]) before the refit against the part's own grid.
+//!    plane ([`mirrored`]), with one positive, and a box beyond the plane
+//!    is added as a last negative ([`cut_box`]) before the refit against
+//!    the part's own grid.
 //!    The nine types are symmetric about their local planes, so a bowl's
 //!    hull (a hemisphere, no one primitive) becomes a sphere cut by a box,
 //!    and its cavity, mirrored, a whole sphere.
@@ -124,6 +134,14 @@ pub struct SubtractOptions {
     /// plane less a box beyond it, when the plain difference is not kept
     /// (module docs, step 6). Default: true.
     pub cut: bool,
+    /// The most positives a difference may have (module docs, step 2): a
+    /// mug's body and its handle are two. Default: 3.
+    pub max_positives: usize,
+    /// Another positive is fitted to the part's inside that the positives
+    /// so far leave out when its largest connected piece holds at least
+    /// this share of the part's inside points (module docs, step 2).
+    /// Default: 0.03.
+    pub positive_share: f64,
 }
 
 impl SubtractOptions {
@@ -135,6 +153,8 @@ impl SubtractOptions {
         negative_gain: 0.002,
         refit_sweeps: 3,
         cut: true,
+        max_positives: 3,
+        positive_share: 0.03,
     };
 }
 
@@ -236,20 +256,20 @@ fn truncated(grid: &Tsdf, values: &[f64]) -> Result<Tsdf> {
     Tsdf::new(grid.n(), grid.lo(), grid.hi(), mu, grid.normalization(), v)
 }
 
-/// Sums `f(point, inside)` over every `stride`-th point per axis of `grid`
-/// in the box (lo, hi), `inside` when the grid's value there is negative;
+/// Sums `f(point, value)` over every `stride`-th point per axis of `grid`
+/// in the box (lo, hi), `value` the grid's there (inside when negative);
 /// x slabs in parallel ([`in_box`] with no value per point).
 fn sum_in_box(
     grid: &Tsdf,
     bounds: ([f64; 3], [f64; 3]),
     stride: usize,
-    f: impl Fn([f64; 3], bool) -> [u64; 2] + Sync,
+    f: impl Fn([f64; 3], f32) -> [u64; 2] + Sync,
 ) -> [u64; 2] {
     let side = (grid.n() - 1) / stride + 1;
     // Zero-sized: the walk's slots, no memory.
     let mut none = vec![(); side * side * side];
     let sums = in_box(grid, stride, &mut none, bounds, |[ix, iy, iz], x, _| {
-        f(x, grid.get(ix, iy, iz) < 0.0).map(|c| c as i64)
+        f(x, grid.get(ix, iy, iz)).map(|c| c as i64)
     });
     sums.map(i64::unsigned_abs)
 }
@@ -299,7 +319,7 @@ struct Inside<'a> {
 impl<'a> Inside<'a> {
     fn new(grid: &'a Tsdf, stride: usize) -> Inside<'a> {
         let all = ([grid.lo(); 3], [grid.hi(); 3]);
-        let [count, _] = sum_in_box(grid, all, stride, |_, inside| [u64::from(inside), 0]);
+        let [count, _] = sum_in_box(grid, all, stride, |_, v| [u64::from(v < 0.0), 0]);
         Inside { grid, stride, count }
     }
 
@@ -312,7 +332,8 @@ impl<'a> Inside<'a> {
     fn iou(&self, prims: &[Primitive], positives: usize) -> f64 {
         let (pos, neg) = prims.split_at(positives.min(prims.len()));
         let (pp, pn) = (posed(pos), posed(neg));
-        let [inter, solid] = sum_in_box(self.grid, boxes(pos), self.stride, |x, inside| {
+        let [inter, solid] = sum_in_box(self.grid, boxes(pos), self.stride, |x, v| {
+            let inside = v < 0.0;
             let s = pp.iter().any(|(p, o)| p.gauge_local(o.to_local(x)) < 1.0)
                 && pn.iter().all(|(q, o)| q.gauge_local(o.to_local(x)) > 1.0);
             [u64::from(s && inside), u64::from(s)]
@@ -336,12 +357,16 @@ impl<'a> Inside<'a> {
     /// points it holds. Moving a face out past the part's surface then
     /// costs and moving it in loses more, so the best is the tightest
     /// cover; a cavity inside `p` costs the same whatever the size of `p`
-    /// and does not pull it in.
+    /// and does not pull it in. A point whose grid value is NaN counts
+    /// neither way: the place of the positives fitted before (step 2).
     fn cover(&self, p: &Primitive, weight: f64) -> f64 {
         let pose = p.pose();
-        let [inside, outside] = sum_in_box(self.grid, p.world_aabb(), self.stride, |x, inside| {
+        let [inside, outside] = sum_in_box(self.grid, p.world_aabb(), self.stride, |x, v| {
+            if v.is_nan() {
+                return [0, 0];
+            }
             let c = u64::from(gauge_or_beyond(p, &pose, x) < 1.0);
-            if inside {
+            if v < 0.0 {
                 [c, 0]
             } else {
                 [0, c]
@@ -660,8 +685,40 @@ fn one_primitive(
         weight,
         primitive: p,
     };
+    draw_in(&mut one[0], field.spacing(), &mut cover)?;
     tighten(&mut one, field.spacing(), &mut cover)?;
     Ok(Some(one[0]))
+}
+
+/// The least step of [`draw_in`], in voxels.
+const DRAW_IN_LEAST: f64 = 2.0;
+
+/// Each face of the one primitive `p` that `scored` holds drawn in while
+/// that raises its score, in steps of its semi-axis halved down to
+/// [`DRAW_IN_LEAST`] voxels `h` (finer ones are [`tighten`]'s): the refit to the hull's field covers a mug's handle and the air
+/// around it with the body, which the moves of [`tighten`], a fraction of
+/// a voxel each, cannot undo; left to itself, the handle becomes another
+/// positive (module docs, step 2).
+fn draw_in(p: &mut Primitive, h: f64, scored: &mut impl Scored) -> Result<()> {
+    let mut best = scored.score();
+    for face in 0..6 {
+        let (axis, side) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
+        let mut step = f64::from(p.size()[axis]);
+        while step >= DRAW_IN_LEAST * h {
+            let took = move_face(p, axis, side, -step)?
+                .map(|c| (scored.score_with(0, Some(&c)), c))
+                .filter(|(s, _)| *s > best);
+            match took {
+                Some((s, c)) => {
+                    best = s;
+                    scored.set(0, Some(&c));
+                    *p = c;
+                }
+                None => step *= 0.5,
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Coordinate search on the faces of every primitive of `prims`: each face
@@ -933,7 +990,8 @@ impl Carve for PlainCarve<'_> {
 
     fn count(&mut self, q: &Primitive, grown: &Primitive) -> [u64; 2] {
         let (g, o, pp) = (grown.pose(), q.pose(), &self.positives);
-        sum_in_box(self.grid, grown.world_aabb(), 1, |x, inside| {
+        sum_in_box(self.grid, grown.world_aabb(), 1, |x, v| {
+            let inside = v < 0.0;
             let c = grown.gauge_local(g.to_local(x)) < 1.0
                 && q.gauge_local(o.to_local(x)) >= 1.0
                 && pp.iter().any(|(p, po)| p.gauge_local(po.to_local(x)) < 1.0);
@@ -950,11 +1008,21 @@ const GROW_STEPS: usize = 3;
 /// The share of a growth step's carved points that may be the part's.
 const GROW_SHARE: f64 = 0.1;
 
-/// Drops negatives, smallest first, whose removal lowers the difference's
-/// voxel IoU by at most `gain` (`prims`: the positives, then the
-/// negatives; `scored` holds the same primitives and scores their IoU).
-fn prune_negatives(prims: &mut Vec<Primitive>, positives: usize, scored: &mut impl Scored, gain: f64) {
-    let mut order: Vec<usize> = (positives..prims.len()).collect();
+/// Drops primitives from index `first` on, smallest first, whose removal
+/// lowers the difference's voxel IoU by at most `gain` (`prims`: the
+/// `positives`, then the negatives; `scored` holds the same primitives and
+/// scores their IoU). Returns how many positives are left. The first
+/// positive, the cover of the part's hull, is never dropped (`first` ≥ 1);
+/// another one is when it does not pay (the frame of a cube less a ball,
+/// mirrored for the cut, left a few edges to a second positive).
+fn prune_primitives(
+    prims: &mut Vec<Primitive>,
+    first: usize,
+    positives: usize,
+    scored: &mut impl Scored,
+    gain: f64,
+) -> usize {
+    let mut order: Vec<usize> = (first.max(1)..prims.len()).collect();
     order.sort_by(|&a, &b| prims[a].volume().total_cmp(&prims[b].volume()).then(a.cmp(&b)));
     let mut keep = vec![true; prims.len()];
     let mut current = scored.score();
@@ -966,16 +1034,162 @@ fn prune_negatives(prims: &mut Vec<Primitive>, positives: usize, scored: &mut im
             keep[i] = false;
         }
     }
+    let left = keep[..positives].iter().filter(|&&k| k).count();
     let mut j = 0;
     prims.retain(|_| {
         j += 1;
         keep[j - 1]
     });
+    left
 }
 
 /// The difference tried for a part (input coordinates): (positives,
 /// negatives, record).
 type Tried = (Vec<Primitive>, Vec<Primitive>, SubtractRecord);
+
+/// The least radial distance to a primitive of `prims` (grid frame) at
+/// every point of `grid`, in the grid's order.
+fn nearest(grid: &Tsdf, prims: &[Primitive]) -> Vec<f64> {
+    grid_map(grid, |x| {
+        prims
+            .iter()
+            .map(|p| p.radial_distance_world(x))
+            .fold(f64::INFINITY, f64::min)
+    })
+}
+
+/// Voxels by which [`remainder`] grows its piece back towards the
+/// positives.
+const REMAINDER_GROWTH: usize = 2;
+
+/// The part's inside left to another positive (module docs, step 2): the
+/// largest 6-connected piece of the inside points of `grid` more than a
+/// voxel outside every primitive of `positives` (grid frame), when it has
+/// at least `least` points, grown back by [`REMAINDER_GROWTH`] voxels over
+/// the inside points outside the positives. Returned as a grid like `grid`
+/// whose value is the TSDF's on the piece, NaN inside a positive (neither
+/// inside nor outside for the next positive's cover: it may overlap the
+/// others) and a voxel or more elsewhere, with the piece's points for its
+/// hull. The margin of a voxel keeps the slivers a positive leaves along
+/// the part's faces out; the growth closes the gap it leaves at the
+/// positives.
+fn remainder(grid: &Tsdf, positives: &[Primitive], least: usize) -> Result<Option<(Tsdf, Vec<[f64; 3]>)>> {
+    let (n, h) = (grid.n(), grid.spacing());
+    let d = nearest(grid, positives);
+    let values = grid.values();
+    let open = |a: usize, margin: f64| values[a] < 0.0 && d[a] > margin;
+    let neighbours = |a: usize| {
+        let (i, j, k) = (a / (n * n), (a / n) % n, a % n);
+        let mut out = [None; 6];
+        for (m, (c, step)) in [(i, n * n), (j, n), (k, 1)].into_iter().enumerate() {
+            out[2 * m] = (c > 0).then(|| a - step);
+            out[2 * m + 1] = (c + 1 < n).then(|| a + step);
+        }
+        out.into_iter().flatten()
+    };
+    // Connected pieces of the points outside the positives by a margin.
+    let mut label = vec![u32::MAX; values.len()];
+    let (mut best, mut best_size, mut pieces) = (None, 0, 0u32);
+    let mut queue = Vec::new();
+    for start in 0..values.len() {
+        if label[start] != u32::MAX || !open(start, h) {
+            continue;
+        }
+        label[start] = pieces;
+        queue.push(start);
+        let mut size = 0;
+        while let Some(a) = queue.pop() {
+            size += 1;
+            for b in neighbours(a) {
+                if label[b] == u32::MAX && open(b, h) {
+                    label[b] = pieces;
+                    queue.push(b);
+                }
+            }
+        }
+        if size > best_size {
+            (best, best_size) = (Some(pieces), size);
+        }
+        pieces += 1;
+    }
+    let Some(best) = best.filter(|_| best_size >= least) else {
+        return Ok(None);
+    };
+    let mut piece: Vec<bool> = label.iter().map(|&l| l == best).collect();
+    let mut front: Vec<usize> = (0..values.len()).filter(|&a| piece[a]).collect();
+    for _ in 0..REMAINDER_GROWTH {
+        let mut next = Vec::new();
+        for &a in &front {
+            for b in neighbours(a) {
+                if !piece[b] && open(b, 0.0) {
+                    piece[b] = true;
+                    next.push(b);
+                }
+            }
+        }
+        front = next;
+    }
+    let mut points = Vec::new();
+    let field: Vec<f64> = (0..values.len())
+        .map(|a| {
+            if piece[a] {
+                points.push(grid.point(a / (n * n), (a / n) % n, a % n));
+                f64::from(values[a])
+            } else if d[a] < 0.0 {
+                f64::NAN
+            } else {
+                f64::from(values[a]).abs().max(h)
+            }
+        })
+        .collect();
+    Ok(Some((truncated(grid, &field)?, points)))
+}
+
+/// The positives of a difference for the part whose grid is `grid` and
+/// whose vertices (grid frame) are `points` (module docs, step 2): the
+/// best cover of the part's hull, then up to
+/// [`SubtractOptions::max_positives`] − 1 more, each the best cover of the
+/// hull of what the positives so far leave of the part's inside
+/// ([`remainder`]) while that holds [`SubtractOptions::positive_share`] of
+/// it. `count` is the part's inside points, `hull` its hull's field,
+/// `inside` its inside points for the searches.
+fn positives_of(
+    grid: &Tsdf,
+    hull: &Tsdf,
+    inside: &Inside,
+    points: &[[f64; 3]],
+    count: u64,
+    sub: &SubtractOptions,
+    opts: &ImportOptions,
+) -> Result<Vec<Primitive>> {
+    let mut out = Vec::new();
+    let solidity =
+        |field: &Tsdf, count: u64| count as f64 / field.values().iter().filter(|&&v| v < 0.0).count().max(1) as f64;
+    // The cavity is the negatives' to carve: an outside point costs the
+    // positive in proportion to the part's solidity, so that covering the
+    // whole hull always pays. At the full weight a cube less a ball (its
+    // frame of edges and corners, 8 % of the cube) got as its positive a
+    // ball inside the cube that covered none of the frame.
+    let weight = OUTSIDE_WEIGHT * solidity(hull, count);
+    let Some(first) = one_primitive(hull, inside, weight, points, opts)? else {
+        return Ok(out);
+    };
+    out.push(first);
+    let least = (sub.positive_share * count as f64).ceil() as usize;
+    while out.len() < sub.max_positives {
+        let Some((rest, rest_points)) = remainder(grid, &out, least.max(4))? else {
+            break;
+        };
+        let rest_hull = truncated(grid, &hull_field(grid, &rest_points))?;
+        let rest_inside = Inside::new(&rest, 2);
+        let weight = OUTSIDE_WEIGHT * solidity(&rest_hull, rest_points.len() as u64);
+        match one_primitive(&rest_hull, &rest_inside, weight, &rest_points, opts)? {
+            Some(p) => out.push(p),
+            None => break,
+        }
+    }
+    Ok(out)
+}
 
 /// The difference searched for the part whose grid is `grid` and whose
 /// vertices (grid frame) are `points` (module docs, steps 1–4): the
@@ -989,39 +1203,37 @@ fn searched(
     most: usize,
     sub: &SubtractOptions,
     opts: &ImportOptions,
-) -> Result<Option<Vec<Primitive>>> {
+) -> Result<Option<(Vec<Primitive>, usize)>> {
     let norm = grid.normalization();
     let hull = truncated(grid, &hull_field(grid, points))?;
     // The searches count every second point per axis (an eighth of the
     // time); the decision counts every point.
     let inside = Inside::new(grid, 2);
-    let [count, _] = sum_in_box(grid, ([grid.lo(); 3], [grid.hi(); 3]), 1, |_, i| [u64::from(i), 0]);
+    let [count, _] = sum_in_box(grid, ([grid.lo(); 3], [grid.hi(); 3]), 1, |_, v| {
+        [u64::from(v < 0.0), 0]
+    });
     let hull_inside = hull.values().iter().filter(|&&v| v < 0.0).count();
     if hull_inside == 0 || count as f64 > sub.max_solidity * hull_inside as f64 {
         return Ok(None);
     }
-    // The cavity is the negatives' to carve: an outside point costs the
-    // positive in proportion to the part's solidity, so that covering the
-    // whole hull always pays. At the full weight a cube less a ball (its
-    // frame of edges and corners, 8 % of the cube) got as its positive a
-    // ball inside the cube that covered none of the frame.
-    let weight = OUTSIDE_WEIGHT * count as f64 / hull_inside as f64;
-    let Some(positive) = one_primitive(&hull, &inside, weight, points, opts)? else {
+    let positives = positives_of(grid, &hull, &inside, points, count, sub, opts)?;
+    if positives.is_empty() {
         return Ok(None);
-    };
-    // The carved region: inside the positive shrunk by a voxel, outside
-    // the part. Where the positive's surface runs along the part's (every
+    }
+    let np = positives.len();
+    // The carved region: inside the positives shrunk by a voxel, outside
+    // the part. Where a positive's surface runs along the part's (every
     // convex face) the region is then empty instead of a sliver a fraction
     // of a voxel thick all over that face, which the fit would tile; the
-    // negatives grow back out of the positive afterwards (step 4).
+    // negatives grow back out of the positives afterwards (step 4).
     let shrink = grid.spacing();
-    let carved_values: Vec<f64> = grid_map(grid, |x| positive.radial_distance_world(x) + shrink)
+    let carved_values: Vec<f64> = nearest(grid, &positives)
         .iter()
         .zip(grid.values())
-        .map(|(&h, &g)| {
-            let g = f64::from(g);
+        .map(|(&d, &g)| {
+            let (h, g) = (d + shrink, f64::from(g));
             if h > 0.0 && g > 0.0 {
-                // Outside the (shrunk) positive and outside the part a
+                // Outside the (shrunk) positives and outside the part a
                 // negative carves nothing: no evidence either way (the
                 // fit's mask), so a bore runs out through its open end and
                 // a ball past the cube's face, instead of stopping at the
@@ -1033,33 +1245,33 @@ fn searched(
         })
         .collect();
     let carved = truncated(grid, &carved_values)?;
-    let mut prims = vec![positive];
+    let mut prims = positives;
     for q in import_field(carved, opts)? {
         prims.push(map_primitive(&q, &norm, true)?);
     }
-    let mut tally = Tally::new(&inside, &prims, 1);
-    prune_negatives(&mut prims, 1, &mut tally, sub.negative_gain);
-    if prims.len() > 1 && prims.len() <= most + SEARCH_SLACK {
-        let (pos, neg) = prims.split_at_mut(1);
+    let mut tally = Tally::new(&inside, &prims, np);
+    let mut np = prune_primitives(&mut prims, 1, np, &mut tally, sub.negative_gain);
+    if prims.len() > np && prims.len() <= most + SEARCH_SLACK {
+        let (pos, neg) = prims.split_at_mut(np);
         grow_negatives(pos, neg, grid)?;
         // The grown negatives, counted afresh.
-        let mut tally = Tally::new(&inside, &prims, 1);
+        let mut tally = Tally::new(&inside, &prims, np);
         tighten(&mut prims, grid.spacing(), &mut tally)?;
-        prune_negatives(&mut prims, 1, &mut tally, sub.negative_gain);
+        np = prune_primitives(&mut prims, 1, np, &mut tally, sub.negative_gain);
     }
-    Ok(Some(prims))
+    Ok(Some((prims, np)))
 }
 
 /// Draws each negative's faces in (module docs, step 7) as far as the
-/// voxel IoU of `prims` (one positive, then negatives) on `fine` stays no
-/// lower and no point of the positive off the grid comes out of the
-/// negatives ([`exposes`]): in steps of half the semi-axis, halved down to
-/// a quarter voxel, face by face. Returns the IoU after.
-fn retract(prims: &mut [Primitive], fine: &Inside) -> Result<f64> {
-    let mut tally = Tally::new(fine, prims, 1);
+/// voxel IoU of `prims` (the first `positives` positive, then negatives) on
+/// `fine` stays no lower and no point of a positive off the grid comes out
+/// of the negatives ([`exposes`]): in steps of half the semi-axis, halved
+/// down to a quarter voxel, face by face. Returns the IoU after.
+fn retract(prims: &mut [Primitive], positives: usize, fine: &Inside) -> Result<f64> {
+    let mut tally = Tally::new(fine, prims, positives);
     let mut best = tally.score();
     let quarter = 0.25 * fine.grid.spacing();
-    for i in 1..prims.len() {
+    for i in positives..prims.len() {
         for face in 0..6 {
             let (axis, side) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
             let mut step = f64::from(prims[i].size()[axis]);
@@ -1068,12 +1280,15 @@ fn retract(prims: &mut [Primitive], fine: &Inside) -> Result<f64> {
             // all: a quarter voxel tells, before the halving from the
             // semi-axis down (nine tries).
             let probe = move_face(&prims[i], axis, side, -quarter)?;
-            if probe.and_then(|c| drawn_in(prims, i, c, &mut tally, best)).is_none() {
+            if probe
+                .and_then(|c| drawn_in(prims, positives, i, c, &mut tally, best))
+                .is_none()
+            {
                 continue;
             }
             while step >= quarter {
-                let took =
-                    move_face(&prims[i], axis, side, -step)?.and_then(|c| drawn_in(prims, i, c, &mut tally, best));
+                let took = move_face(&prims[i], axis, side, -step)?
+                    .and_then(|c| drawn_in(prims, positives, i, c, &mut tally, best));
                 match took {
                     Some((s, c)) => {
                         best = s;
@@ -1103,11 +1318,18 @@ fn retract(prims: &mut [Primitive], fine: &Inside) -> Result<f64> {
     Ok(best)
 }
 
-/// `c` for negative `i` of `prims` with the voxel IoU of `tally` it gives,
-/// when that is `best` or higher and `c` uncovers no point of the positive
-/// off the grid ([`retract`]).
-fn drawn_in(prims: &[Primitive], i: usize, c: Primitive, tally: &mut Tally, best: f64) -> Option<(f64, Primitive)> {
-    if exposes(prims, i, &c, tally.inside.grid) {
+/// `c` for negative `i` of `prims` (the first `positives` positive) with
+/// the voxel IoU of `tally` it gives, when that is `best` or higher and `c`
+/// uncovers no point of a positive off the grid ([`retract`]).
+fn drawn_in(
+    prims: &[Primitive],
+    positives: usize,
+    i: usize,
+    c: Primitive,
+    tally: &mut Tally,
+    best: f64,
+) -> Option<(f64, Primitive)> {
+    if exposes(prims, positives, i, &c, tally.inside.grid) {
         return None;
     }
     let s = tally.score_with(i, Some(&c));
@@ -1129,16 +1351,16 @@ fn distances_of(p: &Primitive, points: &[[f64; 3]], first_order: bool) -> Vec<f6
 /// Sweeps of [`polish`].
 const POLISH_SWEEPS: usize = 2;
 
-/// Moves each face of each primitive of `prims` (one positive, then
-/// negatives; grid frame) by a quarter or half voxel in or out while that
+/// Moves each face of each primitive of `prims` (the first `positives`
+/// positive, then negatives; grid frame) by a quarter or half voxel in or out while that
 /// lowers the solid's misfit to `grid`'s TSDF, Σ (clip(d, ±τ) − clip(TSDF,
-/// ±τ))² with `d = max(d⁺, −min_j d⁻_j)` (the least-squares refit's
+/// ±τ))² with `d = max(min_i d⁺_i, −min_j d⁻_j)` (the least-squares refit's
 /// objective, module docs step 5), counted on the grid points within τ and
 /// a voxel of the primitive's box; for [`POLISH_SWEEPS`] sweeps. The voxel
 /// IoU cannot place a face between grid points; the TSDF can: example016's
 /// slab under its cuboid ended a third of a voxel inside the part's
 /// bottom face, 0.7 % of its volume.
-fn polish(prims: &mut [Primitive], grid: &Tsdf, first_order: bool) -> Result<()> {
+fn polish(prims: &mut [Primitive], positives: usize, grid: &Tsdf, first_order: bool) -> Result<()> {
     let (trunc, h) = (grid.truncation(), grid.spacing());
     for _ in 0..POLISH_SWEEPS {
         let mut moved = false;
@@ -1173,13 +1395,13 @@ fn polish(prims: &mut [Primitive], grid: &Tsdf, first_order: bool) -> Result<()>
             }
             // The others' nearest positive and negative at the points, as
             // the refit reads them (`matching::refine_solid`).
-            let negative = i > 0;
-            let (pos, neg) = prims.split_at(1);
-            // The positive skips itself at 0, a negative at i − 1.
+            let negative = i >= positives;
+            let (pos, neg) = prims.split_at(positives);
+            // Each skips itself.
             let (skip_pos, skip_neg) = if negative {
-                (vec![], vec![i - 1])
+                (vec![], vec![i - positives])
             } else {
-                (vec![0], vec![])
+                (vec![i], vec![])
             };
             let near = [
                 Union::new(pos, trunc).others_distance(&points, &skip_pos, first_order),
@@ -1223,25 +1445,30 @@ fn polish(prims: &mut [Primitive], grid: &Tsdf, first_order: bool) -> Result<()>
 /// Lattice points per axis of [`exposes`].
 const EXPOSE_LATTICE: usize = 24;
 
-/// True when negative `i` of `prims` (one positive, then negatives; grid
-/// frame) replaced by `c` would leave a point of the positive outside
-/// `grid`'s box uncarved that it carved: tested on a lattice over the
-/// common box of the positive and negative `i` beyond the grid, where the
-/// voxel IoU cannot see.
-fn exposes(prims: &[Primitive], i: usize, c: &Primitive, grid: &Tsdf) -> bool {
-    let Some((lo, hi)) = common_box(prims[0].world_aabb(), prims[i].world_aabb()) else {
-        return false;
-    };
+/// True when negative `i` of `prims` (the first `positives` positive, then
+/// negatives; grid frame) replaced by `c` would leave a point of a positive
+/// outside `grid`'s box uncarved that it carved: tested, positive by
+/// positive, on a lattice over the common box of the positive and negative
+/// `i` beyond the grid, where the voxel IoU cannot see.
+fn exposes(prims: &[Primitive], positives: usize, i: usize, c: &Primitive, grid: &Tsdf) -> bool {
     let (glo, ghi) = (grid.lo(), grid.hi());
-    if (0..3).all(|k| lo[k] >= glo && hi[k] <= ghi) {
-        return false;
-    }
-    any_cell((lo, hi), [EXPOSE_LATTICE; 3], |x| {
-        (0..3).any(|k| x[k] < glo || x[k] > ghi)
-            && prims[0].contains(x)
-            && prims[i].contains(x)
-            && !c.contains(x)
-            && !prims[1..].iter().enumerate().any(|(k, q)| k + 1 != i && q.contains(x))
+    prims[..positives].iter().any(|p| {
+        let Some((lo, hi)) = common_box(p.world_aabb(), prims[i].world_aabb()) else {
+            return false;
+        };
+        if (0..3).all(|k| lo[k] >= glo && hi[k] <= ghi) {
+            return false;
+        }
+        any_cell((lo, hi), [EXPOSE_LATTICE; 3], |x| {
+            (0..3).any(|k| x[k] < glo || x[k] > ghi)
+                && p.contains(x)
+                && prims[i].contains(x)
+                && !c.contains(x)
+                && !prims[positives..]
+                    .iter()
+                    .enumerate()
+                    .any(|(k, q)| k + positives != i && q.contains(x))
+        })
     })
 }
 
@@ -1253,32 +1480,50 @@ fn exposes(prims: &[Primitive], i: usize, c: &Primitive, grid: &Tsdf) -> bool {
 /// (the Duck 22 against 11) and the search is a third of the stage's time.
 const SEARCH_SLACK: usize = 3;
 
-/// `prims` (one positive, then negatives) after the least-squares refit
-/// against `grid` (module docs, step 5), with its voxel IoU before and
-/// after; no refit for more than `most` primitives (the refit keeps the
-/// count, so such a difference cannot be kept).
+/// A difference for one part (grid frame) and its voxel IoUs.
+struct Candidate {
+    /// The positives, then the negatives.
+    prims: Vec<Primitive>,
+    /// How many of `prims` are positive.
+    positives: usize,
+    /// Voxel IoU after the search, before the least-squares refit.
+    search_iou: f64,
+    /// Voxel IoU as it is now.
+    iou: f64,
+}
+
+/// `prims` (the first `positives` positive, then negatives) after the
+/// least-squares refit against `grid` (module docs, step 5), with its voxel
+/// IoU before and after; no refit for more than `most` primitives (the
+/// refit keeps the count, so such a difference cannot be kept).
 fn refitted(
     mut prims: Vec<Primitive>,
+    positives: usize,
     grid: &Tsdf,
     fine: &Inside,
     most: usize,
     sub: &SubtractOptions,
     opts: &ImportOptions,
-) -> Result<(Vec<Primitive>, f64, f64)> {
-    let search_iou = Tally::new(fine, &prims, 1).score();
-    let mut difference_iou = search_iou;
-    if prims.len() > 1 && prims.len() <= most && sub.refit_sweeps > 0 {
+) -> Result<Candidate> {
+    let search_iou = Tally::new(fine, &prims, positives).score();
+    let mut iou = search_iou;
+    if prims.len() > positives && prims.len() <= most && sub.refit_sweeps > 0 {
         // The refit minimizes the misfit to the TSDF, not the voxel IoU the
         // decision reads; where it lowers that IoU, the searched difference
         // stays.
-        let refit = refine_solid(&prims, 1, grid, &opts.matching, sub.refit_sweeps)?;
-        let iou = Tally::new(fine, &refit, 1).score();
-        if iou >= search_iou {
+        let refit = refine_solid(&prims, positives, grid, &opts.matching, sub.refit_sweeps)?;
+        let refit_iou = Tally::new(fine, &refit, positives).score();
+        if refit_iou >= search_iou {
             prims = refit;
-            difference_iou = iou;
+            iou = refit_iou;
         }
     }
-    Ok((prims, search_iou, difference_iou))
+    Ok(Candidate {
+        prims,
+        positives,
+        search_iou,
+        iou,
+    })
 }
 
 /// A plane `n·x = off` (grid frame, `n` unit) that the part lies below
@@ -1379,12 +1624,20 @@ fn mirrored(grid: &Tsdf, points: &[[f64; 3]], cut: ([f64; 3], f64)) -> Result<(T
     Ok((truncated(grid, &values)?, both))
 }
 
-/// A cuboid negative that holds everything of `positive` beyond the cut
-/// plane, its bottom face on the plane.
-fn cut_box(positive: &Primitive, (n, off): ([f64; 3], f64)) -> Result<Primitive> {
-    let t = positive.translation().map(f64::from);
-    let s = positive.size().map(f64::from);
-    let r = dot(&s, &s).sqrt();
+/// A cuboid negative that holds everything of `positives` beyond the cut
+/// plane, its bottom face on the plane: over the ball about their mean
+/// centre that holds each one's bounding ball (centre, semi-axes' norm).
+fn cut_box(positives: &[Primitive], (n, off): ([f64; 3], f64)) -> Result<Primitive> {
+    let inv = 1.0 / positives.len().max(1) as f64;
+    let t = [0, 1, 2].map(|k| positives.iter().map(|p| f64::from(p.translation()[k])).sum::<f64>() * inv);
+    let r = positives
+        .iter()
+        .map(|p| {
+            let (s, c) = (p.size().map(f64::from), p.translation().map(f64::from));
+            let o = [0, 1, 2].map(|k| c[k] - t[k]);
+            dot(&o, &o).sqrt() + dot(&s, &s).sqrt()
+        })
+        .fold(0.0, f64::max);
     let above = dot(&n, &t) - off;
     let height = (above + r).max(r * 1e-3);
     let c = [0, 1, 2].map(|k| t[k] - above * n[k] + 0.5 * height * n[k]);
@@ -1406,11 +1659,11 @@ fn cut_box(positive: &Primitive, (n, off): ([f64; 3], f64)) -> Result<Primitive>
     )
 }
 
-/// True when the difference `a` (primitives, search IoU, voxel IoU) is to
-/// be preferred to `b`, both kept: fewer primitives at a voxel IoU no more
-/// than `tolerance` below, or as few at a higher one.
-fn preferred(a: &(Vec<Primitive>, f64, f64), b: &(Vec<Primitive>, f64, f64), tolerance: f64) -> bool {
-    (a.0.len() < b.0.len() && a.2 >= b.2 - tolerance) || (a.0.len() == b.0.len() && a.2 > b.2)
+/// True when the difference `a` is to be preferred to `b`, both kept:
+/// fewer primitives at a voxel IoU no more than `tolerance` below, or as
+/// few at a higher one.
+fn preferred(a: &Candidate, b: &Candidate, tolerance: f64) -> bool {
+    (a.prims.len() < b.prims.len() && a.iou >= b.iou - tolerance) || (a.prims.len() == b.prims.len() && a.iou > b.iou)
 }
 
 fn try_part(
@@ -1434,30 +1687,37 @@ fn try_part(
     }
     // A kept difference has fewer primitives than the union (step 7).
     let most = union.len().saturating_sub(1);
-    let Some(plain) = searched(grid, &points, most, sub, opts)? else {
+    let Some((plain, positives)) = searched(grid, &points, most, sub, opts)? else {
         return Ok(None);
     };
     let fine = Inside::new(grid, 1);
     let union_iou = Tally::new(&fine, union, union.len()).score();
-    let keeps = |(prims, _, iou): &(Vec<Primitive>, f64, f64)| {
-        prims.len() > 1 && prims.len() < union.len() && *iou >= union_iou - sub.tolerance
+    let keeps = |c: &Candidate| {
+        c.prims.len() > c.positives && c.prims.len() < union.len() && c.iou >= union_iou - sub.tolerance
     };
-    let mut best = refitted(plain, grid, &fine, most, sub, opts)?;
+    let mut best = refitted(plain, positives, grid, &fine, most, sub, opts)?;
     let mut cut = false;
-    // A kept difference of the positive and one negative is as small as a
-    // difference gets; with more negatives the cut may still be smaller.
-    if sub.cut && (!keeps(&best) || best.0.len() > 2) {
+    // A kept difference with one negative is as small as a difference of
+    // its positives gets; with more negatives the cut may still be smaller.
+    if sub.cut && (!keeps(&best) || best.prims.len() > best.positives + 1) {
         // Step 6 of the module docs.
         if let Some(plane) = support_plane(&p.mesh, &points, 0.5 * grid.spacing()) {
             let (mgrid, mpoints) = mirrored(grid, &points, plane)?;
-            // The cut box comes on top of the searched difference.
-            if let Some(mut m) = searched(&mgrid, &mpoints, most.saturating_sub(1), sub, opts)? {
-                m.push(cut_box(&m[0], plane)?);
-                let tried = refitted(m, grid, &fine, most, sub, opts)?;
+            // The cut box comes on top of the searched difference. One
+            // positive: the frame of a cube less a ball, mirrored, left a
+            // few edges to a second one that cost more than it saved (2 + 5
+            // where one positive gives 1 + 3 to 1 + 5).
+            let one = SubtractOptions {
+                max_positives: 1,
+                ..*sub
+            };
+            if let Some((mut m, mpositives)) = searched(&mgrid, &mpoints, most.saturating_sub(1), &one, opts)? {
+                m.push(cut_box(&m[..mpositives], plane)?);
+                let tried = refitted(m, mpositives, grid, &fine, most, sub, opts)?;
                 let better = if keeps(&best) {
                     keeps(&tried) && preferred(&tried, &best, sub.tolerance)
                 } else {
-                    keeps(&tried) || tried.2 > best.2
+                    keeps(&tried) || tried.iou > best.iou
                 };
                 if better {
                     best = tried;
@@ -1468,24 +1728,24 @@ fn try_part(
     }
     let kept = keeps(&best);
     if kept {
-        best.2 = retract(&mut best.0, &fine)?;
-        let mut polished = best.0.clone();
-        polish(&mut polished, grid, opts.matching.first_order)?;
-        let iou = Tally::new(&fine, &polished, 1).score();
+        best.iou = retract(&mut best.prims, best.positives, &fine)?;
+        let mut polished = best.prims.clone();
+        polish(&mut polished, best.positives, grid, opts.matching.first_order)?;
+        let iou = Tally::new(&fine, &polished, best.positives).score();
         if iou >= union_iou - sub.tolerance {
-            best.0 = polished;
-            best.2 = iou;
+            best.prims = polished;
+            best.iou = iou;
         }
     }
-    let (prims, search_iou, difference_iou) = best;
+    let np = best.positives;
     let record = SubtractRecord {
         part,
         union_primitives: union.len(),
         union_iou,
-        positives: 1,
-        negatives: prims.len() - 1,
-        search_iou,
-        difference_iou,
+        positives: np,
+        negatives: best.prims.len() - np,
+        search_iou: best.search_iou,
+        difference_iou: best.iou,
         cut,
         kept,
         carves_part: None,
@@ -1495,7 +1755,7 @@ fn try_part(
             .map(|q| map_primitive(q, &norm, false))
             .collect::<Result<Vec<_>>>()
     };
-    Ok(Some((back(&prims[..1])?, back(&prims[1..])?, record)))
+    Ok(Some((back(&best.prims[..np])?, back(&best.prims[np..])?, record)))
 }
 
 /// Step 8 of the module docs: the kept differences (input frame) that carve
@@ -1665,7 +1925,7 @@ pub fn run(state: &mut State, opts: &ImportOptions) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::import::prune::tests::{box_sdf, cuboid};
+    use crate::import::prune::tests::{box_sdf, boxes_tsdf, cuboid};
 
     /// A pocket's negative reaching far out of the grid through the open
     /// top is drawn in to within a voxel of the positive, carving the same;
@@ -1681,7 +1941,7 @@ mod tests {
         let fine = Inside::new(&grid, 1);
         let mut prims = vec![cuboid([0.0; 3], [0.5; 3]), cuboid([0.0, 0.0, 2.0], [0.2, 0.2, 1.8])];
         let before = Tally::new(&fine, &prims, 1).score();
-        let after = retract(&mut prims, &fine).unwrap();
+        let after = retract(&mut prims, 1, &fine).unwrap();
         assert!(after >= before, "{after} < {before}");
         let (lo, hi) = prims[1].world_aabb();
         assert!(hi[2] > 0.5 && hi[2] <= 0.5 + 1.5 * h, "top at {}", hi[2]);
@@ -1698,7 +1958,7 @@ mod tests {
             cuboid([0.0, 0.0, 0.8], [0.5, 0.5, 0.5]),
             cuboid([0.0, 0.0, 1.25], [0.7, 0.7, 0.25]),
         ];
-        retract(&mut prims, &fine).unwrap();
+        retract(&mut prims, 1, &fine).unwrap();
         for x in [[0.0, 0.0, 1.1], [0.45, -0.45, 1.25], [-0.3, 0.2, 1.28]] {
             assert!(
                 prims[0].contains(x) && prims[1].contains(x),
@@ -1711,6 +1971,79 @@ mod tests {
     /// A pocket's floor placed 0.6 voxel too deep, which no voxel count
     /// between two grid layers sees, is put back to within a quarter voxel
     /// by the TSDF misfit; the exact walls stay.
+    /// A body with a handle (a thin box against its side): what a body's
+    /// positive leaves is the handle, in one piece grown back to the body,
+    /// the body's own points NaN; a positive that holds all but a sliver
+    /// thinner than a voxel leaves nothing.
+    #[test]
+    fn the_remainder_is_the_handle_a_body_leaves() {
+        let body = ([-0.2, 0.0, 0.0], [0.5, 0.5, 0.5]);
+        let handle = ([0.55, 0.0, 0.0], [0.25, 0.1, 0.3]);
+        let grid = boxes_tsdf(41, &[body, handle]);
+        let h = grid.spacing();
+        let body_prim = cuboid([-0.2, 0.0, 0.0], [0.5, 0.5, 0.5]);
+        let (rest, points) = remainder(&grid, &[body_prim], 10).unwrap().expect("the handle");
+        // Every point is the handle's, from the body's face (x = 0.3) out.
+        assert!(
+            points.iter().all(|p| box_sdf(*p, handle) < 1e-9),
+            "a point off the handle"
+        );
+        let xs = points.iter().map(|p| p[0]);
+        let (lo, hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+        assert!(lo <= 0.3 + 1.5 * h && hi >= 0.8 - h, "x from {lo} to {hi}");
+        let at = |p: [f64; 3]| {
+            let [(i, _), (j, _), (k, _)] = grid.index_box(p, p);
+            rest.get(i, j, k)
+        };
+        assert!(at([-0.2, 0.0, 0.0]).is_nan(), "the body's inside is not NaN");
+        assert!(at([0.6, 0.0, 0.0]) < 0.0 && at([0.6, 0.5, 0.0]) > 0.0);
+        // The count asked for is more than the handle holds: none.
+        assert!(remainder(&grid, &[body_prim], points.len() + 1).unwrap().is_none());
+        // The whole shape held but for half a voxel along a face: none.
+        let both = [
+            cuboid([-0.2, 0.0, 0.0], [0.5, 0.5, 0.5]),
+            cuboid([0.55, 0.0, 0.0], [0.25 - 0.25 * h as f32, 0.1, 0.3]),
+        ];
+        assert!(remainder(&grid, &both, 1).unwrap().is_none());
+    }
+
+    /// A cuboid over a body and its handle and the air between, drawn in
+    /// by the cover, leaves the handle out; one over the body alone stays.
+    #[test]
+    fn draw_in_leaves_a_handle_and_its_air_out() {
+        let body = ([-0.2, 0.0, 0.0], [0.5, 0.5, 0.5]);
+        let grid = crate::testing::grid_from(41, 2.0, |p| {
+            // The body and a thin bar beside it, held by two thin arms.
+            let bar = box_sdf(p, ([0.75, 0.0, 0.0], [0.05, 0.05, 0.4]));
+            let arms = [0.35, -0.35].map(|z| box_sdf(p, ([0.55, 0.0, z], [0.25, 0.05, 0.05])));
+            box_sdf(p, body).min(bar).min(arms[0]).min(arms[1])
+        });
+        let h = grid.spacing();
+        let inside = Inside::new(&grid, 1);
+        // From the body's −x face to the bar's +x face.
+        let all = cuboid([0.05, 0.0, 0.0], [0.75, 0.5, 0.5]);
+        // The weight of step 2: half the solidity, about 1.02 / 1.5.
+        let weight = OUTSIDE_WEIGHT * 0.68;
+        let drawn = |start: Primitive| {
+            let mut cover = Cover {
+                inside: &inside,
+                weight,
+                primitive: start,
+            };
+            let mut p = start;
+            draw_in(&mut p, h, &mut cover).unwrap();
+            p
+        };
+        let p = drawn(all);
+        // The bar and most of the arms out, the body in; the last few
+        // voxels are the fine search's.
+        let (lo, hi) = p.world_aabb();
+        assert!(hi[0] >= 0.3 - 1e-6 && hi[0] <= 0.3 + 3.0 * h, "{lo:?} {hi:?}");
+        assert!((lo[0] + 0.7).abs() < 1e-6, "{lo:?} {hi:?}");
+        let own = cuboid([-0.2, 0.0, 0.0], [0.5, 0.5, 0.5]);
+        assert_eq!(drawn(own), own);
+    }
+
     #[test]
     fn polish_puts_a_face_between_grid_points() {
         let grid = crate::testing::grid_from(41, 2.0, |p| {
@@ -1726,7 +2059,7 @@ mod tests {
                 [0.2, 0.2, (0.5 * (0.7 - floor)) as f32],
             ),
         ];
-        polish(&mut prims, &grid, true).unwrap();
+        polish(&mut prims, 1, &grid, true).unwrap();
         let (lo, hi) = prims[1].world_aabb();
         assert!((lo[2] - 0.2).abs() <= 0.26 * h, "floor at {} (h {h})", lo[2]);
         assert!(
@@ -1782,7 +2115,7 @@ mod tests {
         .unwrap();
         let l = 14f64.sqrt();
         let plane = ([1.0 / l, 2.0 / l, 3.0 / l], 0.05);
-        let cut = cut_box(&ball, plane).unwrap();
+        let cut = cut_box(std::slice::from_ref(&ball), plane).unwrap();
         let (bp, cp) = (ball.pose(), cut.pose());
         let mut seed = 3u64;
         let mut next = || crate::testing::lcg(&mut seed);
@@ -1948,8 +2281,8 @@ mod tests {
             assert_eq!(a, b, "seed {seed}");
             moved += usize::from(a != prims);
             let (mut a, mut b) = (prims.clone(), prims.clone());
-            prune_negatives(&mut a, 1, &mut Tally::new(&inside, &prims, 1), 0.01);
-            prune_negatives(&mut b, 1, &mut plain_scored(&prims), 0.01);
+            prune_primitives(&mut a, 1, 1, &mut Tally::new(&inside, &prims, 1), 0.01);
+            prune_primitives(&mut b, 1, 1, &mut plain_scored(&prims), 0.01);
             assert_eq!(a, b, "seed {seed}");
             pruned += usize::from(a.len() < prims.len());
         }
