@@ -336,10 +336,9 @@ fn a_cube_less_a_ball_imports_as_a_difference_of_at_most_six_primitives() {
 /// Before that rule, OpenSCAD's CSG example lost the faces of two parts to
 /// the eight cuboids that cornered its cube ∩ ball (IoU 0.980 → 0.962,
 /// F1@0.01 0.993 → 0.971, CD-L2 three times the union's). Measured 17 Dec
-/// 2026: CSG 158 → 13 primitives at IoU 0.980 and F1 0.998 (the union's
-/// 0.980, 0.993); example016 24 → 16 at IoU 0.988 against 0.997 (its
-/// difference's own figure: the voxel IoU on the part's grid is 0.999
-/// against the union's 0.998), F1 1.000 both.
+/// 2026 (session 16): CSG 158 → 13 primitives at IoU 0.985 and F1 0.998
+/// (the union's 0.980, 0.993); example016 24 → 12 at IoU 0.998 against
+/// 0.997, F1 1.000 both.
 #[test]
 fn negatives_carve_no_other_part_of_the_corpus_examples() {
     let root = common::corpus();
