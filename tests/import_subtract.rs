@@ -9,7 +9,8 @@
 //! The tube (one pose), the box with a pocket and the thick ring (two poses
 //! each) run in CI, with the switch's and the binary's tests about 24 s of
 //! CPU in release, the bowl (one pose, about 14 s: its plain difference
-//! is searched before the cut one), a mug (about 8 s), two multi-part
+//! is searched before the cut one), a mug (about 8 s), a ball bored along
+//! three axes and the corpus's one (about 16 and 10 s), two multi-part
 //! corpus models (about 30 s) and a ball in a bowl (about 20 s); the die is
 //! ignored with the figure measured, its target not met yet. Run it with
 //! `cargo test --release --test import_subtract -- --ignored --nocapture`.
@@ -328,6 +329,63 @@ fn frame() -> Model {
 #[test]
 fn a_cube_less_a_ball_imports_as_a_difference_of_at_most_six_primitives() {
     check("frame", frame(), SEED, 6, 0.95);
+}
+
+/// A ball bored through along three axes, each bore half its radius
+/// (OpenSCAD's example001, `corpus/meshes/stl/openscad_example001_ascii.stl`):
+/// 4 primitives. The box of what is left is smaller than the ball (the
+/// bores take its poles), so the ellipsoid inscribed in that box held a
+/// third of the part, and the cover took a cuboid whose corners the
+/// negatives then had to cut away; the ellipsoid through the farthest
+/// vertex is the ball. Measured 17 Dec 2026 (seed 18): 1 + 6 at voxel IoU
+/// 0.995 against the union's 0.941 with 96 (IoU 0.993, F1@0.01 0.999
+/// against the mesh), in about 16 s; at this pose the five starts before
+/// that one found 1 + 5 too (the corpus model below needs it).
+fn bored_ball() -> Model {
+    let mut m = Model::new(vec![p(PrimType::Superellipsoid, [1.0; 3], [1.0, 1.0], [0.0; 3])]);
+    for axis in 0..3 {
+        // Local z along `axis`.
+        let q = std::f32::consts::FRAC_PI_2;
+        let r = [[0.0, q, 0.0], [-q, 0.0, 0.0], [0.0, 0.0, 0.0]][axis];
+        let bore = Primitive::new(
+            PrimType::SuperellipticCylinder,
+            [0.5, 0.5, 1.25],
+            [0.1, 1.0],
+            [0.0; 3],
+            r,
+        )
+        .unwrap();
+        m.push_negative(bore);
+    }
+    m
+}
+
+#[test]
+fn a_ball_bored_along_three_axes_imports_as_a_difference() {
+    check("bored ball", bored_ball(), SEED, 8, 0.95);
+}
+
+/// The corpus's bored ball (OpenSCAD's example001) under the stage: its
+/// union is 104 primitives (IoU 0.944, F1@0.01 0.961). Measured 17 Dec
+/// 2026: 1 + 6 at IoU 0.979, F1@0.01 0.996, about 10 s; without the start
+/// through the farthest vertex the positive was a cuboid, the difference
+/// 1 + 33 at voxel IoU 0.915 against the union's 0.942, and the union was
+/// kept.
+#[test]
+fn openscads_bored_ball_imports_as_a_difference() {
+    let name = "stl/openscad_example001_ascii.stl";
+    let mesh = prim::io::read_mesh(&common::corpus().join(name), &prim::io::MeshReadOptions::DEFAULT)
+        .unwrap()
+        .mesh;
+    let mut on = ImportOptions::DEFAULT;
+    on.subtract = Some(SubtractOptions::DEFAULT);
+    let with = import(&mesh, &on);
+    eprintln!(
+        "{name}: {}+{}− at IoU {:.4} F1 {:.3}; {:?}",
+        with.positives, with.negatives, with.iou, with.f1, with.records
+    );
+    assert!(with.negatives >= 3 && with.positives + with.negatives <= 8, "{name}");
+    assert!(with.iou >= 0.95 && with.f1 >= 0.95, "{name}");
 }
 
 /// The file's solid is one difference, every positive less every negative

@@ -13,8 +13,9 @@
 //!    polytope, a lower bound of the distance outside. A part whose inside
 //!    voxels fill more than [`SubtractOptions::max_solidity`] of the hull's
 //!    is convex enough that nothing would be carved: it is left as it is.
-//! 2. **Positives**: five typed starts at the principal-axes box of the
-//!    part's vertices, each refitted to the hull's field by the matching
+//! 2. **Positives**: six typed starts at the principal-axes box of the
+//!    part's vertices (the sixth an ellipsoid through the farthest vertex),
+//!    each refitted to the hull's field by the matching
 //!    stage's exact-gauge fit; the best cover of the part's inside is kept,
 //!    its faces drawn in by large steps while the cover rises
 //!    ([`draw_in`]) and then moved to the best cover ([`one_primitive`]).
@@ -612,7 +613,9 @@ fn import_field(field: Tsdf, opts: &ImportOptions) -> Result<Vec<Primitive>> {
 
 /// One primitive of the nine types for a convex body (module docs, step 2):
 /// starts at the principal-axes box of `points` (grid frame) as a cuboid, a
-/// cylinder along each axis and an ellipsoid, each refitted to the hull's
+/// cylinder along each axis, the ellipsoid in the box and the ellipsoid
+/// through the farthest point (the box's axes scaled alike), each refitted
+/// to the hull's
 /// `field` by the matching stage's exact-gauge fit; the best cover of the
 /// part's inside at the outside points' `weight` (the first on a tie), its
 /// faces then moved to the best cover ([`tighten`]).
@@ -646,20 +649,37 @@ fn one_primitive(
     let floor = field.spacing();
     let half = [0, 1, 2].map(|j| (0.5 * (hi[j] - lo[j])).max(floor));
     let centre = [0, 1, 2].map(|k| mean[k] + (0..3).map(|j| axes[k][j] * 0.5 * (hi[j] + lo[j])).sum::<f64>());
+    // The ellipsoid through the farthest vertex, the box's axes scaled
+    // alike: a ball whose poles were bored away (OpenSCAD's example001) has
+    // a box smaller than the ball, and the ellipsoid inscribed in the box
+    // held a third of it.
+    let reach = points
+        .iter()
+        .map(|p| {
+            (0..3)
+                .map(|j| {
+                    let x = (0..3).map(|k| (p[k] - centre[k]) * axes[k][j]).sum::<f64>();
+                    (x / half[j]).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(1.0, f64::max);
     let mut sources = Vec::new();
     // Principal axis `z` as local z (a cyclic permutation keeps det = +1).
-    for (z, eps) in [
-        (2, [0.1, 0.1]),
-        (0, [0.1, 1.0]),
-        (1, [0.1, 1.0]),
-        (2, [0.1, 1.0]),
-        (2, [1.0, 1.0]),
+    for (z, eps, scale) in [
+        (2, [0.1, 0.1], 1.0),
+        (0, [0.1, 1.0], 1.0),
+        (1, [0.1, 1.0], 1.0),
+        (2, [0.1, 1.0], 1.0),
+        (2, [1.0, 1.0], 1.0),
+        (2, [1.0, 1.0], reach),
     ] {
         let order = [(z + 1) % 3, (z + 2) % 3, z];
         let r: [[f64; 3]; 3] = [0, 1, 2].map(|k| order.map(|j| axes[k][j]));
         sources.push(Primitive::new(
             PrimType::Superquadric,
-            order.map(|j| half[j] as f32),
+            order.map(|j| (scale * half[j]) as f32),
             eps,
             centre.map(|v| v as f32),
             euler_from_matrix(&r).map(|v| v as f32),
