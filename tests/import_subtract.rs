@@ -206,6 +206,30 @@ fn die() -> Model {
     m
 }
 
+/// The import's defaults with the stage on.
+fn stage_on() -> ImportOptions {
+    let mut on = ImportOptions::DEFAULT;
+    on.subtract = Some(SubtractOptions::DEFAULT);
+    on
+}
+
+/// The import of `mesh` with the stage on, its figures printed under `name`.
+fn with_stage(name: &str, mesh: &TriMesh) -> Outcome {
+    let with = import(mesh, &stage_on());
+    eprintln!(
+        "{name}: {}+{}−, IoU {:.4}, F1 {:.3}; {:?}",
+        with.positives, with.negatives, with.iou, with.f1, with.records
+    );
+    with
+}
+
+/// A mesh of the corpus (`corpus/meshes/`), `name` relative to it.
+fn corpus_mesh(name: &str) -> TriMesh {
+    prim::io::read_mesh(&common::corpus().join(name), &prim::io::MeshReadOptions::DEFAULT)
+        .unwrap()
+        .mesh
+}
+
 /// Imports `shape` turned by the random rotation of `seed` and checks the
 /// targets: a difference of at most `max_total` primitives, fewer than the
 /// union the import made of the same part, voxel IoU no worse than the
@@ -213,14 +237,7 @@ fn die() -> Model {
 /// against the mesh.
 fn check(name: &str, shape: Model, seed: u64, max_total: usize, min_iou: f64) {
     let r = random_pose(seed);
-    let mesh = mesh_of(&posed(&shape, r));
-    let mut on = ImportOptions::DEFAULT;
-    on.subtract = Some(SubtractOptions::DEFAULT);
-    let with = import(&mesh, &on);
-    eprintln!(
-        "{name} at {r:?}: {}+{}−, IoU {:.3}, F1 {:.3}; {:?}",
-        with.positives, with.negatives, with.iou, with.f1, with.records
-    );
+    let with = with_stage(&format!("{name} at {r:?}"), &mesh_of(&posed(&shape, r)));
     let record = with.records.iter().find(|r| r.kept);
     assert!(
         record.is_some(),
@@ -374,16 +391,7 @@ fn a_ball_bored_along_three_axes_imports_as_a_difference() {
 #[test]
 fn openscads_bored_ball_imports_as_a_difference() {
     let name = "stl/openscad_example001_ascii.stl";
-    let mesh = prim::io::read_mesh(&common::corpus().join(name), &prim::io::MeshReadOptions::DEFAULT)
-        .unwrap()
-        .mesh;
-    let mut on = ImportOptions::DEFAULT;
-    on.subtract = Some(SubtractOptions::DEFAULT);
-    let with = import(&mesh, &on);
-    eprintln!(
-        "{name}: {}+{}− at IoU {:.4} F1 {:.3}; {:?}",
-        with.positives, with.negatives, with.iou, with.f1, with.records
-    );
+    let with = with_stage(name, &corpus_mesh(name));
     assert!(with.negatives >= 3 && with.positives + with.negatives <= 8, "{name}");
     assert!(with.iou >= 0.95 && with.f1 >= 0.95, "{name}");
 }
@@ -399,21 +407,16 @@ fn openscads_bored_ball_imports_as_a_difference() {
 /// 0.997, F1 1.000 both.
 #[test]
 fn negatives_carve_no_other_part_of_the_corpus_examples() {
-    let root = common::corpus();
     for (name, most) in [
         ("stl/openscad_CSG_ascii.stl", 20),
         ("stl/openscad_example016_shipped_binary_colorheader.stl", 20),
     ] {
-        let mesh = prim::io::read_mesh(&root.join(name), &prim::io::MeshReadOptions::DEFAULT)
-            .unwrap()
-            .mesh;
+        let mesh = corpus_mesh(name);
         let without = import(&mesh, &ImportOptions::DEFAULT);
-        let mut on = ImportOptions::DEFAULT;
-        on.subtract = Some(SubtractOptions::DEFAULT);
-        let with = import(&mesh, &on);
+        let with = with_stage(name, &mesh);
         eprintln!(
-            "{name}: {}+{}− at IoU {:.4} F1 {:.3}, the union {} at {:.4} {:.3}; {:?}",
-            with.positives, with.negatives, with.iou, with.f1, without.positives, without.iou, without.f1, with.records
+            "{name}: the union {} at IoU {:.4} F1 {:.3}",
+            without.positives, without.iou, without.f1
         );
         assert!(with.positives + with.negatives <= most, "{name}");
         assert!(with.records.iter().all(|r| r.carves_part.is_none()), "{name}");
@@ -445,9 +448,7 @@ fn a_ball_in_a_bowl_stays_whole_under_the_stage() {
     let centre = [0.0f32, 0.0, -0.35];
     let ball = Model::new(vec![p(PrimType::Superellipsoid, [0.2; 3], [1.0, 1.0], centre)]);
     mesh.append(&mesh_of(&posed(&ball, r))).unwrap();
-    let mut on = ImportOptions::DEFAULT;
-    on.subtract = Some(SubtractOptions::DEFAULT);
-    let out = import_mesh(&mesh, &on, &|_, _, _| {}).unwrap();
+    let out = import_mesh(&mesh, &stage_on(), &|_, _, _| {}).unwrap();
     eprintln!(
         "bowl and ball at {r:?}: {} primitives; {:?}",
         out.model.len(),
