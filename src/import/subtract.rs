@@ -190,7 +190,7 @@ pub struct SubtractRecord {
     /// True when the difference replaced the union.
     pub kept: bool,
     /// The part whose material the difference would have carved, or whose
-    /// negatives would have carved the difference's positive, when that
+    /// negatives would have carved the difference's positives, when that
     /// kept the union (step 8 of the module docs); `None` otherwise.
     pub carves_part: Option<usize>,
 }
@@ -353,7 +353,7 @@ impl<'a> Inside<'a> {
         }
     }
 
-    /// How well `p` covers the inside as the one positive of a difference:
+    /// How well `p` covers the inside as a positive of a difference:
     /// the inside points it holds less `weight` (below 1) times the outside
     /// points it holds. Moving a face out past the part's surface then
     /// costs and moving it in loses more, so the best is the tightest
@@ -1213,10 +1213,10 @@ fn positives_of(
 
 /// The difference searched for the part whose grid is `grid` and whose
 /// vertices (grid frame) are `points` (module docs, steps 1–4): the
-/// positive first, then the negatives; `None` when the part is convex
-/// enough or no positive was found. A difference of more than `most` +
-/// [`SEARCH_SLACK`] primitives after the first prune is returned as it is,
-/// not searched further: it cannot be kept.
+/// positives first, then the negatives, and how many are positive; `None`
+/// when the part is convex enough or no positive was found. A difference
+/// of more than `most` + [`SEARCH_SLACK`] primitives after the first prune
+/// is returned as it is, not searched further: it cannot be kept.
 fn searched(
     grid: &Tsdf,
     points: &[[f64; 3]],
@@ -1372,10 +1372,10 @@ fn distances_of(p: &Primitive, points: &[[f64; 3]], first_order: bool) -> Vec<f6
 const POLISH_SWEEPS: usize = 2;
 
 /// Moves each face of each primitive of `prims` (the first `positives`
-/// positive, then negatives; grid frame) by a quarter or half voxel in or out while that
-/// lowers the solid's misfit to `grid`'s TSDF, Σ (clip(d, ±τ) − clip(TSDF,
-/// ±τ))² with `d = max(min_i d⁺_i, −min_j d⁻_j)` (the least-squares refit's
-/// objective, module docs step 5), counted on the grid points within τ and
+/// positive, then negatives; grid frame) by a quarter or half voxel in or
+/// out while that lowers the solid's misfit to `grid`'s TSDF,
+/// Σ (clip(d, ±τ) − clip(TSDF, ±τ))² with `d = max(min_i d⁺_i, −min_j d⁻_j)`
+/// (the least-squares refit's objective, module docs step 5), counted on the grid points within τ and
 /// a voxel of the primitive's box; for [`POLISH_SWEEPS`] sweeps. The voxel
 /// IoU cannot place a face between grid points; the TSDF can: example016's
 /// slab under its cuboid ended a third of a voxel inside the part's
