@@ -715,8 +715,9 @@ const DRAW_IN_LEAST: f64 = 2.0;
 
 /// Each face of the one primitive `p` that `scored` holds drawn in while
 /// that raises its score, in steps of its semi-axis halved down to
-/// [`DRAW_IN_LEAST`] voxels `h` (finer ones are [`tighten`]'s): the refit to the hull's field covers a mug's handle and the air
-/// around it with the body, which the moves of [`tighten`], a fraction of
+/// [`DRAW_IN_LEAST`] voxels `h` (finer ones are [`tighten`]'s): the refit
+/// to the hull's field covers a mug's handle and the air around it with
+/// the body, which the moves of [`tighten`], a fraction of
 /// a voxel each, cannot undo; left to itself, the handle becomes another
 /// positive (module docs, step 2).
 fn draw_in(p: &mut Primitive, h: f64, scored: &mut impl Scored) -> Result<()> {
@@ -1028,21 +1029,15 @@ const GROW_STEPS: usize = 3;
 /// The share of a growth step's carved points that may be the part's.
 const GROW_SHARE: f64 = 0.1;
 
-/// Drops primitives from index `first` on, smallest first, whose removal
-/// lowers the difference's voxel IoU by at most `gain` (`prims`: the
-/// `positives`, then the negatives; `scored` holds the same primitives and
-/// scores their IoU). Returns how many positives are left. The first
-/// positive, the cover of the part's hull, is never dropped (`first` ≥ 1);
-/// another one is when it does not pay (the frame of a cube less a ball,
+/// Drops primitives but the first, smallest first, whose removal lowers
+/// the difference's voxel IoU by at most `gain` (`prims`: the `positives`,
+/// then the negatives; `scored` holds the same primitives and scores their
+/// IoU). Returns how many positives are left. The first positive, the
+/// cover of the part's hull, is never dropped; another one is when it does
+/// not pay (the frame of a cube less a ball,
 /// mirrored for the cut, left a few edges to a second positive).
-fn prune_primitives(
-    prims: &mut Vec<Primitive>,
-    first: usize,
-    positives: usize,
-    scored: &mut impl Scored,
-    gain: f64,
-) -> usize {
-    let mut order: Vec<usize> = (first.max(1)..prims.len()).collect();
+fn prune_primitives(prims: &mut Vec<Primitive>, positives: usize, scored: &mut impl Scored, gain: f64) -> usize {
+    let mut order: Vec<usize> = (1..prims.len()).collect();
     order.sort_by(|&a, &b| prims[a].volume().total_cmp(&prims[b].volume()).then(a.cmp(&b)));
     let mut keep = vec![true; prims.len()];
     let mut current = scored.score();
@@ -1270,14 +1265,14 @@ fn searched(
         prims.push(map_primitive(&q, &norm, true)?);
     }
     let mut tally = Tally::new(&inside, &prims, np);
-    let mut np = prune_primitives(&mut prims, 1, np, &mut tally, sub.negative_gain);
+    let mut np = prune_primitives(&mut prims, np, &mut tally, sub.negative_gain);
     if prims.len() > np && prims.len() <= most + SEARCH_SLACK {
         let (pos, neg) = prims.split_at_mut(np);
         grow_negatives(pos, neg, grid)?;
         // The grown negatives, counted afresh.
         let mut tally = Tally::new(&inside, &prims, np);
         tighten(&mut prims, grid.spacing(), &mut tally)?;
-        np = prune_primitives(&mut prims, 1, np, &mut tally, sub.negative_gain);
+        np = prune_primitives(&mut prims, np, &mut tally, sub.negative_gain);
     }
     Ok(Some((prims, np)))
 }
@@ -2301,8 +2296,8 @@ mod tests {
             assert_eq!(a, b, "seed {seed}");
             moved += usize::from(a != prims);
             let (mut a, mut b) = (prims.clone(), prims.clone());
-            prune_primitives(&mut a, 1, 1, &mut Tally::new(&inside, &prims, 1), 0.01);
-            prune_primitives(&mut b, 1, 1, &mut plain_scored(&prims), 0.01);
+            prune_primitives(&mut a, 1, &mut Tally::new(&inside, &prims, 1), 0.01);
+            prune_primitives(&mut b, 1, &mut plain_scored(&prims), 0.01);
             assert_eq!(a, b, "seed {seed}");
             pruned += usize::from(a.len() < prims.len());
         }
