@@ -58,6 +58,26 @@ fn render_prim_colours_each_primitive_by_type() {
     assert_eq!(rgba[3], 0);
 }
 
+// spec §7.5: a file with negatives is drawn as its solid. The golden tube
+// (a cylinder less a longer, thinner one, along z) seen from the front
+// shows its bore: the centre pixel is background, where the shells of its
+// two primitives drew the negative's cap; the ring is lit.
+#[test]
+fn render_of_a_file_with_negatives_shows_the_difference() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("tube.png");
+    let tube = repo("corpus/valid/subtract-tube-compressed.prim");
+    let out = prim(&["render", s(&tube), "-o", s(&png), "--size", "64", "--view", "front"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let (w, h, rgba) = decode(&std::fs::read(&png).unwrap());
+    assert_eq!((w, h), (64, 64));
+    let centre = 4 * (32 * 64 + 32) as usize;
+    assert_eq!(rgba[centre + 3], 0, "the bore is background");
+    let ring = 4 * (32 * 64 + 32 + 14) as usize;
+    assert_eq!(rgba[ring + 3], 255, "the wall is drawn");
+    assert!(opaque(&rgba).count() > 64 * 64 / 4);
+}
+
 #[test]
 fn render_mesh_in_grey_and_compare_side_by_side() {
     let dir = tempfile::tempdir().unwrap();

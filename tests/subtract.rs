@@ -10,7 +10,7 @@ use prim::format::{self, json, ReadOptions, WriteOptions};
 use prim::io::{export_solid, ExportOptions};
 use prim::metrics::{Inside, WindingInside};
 use prim::model::{Model, PrimType, Primitive, TriMesh};
-use prim::tess::{solid_boundary, TessOptions};
+use prim::tess::{solid_boundary, solid_pieces, TessOptions};
 use proptest::prelude::*;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -121,6 +121,28 @@ proptest! {
     }
 }
 
+/// Of 2000 points drawn in [−1.5, 1.5]³ from `seed`, those more than 0.02
+/// from every primitive's surface (radial distance; nearer, the
+/// tessellation's chordal error decides), and how many of them `inside`
+/// puts where the exact inside test of the difference does.
+fn agreement(m: &Model, seed: u64, inside: impl Fn([f64; 3]) -> bool) -> (usize, usize) {
+    let mut s = seed;
+    let mut next = || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 * 3.0 - 1.5
+    };
+    let (mut checked, mut agree) = (0, 0);
+    for _ in 0..2000 {
+        let p = [next(), next(), next()];
+        if m.primitives().iter().any(|q| q.radial_distance_world(p).abs() < 0.02) {
+            continue;
+        }
+        checked += 1;
+        agree += usize::from(m.contains(p) == inside(p));
+    }
+    (checked, agree)
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(12))]
 
@@ -136,23 +158,29 @@ proptest! {
             prop_assert!(mesh.signed_volume() > 0.0);
         }
         let winding = (!mesh.is_empty()).then(|| WindingInside::new(&mesh));
-        let mut s = 0x9e3779b97f4a7c15u64;
-        let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 3.0 - 1.5
-        };
-        let (mut checked, mut agree) = (0, 0);
-        for _ in 0..2000 {
-            let p = [next(), next(), next()];
-            // Skip points within 0.02 of any primitive's surface (radial distance).
-            if m.primitives().iter().any(|q| q.radial_distance_world(p).abs() < 0.02) {
-                continue;
+        let (checked, agree) = agreement(&m, 0x9e3779b97f4a7c15, |p| winding.as_ref().is_some_and(|w| w.contains(p)));
+        prop_assert_eq!(agree, checked, "{} of {} points disagree", checked - agree, checked);
+    }
+
+    // spec §7.5.1: the pieces `prim render` draws are closed and outward,
+    // one per positive, and a point is inside one of them exactly when it
+    // is inside the difference, away from the surfaces.
+    #[test]
+    fn solid_pieces_unite_to_the_exact_inside(m in model_with_negatives()) {
+        let tess = TessOptions::DEFAULT.with_tolerance(Some(2e-3));
+        let pieces = solid_pieces(m.solid(), &tess).unwrap();
+        let positives = (0..m.primitives().len()).filter(|&i| !m.solid().is_negative(i)).count();
+        prop_assert_eq!(pieces.len(), positives);
+        let mut windings = Vec::new();
+        for piece in &pieces {
+            prop_assert!(!m.solid().is_negative(piece.positive));
+            if !piece.mesh.is_empty() {
+                prop_assert!(closed_and_oriented(&piece.mesh));
+                prop_assert!(piece.mesh.signed_volume() > 0.0);
+                windings.push(WindingInside::new(&piece.mesh));
             }
-            checked += 1;
-            let exact = m.contains(p);
-            let mesh_inside = winding.as_ref().is_some_and(|w| w.contains(p));
-            agree += usize::from(exact == mesh_inside);
         }
+        let (checked, agree) = agreement(&m, 0x51afd6ed4f2b3c1d, |p| windings.iter().any(|w| w.contains(p)));
         prop_assert_eq!(agree, checked, "{} of {} points disagree", checked - agree, checked);
     }
 }

@@ -89,7 +89,7 @@ fn read_input(path: &Path, resources: &super::args::ResourceArgs) -> anyhow::Res
 fn load(path: &Path, tess: &TessOptions, resources: &super::args::ResourceArgs) -> anyhow::Result<(Scene, bool)> {
     Ok(match read_input(path, resources)? {
         Input::Model(m) => (
-            common::context(Scene::from_primitives(m.primitives(), tess), "tessellating", path)?,
+            common::context(Scene::from_model(&m, tess), "tessellating", path)?,
             true,
         ),
         Input::Mesh(mesh) => (Scene::from_mesh(&mesh, MESH_COLOUR), false),

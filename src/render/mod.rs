@@ -30,13 +30,19 @@ pub use raster::{rasterize, Camera, Frame, View, MAX_SIDE};
 
 use crate::error::{Error, Result};
 use crate::io::gltf::base_color;
-use crate::model::{Primitive, TriMesh};
-use crate::tess::{MeshBuffers, TessOptions, Tessellator};
+use crate::model::{Model, Primitive, Solid, TriMesh};
+use crate::tess::{solid_pieces, MeshBuffers, TessOptions, Tessellator};
 use raster::{dot, normalize};
+use rayon::prelude::*;
 use std::path::Path;
 
 /// Linear RGB of a plain mesh (an input that is not primitives): light grey.
 pub const MESH_COLOUR: [f32; 3] = [0.62, 0.62, 0.62];
+
+/// A negative primitive's type colour is multiplied by this where its
+/// surface bounds a solid ([`Scene::from_solid`]): the carved faces read as
+/// carved.
+pub const NEGATIVE_SHADE: f32 = 0.55;
 
 /// Triangles to draw, each with its own linear RGB colour.
 #[derive(Debug, Clone, Default)]
@@ -82,6 +88,79 @@ impl Scene {
             triangles: buffers.triangles,
             colours,
         })
+    }
+
+    /// The solid (∪ positives) − (∪ negatives) (spec §7.5) as the closed
+    /// pieces of [`solid_pieces`] (each positive less the negatives that
+    /// reach it; drawn together, their visible surface is the solid's),
+    /// each triangle in the type colour of the primitive whose surface it
+    /// lies on: of the piece's positive and its negatives, the one whose
+    /// radial distance (spec §5.6) at the triangle's centroid is nearest
+    /// zero, the positive on a tie; a negative's colour is darkened by
+    /// [`NEGATIVE_SHADE`].
+    pub fn from_solid(solid: Solid<'_>, tess: &TessOptions) -> Result<Scene> {
+        let prims = solid.primitives();
+        let colour = |i: usize| {
+            let c = base_color(prims[i].kind());
+            let shade = if solid.is_negative(i) { NEGATIVE_SHADE } else { 1.0 };
+            [c[0] * shade, c[1] * shade, c[2] * shade]
+        };
+        let mut scene = Scene::default();
+        for piece in solid_pieces(solid, tess)? {
+            let positions = piece.mesh.positions();
+            let total = (scene.positions.len() + positions.len()) as u64;
+            if total > u64::from(u32::MAX) {
+                return Err(Error::limits(
+                    Default::default(),
+                    "render vertices",
+                    total,
+                    u64::from(u32::MAX),
+                ));
+            }
+            let base = scene.positions.len() as u32;
+            let owners: Vec<usize> = std::iter::once(piece.positive)
+                .chain(piece.negatives.iter().copied())
+                .collect();
+            let colours: Vec<[f32; 3]> = piece
+                .mesh
+                .triangles()
+                .par_iter()
+                .map(|t| {
+                    if owners.len() == 1 {
+                        return colour(piece.positive);
+                    }
+                    let c =
+                        [0, 1, 2].map(|k| t.iter().map(|&v| f64::from(positions[v as usize][k])).sum::<f64>() / 3.0);
+                    let mut best = (f64::INFINITY, piece.positive);
+                    for &i in &owners {
+                        let d = prims[i].radial_distance_world(c).abs();
+                        if d < best.0 {
+                            best = (d, i);
+                        }
+                    }
+                    colour(best.1)
+                })
+                .collect();
+            scene.positions.extend_from_slice(positions);
+            scene
+                .triangles
+                .extend(piece.mesh.triangles().iter().map(|t| t.map(|v| v + base)));
+            scene.colours.extend(colours);
+        }
+        Ok(scene)
+    }
+
+    /// A model as `prim render` draws it: every primitive
+    /// ([`Scene::from_primitives`]) when none is subtracted, else the
+    /// boundary of its solid ([`Scene::from_solid`]), since the shells of
+    /// its primitives would show the negatives as material.
+    pub fn from_model(model: &Model, tess: &TessOptions) -> Result<Scene> {
+        let solid = model.solid();
+        if solid.has_negatives() {
+            Scene::from_solid(solid, tess)
+        } else {
+            Scene::from_primitives(model.primitives(), tess)
+        }
     }
 
     /// The box around every vertex that a triangle uses, or `None` when there
@@ -373,6 +452,52 @@ mod tests {
         // The corners are background.
         assert_eq!(img.rgba[3], 0);
         assert!(img.opaque_pixels() > 48 * 48 / 10);
+    }
+
+    // spec §7.5: a negative is not material. A tube (cylinder less a
+    // longer, thinner one) seen along its axis shows its hole: the centre
+    // pixel is background, where the primitives' shells would show the
+    // inner cylinder's cap, and the ring is drawn.
+    #[test]
+    fn a_model_with_negatives_renders_its_solid() {
+        let cyl = |r: f32, h: f32| {
+            Primitive::new(
+                PrimType::SuperellipticCylinder,
+                [r, r, h],
+                [0.1, 1.0],
+                [0.0; 3],
+                [0.0; 3],
+            )
+            .unwrap()
+        };
+        let mut tube = Model::new(vec![cyl(1.0, 1.0)]);
+        tube.push_negative(cyl(0.5, 2.0));
+        let options = RenderOptions::DEFAULT
+            .with_size(64, 64)
+            .with_view(View::parse("0,0").unwrap());
+        let centre = |scene: &Scene| {
+            let img = render(scene, None, &options).unwrap();
+            let at = 4 * (32 * 64 + 32);
+            (img.rgba[at + 3], img.opaque_pixels())
+        };
+        let shells = Scene::from_primitives(tube.primitives(), &TessOptions::DEFAULT).unwrap();
+        assert_eq!(centre(&shells).0, 255, "the shells cover the hole");
+        let scene = Scene::from_model(&tube, &TessOptions::DEFAULT).unwrap();
+        let (alpha, opaque) = centre(&scene);
+        assert_eq!(alpha, 0, "the hole is background");
+        assert!(opaque > 64 * 64 / 4, "{opaque}");
+        // The bore's wall is the negative's surface, darkened; the rest is
+        // the positive's colour.
+        let c = base_color(PrimType::SuperellipticCylinder);
+        let dark = [c[0] * NEGATIVE_SHADE, c[1] * NEGATIVE_SHADE, c[2] * NEGATIVE_SHADE];
+        assert!(scene.colours.contains(&[c[0], c[1], c[2]]));
+        assert!(scene.colours.contains(&dark));
+        assert!(scene.colours.iter().all(|&k| k == [c[0], c[1], c[2]] || k == dark));
+        // Without negatives the model draws as its primitives.
+        let one = Model::new(vec![cyl(1.0, 1.0)]);
+        let plain = Scene::from_model(&one, &TessOptions::DEFAULT).unwrap();
+        let each = Scene::from_primitives(one.primitives(), &TessOptions::DEFAULT).unwrap();
+        assert_eq!(plain.triangles, each.triangles);
     }
 
     #[test]

@@ -37,7 +37,7 @@ mod tessellator;
 pub use options::TessOptions;
 pub(crate) use sink::vertex_id;
 pub use sink::{primitive_name, MeshBuffers, MeshSink, PrimitiveRange};
-pub use solid::{solid_boundary, solid_mesh, SolidMesh, CREASE_ANGLE_DEGREES};
+pub use solid::{solid_boundary, solid_mesh, solid_pieces, SolidMesh, SolidPiece, CREASE_ANGLE_DEGREES};
 pub use tessellator::Tessellator;
 
 use crate::error::Result;

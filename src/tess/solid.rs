@@ -19,6 +19,7 @@ use crate::error::{Error, Result};
 use crate::model::disjoint;
 use crate::model::{Solid, TriMesh};
 use boolmesh::prelude::{compute_boolean, Manifold, OpType};
+use rayon::prelude::*;
 
 /// Normals of faces that meet at a vertex at more than this angle are not
 /// averaged: the vertex is split there (a sharp edge of the solid, such as a
@@ -93,6 +94,74 @@ pub fn solid_boundary(solid: Solid<'_>, options: &TessOptions) -> Result<TriMesh
         out.append(&to_trimesh(&result)?)?;
     }
     Ok(out)
+}
+
+/// One positive primitive less the negatives that reach it: a closed piece
+/// of a solid ([`solid_pieces`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolidPiece {
+    /// The positive's index in the solid.
+    pub positive: usize,
+    /// The indices of the negatives subtracted from it (those whose box
+    /// meets its box), in order.
+    pub negatives: Vec<usize>,
+    /// Its boundary: welded, closed, outward.
+    pub mesh: TriMesh,
+}
+
+/// The solid as closed pieces whose union it is: each positive primitive
+/// (in order; those that tessellate to nothing left out) less the union of
+/// the negatives whose tessellation's box meets its own. Pieces may overlap
+/// one another, so this is not one boundary ([`solid_boundary`] is); it is
+/// what a z-buffer needs to draw the solid, since the visible surface of
+/// overlapping closed pieces is that of their union, and it needs no
+/// boolean between positives: `(∪ Pᵢ) − N = ∪ (Pᵢ − N)`, and a negative
+/// whose box misses `Pᵢ`'s takes nothing from it. The positives are
+/// processed in parallel; the result does not depend on the thread count.
+pub fn solid_pieces(solid: Solid<'_>, options: &TessOptions) -> Result<Vec<SolidPiece>> {
+    options.validate()?;
+    let prims = solid.primitives();
+    let meshes: Vec<Option<(TriMesh, Bounds)>> = prims
+        .par_iter()
+        .map(|p| {
+            let mesh = tessellate(p, options)?;
+            Ok(mesh.bounds().map(|b| (mesh, b)))
+        })
+        .collect::<Result<_>>()?;
+    let negatives: Vec<usize> = (0..prims.len()).filter(|&i| solid.is_negative(i)).collect();
+    let cut_of: Vec<Option<Manifold>> = meshes
+        .par_iter()
+        .enumerate()
+        .map(|(i, m)| match m {
+            Some((mesh, _)) if solid.is_negative(i) => manifold(mesh).map(Some),
+            _ => Ok(None),
+        })
+        .collect::<Result<_>>()?;
+    let pieces: Vec<Option<SolidPiece>> = meshes
+        .par_iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let Some((mesh, bounds)) = m.as_ref().filter(|_| !solid.is_negative(i)) else {
+                return Ok(None);
+            };
+            let reach: Vec<usize> = negatives
+                .iter()
+                .copied()
+                .filter(|&j| meshes[j].as_ref().is_some_and(|(_, b)| overlap(*b, *bounds)))
+                .collect();
+            let cuts: Vec<&Manifold> = reach.iter().filter_map(|&j| cut_of[j].as_ref()).collect();
+            let mesh = match union(cuts)? {
+                Some(cut) => to_trimesh(&boolean(&manifold(mesh)?, &cut, OpType::Subtract)?)?,
+                None => mesh.clone(),
+            };
+            Ok(Some(SolidPiece {
+                positive: i,
+                negatives: reach,
+                mesh,
+            }))
+        })
+        .collect::<Result<_>>()?;
+    Ok(pieces.into_iter().flatten().collect())
 }
 
 type Bounds = ([f64; 3], [f64; 3]);
