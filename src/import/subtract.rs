@@ -724,22 +724,43 @@ fn draw_in(p: &mut Primitive, h: f64, scored: &mut impl Scored) -> Result<()> {
     let mut best = scored.score();
     for face in 0..6 {
         let (axis, side) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
-        let mut step = f64::from(p.size()[axis]);
-        while step >= DRAW_IN_LEAST * h {
-            let took = move_face(p, axis, side, -step)?
-                .map(|c| (scored.score_with(0, Some(&c)), c))
-                .filter(|(s, _)| *s > best);
-            match took {
-                Some((s, c)) => {
-                    best = s;
-                    scored.set(0, Some(&c));
-                    *p = c;
-                }
-                None => step *= 0.5,
+        draw_face_in(p, axis, side, DRAW_IN_LEAST * h, |c| {
+            let s = scored.score_with(0, Some(&c));
+            let took = s > best;
+            if took {
+                best = s;
+                scored.set(0, Some(&c));
             }
-        }
+            Ok(took)
+        })?;
     }
     Ok(())
+}
+
+/// Draws the face (local `axis`, `side`) of `p` in: a step of its
+/// semi-axis, then each time `take` refuses the moved primitive, half the
+/// step, while the step is at least `least`; `take` records what it takes
+/// and `p` becomes it. Returns how far the face moved in. The halving
+/// shared by [`draw_in`] and [`retract`].
+fn draw_face_in(
+    p: &mut Primitive,
+    axis: usize,
+    side: f64,
+    least: f64,
+    mut take: impl FnMut(Primitive) -> Result<bool>,
+) -> Result<f64> {
+    let mut step = f64::from(p.size()[axis]);
+    let mut moved_in = 0.0;
+    while step >= least {
+        match move_face(p, axis, side, -step)? {
+            Some(c) if take(c)? => {
+                *p = c;
+                moved_in += step;
+            }
+            _ => step *= 0.5,
+        }
+    }
+    Ok(moved_in)
 }
 
 /// Coordinate search on the faces of every primitive of `prims`: each face
@@ -1289,8 +1310,6 @@ fn retract(prims: &mut [Primitive], positives: usize, fine: &Inside) -> Result<f
     for i in positives..prims.len() {
         for face in 0..6 {
             let (axis, side) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
-            let mut step = f64::from(prims[i].size()[axis]);
-            let mut moved_in = 0.0;
             // Most faces carve up to the part's surface and cannot move at
             // all: a quarter voxel tells, before the halving from the
             // semi-axis down (nine tries).
@@ -1301,19 +1320,16 @@ fn retract(prims: &mut [Primitive], positives: usize, fine: &Inside) -> Result<f
             {
                 continue;
             }
-            while step >= quarter {
-                let took = move_face(&prims[i], axis, side, -step)?
-                    .and_then(|c| drawn_in(prims, positives, i, c, &mut tally, best));
-                match took {
-                    Some((s, c)) => {
-                        best = s;
-                        tally.set(i, Some(&c));
-                        prims[i] = c;
-                        moved_in += step;
-                    }
-                    None => step *= 0.5,
-                }
-            }
+            let mut q = prims[i];
+            let moved_in = draw_face_in(&mut q, axis, side, quarter, |c| {
+                let Some((s, c)) = drawn_in(prims, positives, i, c, &mut tally, best) else {
+                    return Ok(false);
+                };
+                best = s;
+                tally.set(i, Some(&c));
+                prims[i] = c;
+                Ok(true)
+            })?;
             // The voxel IoU cannot see between grid points: a face drawn
             // in goes back out by up to a voxel, so that no sliver of the
             // positive thinner than a voxel comes out of the negative (a
