@@ -372,6 +372,48 @@ fn thirty_with_ten_negatives_exports_closed() {
     assert!(closed_and_oriented(&read.mesh), "GLB not closed");
 }
 
+// spec §7.5: a positive wholly inside a negative is carved away: no piece
+// of it is left, and the boundary is empty, not an error.
+#[test]
+fn a_positive_inside_a_negative_leaves_nothing() {
+    let ball =
+        |r: f32, x: f32| Primitive::new(PrimType::Superellipsoid, [r; 3], [1.0, 1.0], [x, 0.0, 0.0], [0.0; 3]).unwrap();
+    let mut m = Model::new(vec![ball(0.5, 0.0), ball(0.5, 3.0)]);
+    m.push_negative(ball(1.0, 0.0));
+    let boundary = solid_boundary(m.solid(), &TessOptions::DEFAULT).unwrap();
+    assert!(closed_and_oriented(&boundary));
+    assert!((boundary.signed_volume() - ball(0.5, 3.0).volume()).abs() < 0.02 * ball(0.5, 3.0).volume());
+    let pieces = solid_pieces(m.solid(), &TessOptions::DEFAULT).unwrap();
+    assert_eq!(pieces.iter().map(|p| p.positive).collect::<Vec<_>>(), vec![0, 1]);
+    assert!(pieces[0].mesh.is_empty(), "{:?}", pieces[0].mesh.triangle_count());
+    assert!(!pieces[1].mesh.is_empty());
+    let alone = Model::new(vec![ball(0.5, 0.0)]);
+    let mut gone = alone.clone();
+    gone.push_negative(ball(1.0, 0.0));
+    assert!(solid_boundary(gone.solid(), &TessOptions::DEFAULT).unwrap().is_empty());
+}
+
+// The solid's booleans run in parallel (groups of positives, the pairs of
+// each level of a union) and the pieces in parallel; both give the same
+// mesh for any thread count.
+#[test]
+fn solid_meshes_do_not_depend_on_the_thread_count() {
+    let model = thirty();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let boundary = solid_boundary(model.solid(), &TessOptions::DEFAULT).unwrap();
+            let pieces = solid_pieces(model.solid(), &TessOptions::DEFAULT).unwrap();
+            (boundary, pieces)
+        })
+    };
+    let (one, one_pieces) = run(1);
+    let (four, four_pieces) = run(4);
+    assert!(!one.is_empty());
+    assert_eq!(one, four);
+    assert_eq!(one_pieces, four_pieces);
+}
+
 // The import's `--eval` figures (`import::fidelity`) measure the difference,
 // as `prim eval` does: a model against its own boundary mesh scores ~1, where
 // the union of its positives would score 0.7 (the negative cuts away the top

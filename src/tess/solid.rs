@@ -11,6 +11,14 @@
 //! 2-manifolds within a chordal tolerance, which is what a boolean on meshes
 //! needs, and the result is within the same tolerance of the exact solid.
 //!
+//! For drawing, [`solid_pieces`] gives the solid as closed pieces that may
+//! overlap (each positive less the negatives that reach it), which needs no
+//! boolean between positives.
+//!
+//! The booleans of separate groups, and the pairs of each level of a union
+//! tree, run in parallel (rayon); the tree is fixed by the primitives'
+//! order, so the result does not depend on the thread count.
+//!
 //! No `boolmesh` type appears in the API: the input is a [`Solid`], the output
 //! a [`TriMesh`] (welded, closed, outward) or a [`SolidMesh`] with normals.
 
@@ -73,25 +81,37 @@ pub fn solid_boundary(solid: Solid<'_>, options: &TessOptions) -> Result<TriMesh
     // Booleans cost in proportion to the meshes they see, and disjoint solids
     // need none: positives are grouped by overlapping boxes, each group gets
     // only the negatives that reach it, and the groups are concatenated.
+    // The groups in parallel, concatenated in order: the same mesh for any
+    // thread count.
+    let pieces: Vec<Option<TriMesh>> = groups(&positives)
+        .par_iter()
+        .map(|group| {
+            let bounds = group
+                .iter()
+                .map(|&i| positives[i].1)
+                .reduce(merge)
+                .ok_or_else(|| Error::internal("empty group of positives"))?;
+            let Some(mut result) = union(group.iter().map(|&i| &positives[i].0).collect())? else {
+                return Ok(None);
+            };
+            let cuts: Vec<&Manifold> = negatives
+                .iter()
+                .filter(|(_, b)| overlap(*b, bounds))
+                .map(|(m, _)| m)
+                .collect();
+            if let Some(cut) = union(cuts)? {
+                // The negatives may take the whole group.
+                let Some(rest) = difference(&result, &cut)? else {
+                    return Ok(None);
+                };
+                result = rest;
+            }
+            to_trimesh(&result).map(Some)
+        })
+        .collect::<Result<_>>()?;
     let mut out = TriMesh::new(Vec::new(), Vec::new())?;
-    for group in groups(&positives) {
-        let bounds = group
-            .iter()
-            .map(|&i| positives[i].1)
-            .reduce(merge)
-            .ok_or_else(|| Error::internal("empty group of positives"))?;
-        let Some(mut result) = union(group.iter().map(|&i| &positives[i].0).collect())? else {
-            continue;
-        };
-        let cuts: Vec<&Manifold> = negatives
-            .iter()
-            .filter(|(_, b)| overlap(*b, bounds))
-            .map(|(m, _)| m)
-            .collect();
-        if let Some(cut) = union(cuts)? {
-            result = boolean(&result, &cut, OpType::Subtract)?;
-        }
-        out.append(&to_trimesh(&result)?)?;
+    for piece in pieces.iter().flatten() {
+        out.append(piece)?;
     }
     Ok(out)
 }
@@ -151,7 +171,10 @@ pub fn solid_pieces(solid: Solid<'_>, options: &TessOptions) -> Result<Vec<Solid
                 .collect();
             let cuts: Vec<&Manifold> = reach.iter().filter_map(|&j| cut_of[j].as_ref()).collect();
             let mesh = match union(cuts)? {
-                Some(cut) => to_trimesh(&boolean(&manifold(mesh)?, &cut, OpType::Subtract)?)?,
+                Some(cut) => match difference(&manifold(mesh)?, &cut)? {
+                    Some(rest) => to_trimesh(&rest)?,
+                    None => TriMesh::new(Vec::new(), Vec::new())?,
+                },
                 None => mesh.clone(),
             };
             Ok(Some(SolidPiece {
@@ -220,6 +243,19 @@ fn boolean(a: &Manifold, b: &Manifold, op: OpType) -> Result<Manifold> {
     guarded(|| compute_boolean(a, b, op))
 }
 
+/// What boolmesh reports for a boolean whose result has no vertex (its own
+/// tests read it as zero volume), rather than an empty manifold.
+const EMPTY_RESULT: &str = "empty pos matrix";
+
+/// `a − b`; `None` when `b` takes all of `a` (a positive inside a negative).
+fn difference(a: &Manifold, b: &Manifold) -> Result<Option<Manifold>> {
+    guarded(|| match compute_boolean(a, b, OpType::Subtract) {
+        Ok(m) => Ok(Some(m)),
+        Err(e) if e == EMPTY_RESULT => Ok(None),
+        Err(e) => Err(e),
+    })
+}
+
 /// Runs a boolmesh call; its `Err` and any panic become an internal error.
 fn guarded<T>(f: impl FnOnce() -> std::result::Result<T, String>) -> Result<T> {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
@@ -230,26 +266,27 @@ fn guarded<T>(f: impl FnOnce() -> std::result::Result<T, String>) -> Result<T> {
 }
 
 /// Unites meshes pairwise (a balanced tree, so each boolean sees meshes of
-/// similar size); `None` for none.
+/// similar size; the pairs of a level in parallel, the tree the same for
+/// any thread count); `None` for none.
 fn union(meshes: Vec<&Manifold>) -> Result<Option<Manifold>> {
-    let mut level: Vec<Manifold> = Vec::new();
-    let mut it = meshes.into_iter();
-    while let Some(a) = it.next() {
-        level.push(match it.next() {
-            Some(b) => boolean(a, b, OpType::Add)?,
-            None => a.clone(),
-        });
-    }
+    let mut level: Vec<Manifold> = meshes
+        .par_chunks(2)
+        .map(|pair| match pair {
+            [a, b] => boolean(a, b, OpType::Add),
+            [a] => Ok((*a).clone()),
+            _ => Err(Error::internal("empty pair in a union")),
+        })
+        .collect::<Result<_>>()?;
     while level.len() > 1 {
-        let mut next = Vec::new();
-        let mut it = level.into_iter();
-        while let Some(a) = it.next() {
-            match it.next() {
-                Some(b) => next.push(boolean(&a, &b, OpType::Add)?),
-                None => next.push(a),
-            }
-        }
-        level = next;
+        level = level
+            .into_par_iter()
+            .chunks(2)
+            .map(|mut pair| match (pair.pop(), pair.pop()) {
+                (Some(b), Some(a)) => boolean(&a, &b, OpType::Add),
+                (Some(a), None) => Ok(a),
+                _ => Err(Error::internal("empty pair in a union")),
+            })
+            .collect::<Result<_>>()?;
     }
     Ok(level.pop())
 }
