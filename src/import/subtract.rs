@@ -1086,10 +1086,12 @@ type Tried = (Vec<Primitive>, Vec<Primitive>, SubtractRecord);
 /// The least radial distance to a primitive of `prims` (grid frame) at
 /// every point of `grid`, in the grid's order.
 fn nearest(grid: &Tsdf, prims: &[Primitive]) -> Vec<f64> {
+    // `radial_distance_world`, with each pose built once, not per point.
+    let posed = posed(prims);
     grid_map(grid, |x| {
-        prims
+        posed
             .iter()
-            .map(|p| p.radial_distance_world(x))
+            .map(|(p, o)| p.radial_distance_local(o.to_local(x)))
             .fold(f64::INFINITY, f64::min)
     })
 }
