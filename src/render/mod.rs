@@ -9,6 +9,11 @@
 //! glTF writer gives it, [`crate::io::gltf::base_color`]), supersampled and
 //! written as 8-bit sRGB with a transparent background.
 //!
+//! A model with negative primitives (spec §7.5) is drawn as its solid:
+//! [`Scene::from_model`] takes the closed pieces of
+//! [`crate::tess::solid_pieces`] (each positive less the negatives that
+//! reach it) instead of every primitive's shell.
+//!
 //! ```
 //! use prim::model::{PrimType, Primitive};
 //! use prim::render::{render, RenderOptions, Scene};
@@ -151,9 +156,9 @@ impl Scene {
     }
 
     /// A model as `prim render` draws it: every primitive
-    /// ([`Scene::from_primitives`]) when none is subtracted, else the
-    /// boundary of its solid ([`Scene::from_solid`]), since the shells of
-    /// its primitives would show the negatives as material.
+    /// ([`Scene::from_primitives`]) when none is subtracted, else its solid
+    /// ([`Scene::from_solid`]), since the shells of its primitives would
+    /// show the negatives as material.
     pub fn from_model(model: &Model, tess: &TessOptions) -> Result<Scene> {
         let solid = model.solid();
         if solid.has_negatives() {

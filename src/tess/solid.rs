@@ -131,7 +131,8 @@ pub struct SolidPiece {
 
 /// The solid as closed pieces whose union it is: each positive primitive
 /// (in order; those that tessellate to nothing left out) less the union of
-/// the negatives whose tessellation's box meets its own. Pieces may overlap
+/// the negatives whose tessellation's box meets its own, with an empty mesh
+/// when they take all of it. Pieces may overlap
 /// one another, so this is not one boundary ([`solid_boundary`] is); it is
 /// what a z-buffer needs to draw the solid, since the visible surface of
 /// overlapping closed pieces is that of their union, and it needs no
