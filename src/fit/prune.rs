@@ -210,7 +210,7 @@ const SCREEN_ERROR: f64 = 1e-12;
 /// 1 (10⁻⁹): with both gauges within [`SCREEN_ERROR`] of the true value g, a
 /// screened value below 1 − 10⁻⁹ means g < 1 − 10⁻⁹ + 2·10⁻¹², and
 /// `gauge_at` below 1 as well; above 1 + 10⁻⁹ likewise.
-const SCREEN_MARGIN: f64 = 1e3 * SCREEN_ERROR;
+pub(crate) const SCREEN_MARGIN: f64 = 1e3 * SCREEN_ERROR;
 
 /// The centre of lattice cell `j` of [`LATTICE`] over [−1, 1]: a multiple of
 /// 1/16, exact, and `lattice_coord(LATTICE − 1 − j) = −lattice_coord(j)`.

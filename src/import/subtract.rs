@@ -104,7 +104,9 @@ use super::options::ImportOptions;
 use super::pipeline::import_grid;
 use super::state::{map_primitive, Placed, State};
 use crate::error::{ErrorKind, Result};
+use crate::fit::prune::SCREEN_MARGIN;
 use crate::fit::symmetric_eigen;
+use crate::model::kernel::LANES;
 use crate::model::{euler_from_matrix, rotation_matrix, ExponentClass, Pose, PrimType, Primitive};
 use crate::sdf::Tsdf;
 
@@ -281,6 +283,7 @@ fn sum_in_box(
 /// combination of two arguments is their larger one times a factor of at
 /// least 1): either compares with 1 as the gauge does, and the box test
 /// spares the powers of the points of the world box outside the local one.
+#[cfg(test)]
 fn gauge_or_beyond(p: &Primitive, pose: &crate::model::Pose, x: [f64; 3]) -> f64 {
     let l = pose.to_local(x);
     let s = p.size();
@@ -291,6 +294,80 @@ fn gauge_or_beyond(p: &Primitive, pose: &crate::model::Pose, x: [f64; 3]) -> f64
         p.gauge_local(l)
     }
 }
+
+/// [`gauge_or_beyond`] for blocks of points, cheaper and with the same
+/// comparisons with 1 (`< 1`, `<= 1`, NaN): a point outside the local box
+/// gets its largest normalized coordinate, as there; inside it, the gauge
+/// by the vector kernel (`crate::fit::prune`'s screen: within a relative
+/// 10⁻¹² of `Primitive::gauge_local`, where that takes four `powf`)
+/// decides where it lies farther than [`SCREEN_MARGIN`] from 1, written as
+/// 0 (inside) or 2 (outside); only the points within the margin (or with a
+/// non-finite screen) get `gauge_local` itself. So every decision read from
+/// the values is the one `gauge_or_beyond` gives, bit for bit.
+struct Screen {
+    primitive: Primitive,
+    pose: Pose,
+    size: [f64; 3],
+    gauge: crate::model::Gauge,
+}
+
+impl Screen {
+    fn new(p: &Primitive) -> Screen {
+        Screen {
+            primitive: *p,
+            pose: p.pose(),
+            size: p.size().map(f64::from),
+            gauge: p.gauge_rules(),
+        }
+    }
+
+    /// The values for `xs` (world points, at most [`LANES`]) into `out`.
+    fn values(&self, xs: &[[f64; 3]], out: &mut [f64]) {
+        debug_assert!(xs.len() <= LANES && out.len() >= xs.len());
+        let mut u = [[0.0; 3]; LANES];
+        let mut locals = [[0.0; 3]; LANES];
+        let mut index = [0usize; LANES];
+        let mut n = 0;
+        for (m, x) in xs.iter().enumerate() {
+            let l = self.pose.to_local(*x);
+            // `gauge_or_beyond`'s box test and `gauge_local`'s normalization,
+            // operation for operation.
+            let v = [0, 1, 2].map(|k| l[k] / self.size[k]);
+            let far = v.iter().map(|c| c.abs()).fold(0.0, f64::max);
+            if far > 1.0 {
+                out[m] = far;
+                continue;
+            }
+            u[n] = v;
+            locals[n] = l;
+            index[n] = m;
+            n += 1;
+        }
+        if n < SCREEN_LEAST {
+            // A block costs its LANES lanes however few are used.
+            for k in 0..n {
+                out[index[k]] = self.primitive.gauge_local(locals[k]);
+            }
+            return;
+        }
+        let screen = self.gauge.values_block(&u[..n]);
+        for k in 0..n {
+            let g = screen[k];
+            out[index[k]] = if g < 1.0 - SCREEN_MARGIN {
+                0.0
+            } else if g >= 1.0 + SCREEN_MARGIN {
+                2.0
+            } else {
+                self.primitive.gauge_local(locals[k])
+            };
+        }
+    }
+}
+
+/// Fewer points in the local box than this are given `gauge_local` by
+/// [`Screen::values`]: the vector kernel costs its [`LANES`] lanes however
+/// few are used, about as much as eight points' four `powf`.
+const SCREEN_LEAST: usize = 8;
 
 /// Each primitive with its pose (a pose's rotation costs three `sin_cos`;
 /// the inside tests below run it once per primitive, not per point).
@@ -361,17 +438,24 @@ impl<'a> Inside<'a> {
     /// and does not pull it in. A point whose grid value is NaN counts
     /// neither way: the place of the positives fitted before (step 2).
     fn cover(&self, p: &Primitive, weight: f64) -> f64 {
-        let pose = p.pose();
-        let [inside, outside] = sum_in_box(self.grid, p.world_aabb(), self.stride, |x, v| {
-            if v.is_nan() {
-                return [0, 0];
+        let (grid, screen) = (self.grid, Screen::new(p));
+        let side = (grid.n() - 1) / self.stride + 1;
+        // Zero-sized: the walk's slots, no memory.
+        let mut none = vec![(); side * side * side];
+        let [inside, outside] = in_box_chunks(grid, self.stride, &mut none, p.world_aabb(), |chunk, _| {
+            let mut g = [0.0; LANES];
+            screen.values(chunk.points, &mut g);
+            let mut d = [0, 0];
+            for (j, g) in g[..chunk.points.len()].iter().enumerate() {
+                let [ix, iy, iz] = chunk.at(j);
+                let v = grid.get(ix, iy, iz);
+                // Held (g < 1; a NaN gauge holds nothing) at a point that
+                // counts (a NaN value counts neither way).
+                if *g < 1.0 && !v.is_nan() {
+                    d[usize::from(v >= 0.0)] += 1;
+                }
             }
-            let c = u64::from(gauge_or_beyond(p, &pose, x) < 1.0);
-            if v < 0.0 {
-                [c, 0]
-            } else {
-                [0, c]
-            }
+            d
         });
         inside as f64 - weight * outside as f64
     }
@@ -446,9 +530,6 @@ struct Tally<'a> {
     solid: u64,
 }
 
-/// A primitive with its pose, for inside tests.
-type PosedPrimitive = (Primitive, crate::model::Pose);
-
 impl<'a> Tally<'a> {
     /// The counts of the solid of `prims`, the first `positives` positive,
     /// each primitive scanning its own box.
@@ -469,35 +550,53 @@ impl<'a> Tally<'a> {
         tally
     }
 
-    /// Whether `q` holds the point `x` as a positive (gauge below 1) or,
-    /// when `negative`, as a negative (gauge not above 1).
-    fn holds(q: &Option<PosedPrimitive>, negative: bool, x: [f64; 3]) -> bool {
-        q.as_ref().is_some_and(|(p, o)| {
-            let g = gauge_or_beyond(p, o, x);
-            if negative {
-                g <= 1.0 || g.is_nan()
-            } else {
-                g < 1.0
+    /// Whether `q` holds each point of `points` where `need` is set (false
+    /// elsewhere) as a positive (gauge below 1) or, when `negative`, as a
+    /// negative (gauge not above 1), by [`Screen::values`] on the points
+    /// needed.
+    fn holds(q: Option<&Screen>, negative: bool, points: &[[f64; 3]], need: &[bool]) -> [bool; LANES] {
+        let mut out = [false; LANES];
+        let Some(q) = q else {
+            return out;
+        };
+        let mut xs = [[0.0; 3]; LANES];
+        let mut index = [0usize; LANES];
+        let mut n = 0;
+        for (m, (x, &needed)) in points.iter().zip(need).enumerate() {
+            if needed {
+                xs[n] = *x;
+                index[n] = m;
+                n += 1;
             }
-        })
+        }
+        let mut g = [0.0; LANES];
+        q.values(&xs[..n], &mut g);
+        for k in 0..n {
+            out[index[k]] = if negative {
+                g[k] <= 1.0 || g[k].is_nan()
+            } else {
+                g[k] < 1.0
+            };
+        }
+        out
     }
 
-    /// `f(grid index, point, counts)` summed over the counted points of the
-    /// box of the boxes of `prims` (none when there is none), x slabs in
-    /// parallel.
+    /// `f(chunk, counts)` summed over the counted points of the box of the
+    /// boxes of `prims` (none when there is none), by chunks of a row
+    /// ([`in_box_chunks`]), x slabs in parallel.
     fn walk(
         &mut self,
-        prims: &[&Option<PosedPrimitive>],
-        f: impl Fn([usize; 3], [f64; 3], &mut ([u32; 2], bool)) -> [i64; 2] + Sync,
+        prims: &[Option<&Primitive>],
+        f: impl Fn(&Chunk, &mut [([u32; 2], bool)]) -> [i64; 2] + Sync,
     ) -> [i64; 2] {
         let Some((lo, hi)) = prims
             .iter()
-            .filter_map(|q| q.as_ref().map(|(p, _)| p.world_aabb()))
+            .filter_map(|q| q.map(Primitive::world_aabb))
             .reduce(|(lo, hi), (a, b)| ([0, 1, 2].map(|k| lo[k].min(a[k])), [0, 1, 2].map(|k| hi[k].max(b[k]))))
         else {
             return [0, 0];
         };
-        in_box(self.inside.grid, self.inside.stride, &mut self.counts, (lo, hi), f)
+        in_box_chunks(self.inside.grid, self.inside.stride, &mut self.counts, (lo, hi), f)
     }
 
     /// The change of (inside points of the solid, points of the solid)
@@ -505,54 +604,67 @@ impl<'a> Tally<'a> {
     /// and the cache updated when `commit`.
     fn change(&mut self, i: usize, c: Option<&Primitive>, commit: bool) -> [i64; 2] {
         let negative = i >= self.positives;
-        let old = self.prims[i].map(|p| (p, p.pose()));
-        let new = c.map(|p| (*p, p.pose()));
+        let old = self.prims[i];
+        let (old_screen, new_screen) = (old.as_ref().map(Screen::new), c.map(Screen::new));
         if self.cached != Some(i) {
             // The flags are set only in the box of the cached primitive.
             if let Some(prev) = self.cached {
-                let p = self.prims[prev].map(|p| (p, p.pose()));
-                self.walk(&[&p], |_, _, k| {
-                    k.1 = false;
+                let p = self.prims[prev];
+                self.walk(&[p.as_ref()], |_, slots| {
+                    for k in slots {
+                        k.1 = false;
+                    }
                     [0, 0]
                 });
             }
-            self.walk(&[&old], |_, x, k| {
-                k.1 = Self::holds(&old, negative, x);
+            self.walk(&[old.as_ref()], |chunk, slots| {
+                let held = Self::holds(old_screen.as_ref(), negative, chunk.points, &[true; LANES]);
+                for (k, h) in slots.iter_mut().zip(held) {
+                    k.1 = h;
+                }
                 [0, 0]
             });
             self.cached = Some(i);
         }
         let grid = self.inside.grid;
         let j = usize::from(negative);
-        let delta = self.walk(&[&old, &new], |at, x, k| {
-            let (counts, was) = *k;
-            // The others' counts.
-            let mut others = counts;
-            others[j] -= u32::from(was);
-            let open = if negative {
-                others[0] > 0 && others[1] == 0
-            } else {
-                others == [0, 0]
-            };
-            if !open && !commit {
-                return [0, 0];
+        let member = |k: [u32; 2]| k[0] > 0 && k[1] == 0;
+        let delta = self.walk(&[old.as_ref(), c], |chunk, slots| {
+            // The others' counts, and the points whose membership they leave
+            // open (all of them, to commit).
+            let mut others = [[0u32; 2]; LANES];
+            let mut need = [false; LANES];
+            for (m, &(counts, was)) in slots.iter().enumerate() {
+                others[m] = counts;
+                others[m][j] -= u32::from(was);
+                let open = if negative {
+                    others[m][0] > 0 && others[m][1] == 0
+                } else {
+                    others[m] == [0, 0]
+                };
+                need[m] = open || commit;
             }
-            let is = Self::holds(&new, negative, x);
-            if was == is {
-                return [0, 0];
+            let is = Self::holds(new_screen.as_ref(), negative, chunk.points, &need[..slots.len()]);
+            let mut d = [0i64; 2];
+            for (m, k) in slots.iter_mut().enumerate() {
+                let (counts, was) = *k;
+                if !need[m] || was == is[m] {
+                    continue;
+                }
+                let mut after = others[m];
+                after[j] += u32::from(is[m]);
+                if commit {
+                    *k = (after, is[m]);
+                }
+                if member(counts) == member(after) {
+                    continue;
+                }
+                let s = if member(after) { 1 } else { -1 };
+                let [ix, iy, iz] = chunk.at(m);
+                d[0] += if grid.get(ix, iy, iz) < 0.0 { s } else { 0 };
+                d[1] += s;
             }
-            let mut after = others;
-            after[j] += u32::from(is);
-            if commit {
-                *k = (after, is);
-            }
-            let member = |k: [u32; 2]| k[0] > 0 && k[1] == 0;
-            if member(counts) == member(after) {
-                return [0, 0];
-            }
-            let s = if member(after) { 1 } else { -1 };
-            let inside = grid.get(at[0], at[1], at[2]) < 0.0;
-            [if inside { s } else { 0 }, s]
+            d
         });
         if commit {
             self.prims[i] = c.copied();
@@ -927,9 +1039,14 @@ impl<'a> Growth<'a> {
     fn new(positives: &[Primitive], grid: &'a Tsdf) -> Growth<'a> {
         let n = grid.n();
         let mut held = vec![false; n * n * n];
-        for (p, o) in posed(positives) {
-            in_box(grid, 1, &mut held, p.world_aabb(), |_, x, h| {
-                *h = *h || gauge_or_beyond(&p, &o, x) < 1.0;
+        for p in positives {
+            let screen = Screen::new(p);
+            in_box_chunks(grid, 1, &mut held, p.world_aabb(), |chunk, slots| {
+                let mut g = [0.0; LANES];
+                screen.values(chunk.points, &mut g);
+                for (h, g) in slots.iter_mut().zip(g) {
+                    *h = *h || g < 1.0;
+                }
                 [0, 0]
             });
         }
@@ -949,22 +1066,73 @@ fn in_box<T: Send>(
     grid: &Tsdf,
     stride: usize,
     values: &mut [T],
-    (lo, hi): ([f64; 3], [f64; 3]),
+    bounds: ([f64; 3], [f64; 3]),
     f: impl Fn([usize; 3], [f64; 3], &mut T) -> [i64; 2] + Sync,
+) -> [i64; 2] {
+    in_box_chunks(grid, stride, values, bounds, |chunk, slots| {
+        let mut d = [0i64; 2];
+        for (j, slot) in slots.iter_mut().enumerate() {
+            let e = f(chunk.at(j), chunk.points[j], slot);
+            d[0] += e[0];
+            d[1] += e[1];
+        }
+        d
+    })
+}
+
+/// Up to [`LANES`] consecutive counted points of one grid row (along z),
+/// for [`in_box_chunks`].
+struct Chunk<'a> {
+    /// The grid index of the first point.
+    first: [usize; 3],
+    stride: usize,
+    /// The points (world coordinates of the grid frame).
+    points: &'a [[f64; 3]],
+}
+
+impl Chunk<'_> {
+    /// The grid index of point `j`.
+    fn at(&self, j: usize) -> [usize; 3] {
+        [self.first[0], self.first[1], self.first[2] + j * self.stride]
+    }
+}
+
+/// [`in_box`] a chunk of points at a time: `f(chunk, slots)` summed over the
+/// box's counted points in chunks of at most [`LANES`] along each row,
+/// `slots` their values; x slabs in parallel.
+fn in_box_chunks<T: Send>(
+    grid: &Tsdf,
+    stride: usize,
+    values: &mut [T],
+    (lo, hi): ([f64; 3], [f64; 3]),
+    f: impl Fn(&Chunk, &mut [T]) -> [i64; 2] + Sync,
 ) -> [i64; 2] {
     let side = (grid.n() - 1) / stride + 1;
     // Indices of the box's counted points.
     let [(x0, x1), (y0, y1), (z0, z1)] = grid.index_box(lo, hi).map(|(a, b)| (a.div_ceil(stride), b / stride));
+    if z0 > z1 {
+        return [0, 0];
+    }
     values
         .par_chunks_mut(side * side)
         .enumerate()
         .filter(|(a, _)| (x0..=x1).contains(a))
         .map(|(a, slab)| {
             let mut d = [0i64; 2];
+            let mut points = [[0.0; 3]; LANES];
             for b in y0..=y1 {
-                for c in z0..=z1 {
-                    let at = [a, b, c].map(|v| v * stride);
-                    let e = f(at, grid.point(at[0], at[1], at[2]), &mut slab[b * side + c]);
+                let row = &mut slab[b * side + z0..=b * side + z1];
+                for (k, slots) in row.chunks_mut(LANES).enumerate() {
+                    let c0 = z0 + k * LANES;
+                    for (j, x) in points[..slots.len()].iter_mut().enumerate() {
+                        *x = grid.point(a * stride, b * stride, (c0 + j) * stride);
+                    }
+                    let chunk = Chunk {
+                        first: [a * stride, b * stride, c0 * stride],
+                        stride,
+                        points: &points[..slots.len()],
+                    };
+                    let e = f(&chunk, slots);
                     d[0] += e[0];
                     d[1] += e[1];
                 }
@@ -976,30 +1144,47 @@ fn in_box<T: Send>(
 
 impl Carve for Growth<'_> {
     fn start(&mut self, q: &Primitive) {
-        let (grid, o) = (self.grid, q.pose());
+        let (grid, screen) = (self.grid, Screen::new(q));
         let held = &self.held;
         self.before.fill(false);
-        in_box(grid, 1, &mut self.before, q.world_aabb(), |[ix, iy, iz], x, b| {
-            *b = held[grid.index(ix, iy, iz)] && {
-                let v = gauge_or_beyond(q, &o, x);
-                v < 1.0 || v.is_nan()
-            };
+        in_box_chunks(grid, 1, &mut self.before, q.world_aabb(), |chunk, slots| {
+            let mut g = [0.0; LANES];
+            screen.values(chunk.points, &mut g);
+            for (j, (b, v)) in slots.iter_mut().zip(g).enumerate() {
+                let [ix, iy, iz] = chunk.at(j);
+                *b = held[grid.index(ix, iy, iz)] && (v < 1.0 || v.is_nan());
+            }
             [0, 0]
         });
     }
 
     fn count(&mut self, _: &Primitive, grown: &Primitive) -> [u64; 2] {
-        let (grid, held, before, g) = (self.grid, &self.held, &self.before, grown.pose());
-        let [part, carved] = in_box(grid, 1, &mut self.after, grown.world_aabb(), |[ix, iy, iz], x, a| {
-            let i = grid.index(ix, iy, iz);
-            *a = false;
-            if !held[i] {
-                return [0, 0];
+        let (grid, held, before, screen) = (self.grid, &self.held, &self.before, Screen::new(grown));
+        let [part, carved] = in_box_chunks(grid, 1, &mut self.after, grown.world_aabb(), |chunk, slots| {
+            // The grown negative's values where a positive holds the point.
+            let mut xs = [[0.0; 3]; LANES];
+            let mut index = [0usize; LANES];
+            let mut n = 0;
+            for (j, (a, x)) in slots.iter_mut().zip(chunk.points).enumerate() {
+                *a = false;
+                let [ix, iy, iz] = chunk.at(j);
+                if held[grid.index(ix, iy, iz)] {
+                    xs[n] = *x;
+                    index[n] = j;
+                    n += 1;
+                }
             }
-            let v = gauge_or_beyond(grown, &g, x);
-            *a = v < 1.0 || v.is_nan();
-            let c = v < 1.0 && !before[i];
-            [i64::from(c && grid.get(ix, iy, iz) < 0.0), i64::from(c)]
+            let mut g = [0.0; LANES];
+            screen.values(&xs[..n], &mut g);
+            let mut d = [0i64; 2];
+            for (&j, &v) in index[..n].iter().zip(&g) {
+                let [ix, iy, iz] = chunk.at(j);
+                slots[j] = v < 1.0 || v.is_nan();
+                let c = v < 1.0 && !before[grid.index(ix, iy, iz)];
+                d[0] += i64::from(c && grid.get(ix, iy, iz) < 0.0);
+                d[1] += i64::from(c);
+            }
+            d
         });
         [part, carved].map(|v| v.unsigned_abs())
     }
@@ -2347,6 +2532,18 @@ mod tests {
         assert!(grew > 0);
     }
 
+    /// A primitive of type `round` (cycling through the ten) with random
+    /// semi-axes, exponents in `lo + width·[0, 1)`, centre and rotation from
+    /// `next`; `None` where the exponents do not fit the type.
+    fn random_primitive(next: &mut impl FnMut() -> f64, round: usize, (lo, width): (f64, f64)) -> Option<Primitive> {
+        let kind = PrimType::ALL[round % PrimType::ALL.len()];
+        let size = [0, 1, 2].map(|_| (0.05 + 0.8 * next()) as f32);
+        let eps = [0, 1].map(|_| (lo + width * next()) as f32);
+        let t = [0, 1, 2].map(|_| (next() - 0.5) as f32);
+        let rot = [0, 1, 2].map(|_| (6.0 * next() - 3.0) as f32);
+        Primitive::new(kind, size, eps, t, rot).ok()
+    }
+
     /// The box test of [`gauge_or_beyond`] compares with 1 as the gauge
     /// does, at random points about random primitives of every type, some
     /// on the local box's faces.
@@ -2356,15 +2553,10 @@ mod tests {
         let mut next = || crate::testing::lcg(&mut state);
         let mut beyond = 0;
         for round in 0..400 {
-            let kind = PrimType::ALL[round % PrimType::ALL.len()];
-            let size = [0, 1, 2].map(|_| (0.05 + 0.8 * next()) as f32);
-            let eps = [0, 1].map(|_| (0.1 + 1.8 * next()) as f32);
-            let t = [0, 1, 2].map(|_| (next() - 0.5) as f32);
-            let rot = [0, 1, 2].map(|_| (6.0 * next() - 3.0) as f32);
-            let Ok(p) = Primitive::new(kind, size, eps, t, rot) else {
+            let Some(p) = random_primitive(&mut next, round, (0.1, 1.8)) else {
                 continue;
             };
-            let pose = p.pose();
+            let (pose, size) = (p.pose(), p.size());
             for _ in 0..200 {
                 let mut l = [0, 1, 2].map(|k| (2.4 * next() - 1.2) * f64::from(size[k]));
                 if next() < 0.2 {
@@ -2382,6 +2574,61 @@ mod tests {
             }
         }
         assert!(beyond > 0);
+    }
+
+    /// [`Screen::values`] compares with 1 (`<`, `<=`, NaN) as
+    /// [`gauge_or_beyond`] does, point for point, at random points about
+    /// random primitives of every type: some beyond the local box, some on
+    /// its faces, and a quarter on the surface moved by less than the
+    /// screen's margin or a few times it, where the exact gauge decides.
+    #[test]
+    fn the_screen_compares_with_one_as_gauge_or_beyond() {
+        let mut state = 29u64;
+        let mut next = || crate::testing::lcg(&mut state);
+        let (mut near, mut screened) = (0, 0);
+        for round in 0..300 {
+            let Some(p) = random_primitive(&mut next, round, (0.02, 3.5)) else {
+                continue;
+            };
+            let (pose, screen, size) = (p.pose(), Screen::new(&p), p.size());
+            let xs: Vec<[f64; 3]> = (0..LANES)
+                .map(|_| {
+                    let mut l = [0, 1, 2].map(|k| (2.4 * next() - 1.2) * f64::from(size[k]));
+                    let roll = next();
+                    if roll < 0.15 {
+                        let k = (next() * 3.0) as usize % 3;
+                        l[k] = f64::from(size[k]) * if next() < 0.5 { 1.0 } else { -1.0 };
+                    } else if roll < 0.4 {
+                        // Onto the surface along the ray, then off it by up
+                        // to a few margins either way.
+                        let g = p.gauge_local(l);
+                        if g.is_finite() && g > 0.0 {
+                            let off = 1.0 + (next() - 0.5) * 8.0 * SCREEN_MARGIN;
+                            l = l.map(|v| v / g * off);
+                        }
+                    }
+                    pose.to_world(l)
+                })
+                .collect();
+            let mut v = [0.0; LANES];
+            screen.values(&xs, &mut v);
+            for (x, v) in xs.iter().zip(v) {
+                let b = gauge_or_beyond(&p, &pose, *x);
+                assert_eq!(
+                    (v < 1.0, v <= 1.0, v.is_nan()),
+                    (b < 1.0, b <= 1.0, b.is_nan()),
+                    "{p:?} {x:?}: {v} against {b}"
+                );
+                if (b - 1.0).abs() < SCREEN_MARGIN {
+                    // Within the margin the exact gauge decides.
+                    assert_eq!(v, b);
+                    near += 1;
+                }
+                screened += usize::from(v != b);
+            }
+        }
+        // Both ways of deciding were taken.
+        assert!(near > 100 && screened > 500, "{near} {screened}");
     }
 
     #[test]
