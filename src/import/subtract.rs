@@ -50,6 +50,9 @@
 //!    grid point ([`Tally`]), so a move of one primitive rescans only the
 //!    box around its old and new boxes; the growth takes the positives'
 //!    inside tests once ([`Growth`]). Both give the plain count's integers.
+//!    The inside tests take a chunk of a grid row at a time ([`Screen`]):
+//!    the vector kernel's gauge decides the points away from the surface,
+//!    `gauge_local` the rest, so the decisions are `gauge_local`'s.
 //! 5. **Least-squares refit** of the whole difference against the part's
 //!    TSDF: the solid's distance `max(min_i d⁺_i, −min_j d⁻_j)` fitted by
 //!    Levenberg–Marquardt, primitive by primitive against the others'
