@@ -271,12 +271,30 @@ fn sum_in_box(
     stride: usize,
     f: impl Fn([f64; 3], f32) -> [u64; 2] + Sync,
 ) -> [u64; 2] {
+    sum_chunks_in_box(grid, bounds, stride, |chunk| {
+        let mut d = [0u64; 2];
+        for (j, x) in chunk.points.iter().enumerate() {
+            let [ix, iy, iz] = chunk.at(j);
+            let e = f(*x, grid.get(ix, iy, iz));
+            d[0] += e[0];
+            d[1] += e[1];
+        }
+        d
+    })
+}
+
+/// [`sum_in_box`] a chunk of a row at a time ([`in_box_chunks`] with no
+/// value per point).
+fn sum_chunks_in_box(
+    grid: &Tsdf,
+    bounds: ([f64; 3], [f64; 3]),
+    stride: usize,
+    f: impl Fn(&Chunk) -> [u64; 2] + Sync,
+) -> [u64; 2] {
     let side = (grid.n() - 1) / stride + 1;
     // Zero-sized: the walk's slots, no memory.
     let mut none = vec![(); side * side * side];
-    let sums = in_box(grid, stride, &mut none, bounds, |[ix, iy, iz], x, _| {
-        f(x, grid.get(ix, iy, iz)).map(|c| c as i64)
-    });
+    let sums = in_box_chunks(grid, stride, &mut none, bounds, |chunk, _| f(chunk).map(|c| c as i64));
     sums.map(i64::unsigned_abs)
 }
 
@@ -298,7 +316,7 @@ fn gauge_or_beyond(p: &Primitive, pose: &crate::model::Pose, x: [f64; 3]) -> f64
     }
 }
 
-/// [`gauge_or_beyond`] for blocks of points, cheaper and with the same
+/// [`gauge_or_beyond`] for chunks of points, cheaper and with the same
 /// comparisons with 1 (`< 1`, `<= 1`, NaN): a point outside the local box
 /// gets its largest normalized coordinate, as there; inside it, the gauge
 /// by the vector kernel (`crate::fit::prune`'s screen: within a relative
@@ -324,21 +342,22 @@ impl Screen {
         }
     }
 
-    /// The values for `xs` (world points, at most [`LANES`]) into `out`.
-    fn values(&self, xs: &[[f64; 3]], out: &mut [f64]) {
-        debug_assert!(xs.len() <= LANES && out.len() >= xs.len());
+    /// `f(m, value)` for each point `xs[m]` (world points, at most
+    /// [`LANES`]) that `need(m)` asks for, in no set order.
+    fn each_value(&self, xs: &[[f64; 3]], need: impl Fn(usize) -> bool, mut f: impl FnMut(usize, f64)) {
+        debug_assert!(xs.len() <= LANES);
         let mut u = [[0.0; 3]; LANES];
         let mut locals = [[0.0; 3]; LANES];
         let mut index = [0usize; LANES];
         let mut n = 0;
-        for (m, x) in xs.iter().enumerate() {
+        for (m, x) in xs.iter().enumerate().filter(|&(m, _)| need(m)) {
             let l = self.pose.to_local(*x);
             // `gauge_or_beyond`'s box test and `gauge_local`'s normalization,
             // operation for operation.
             let v = [0, 1, 2].map(|k| l[k] / self.size[k]);
             let far = v.iter().map(|c| c.abs()).fold(0.0, f64::max);
             if far > 1.0 {
-                out[m] = far;
+                f(m, far);
                 continue;
             }
             u[n] = v;
@@ -349,26 +368,27 @@ impl Screen {
         if n < SCREEN_LEAST {
             // A block costs its LANES lanes however few are used.
             for k in 0..n {
-                out[index[k]] = self.primitive.gauge_local(locals[k]);
+                f(index[k], self.primitive.gauge_local(locals[k]));
             }
             return;
         }
         let screen = self.gauge.values_block(&u[..n]);
         for k in 0..n {
             let g = screen[k];
-            out[index[k]] = if g < 1.0 - SCREEN_MARGIN {
+            let value = if g < 1.0 - SCREEN_MARGIN {
                 0.0
             } else if g >= 1.0 + SCREEN_MARGIN {
                 2.0
             } else {
                 self.primitive.gauge_local(locals[k])
             };
+            f(index[k], value);
         }
     }
 }
 
 /// Fewer points in the local box than this are given `gauge_local` by
-/// [`Screen::values`]: the vector kernel costs its [`LANES`] lanes however
+/// [`Screen::each_value`]: the vector kernel costs its [`LANES`] lanes however
 /// few are used, about as much as eight points' four `powf`.
 const SCREEN_LEAST: usize = 8;
 
@@ -442,22 +462,21 @@ impl<'a> Inside<'a> {
     /// neither way: the place of the positives fitted before (step 2).
     fn cover(&self, p: &Primitive, weight: f64) -> f64 {
         let (grid, screen) = (self.grid, Screen::new(p));
-        let side = (grid.n() - 1) / self.stride + 1;
-        // Zero-sized: the walk's slots, no memory.
-        let mut none = vec![(); side * side * side];
-        let [inside, outside] = in_box_chunks(grid, self.stride, &mut none, p.world_aabb(), |chunk, _| {
-            let mut g = [0.0; LANES];
-            screen.values(chunk.points, &mut g);
+        let [inside, outside] = sum_chunks_in_box(grid, p.world_aabb(), self.stride, |chunk| {
             let mut d = [0, 0];
-            for (j, g) in g[..chunk.points.len()].iter().enumerate() {
-                let [ix, iy, iz] = chunk.at(j);
-                let v = grid.get(ix, iy, iz);
-                // Held (g < 1; a NaN gauge holds nothing) at a point that
-                // counts (a NaN value counts neither way).
-                if *g < 1.0 && !v.is_nan() {
-                    d[usize::from(v >= 0.0)] += 1;
-                }
-            }
+            screen.each_value(
+                chunk.points,
+                |_| true,
+                |j, g| {
+                    let [ix, iy, iz] = chunk.at(j);
+                    let v = grid.get(ix, iy, iz);
+                    // Held (g < 1; a NaN gauge holds nothing) at a point that
+                    // counts (a NaN value counts neither way).
+                    if g < 1.0 && !v.is_nan() {
+                        d[usize::from(v >= 0.0)] += 1;
+                    }
+                },
+            );
             d
         });
         inside as f64 - weight * outside as f64
@@ -555,31 +574,18 @@ impl<'a> Tally<'a> {
 
     /// Whether `q` holds each point of `points` where `need` is set (false
     /// elsewhere) as a positive (gauge below 1) or, when `negative`, as a
-    /// negative (gauge not above 1), by [`Screen::values`] on the points
-    /// needed.
+    /// negative (gauge not above 1), by [`Screen::each_value`] on the
+    /// points needed.
     fn holds(q: Option<&Screen>, negative: bool, points: &[[f64; 3]], need: &[bool]) -> [bool; LANES] {
         let mut out = [false; LANES];
-        let Some(q) = q else {
-            return out;
-        };
-        let mut xs = [[0.0; 3]; LANES];
-        let mut index = [0usize; LANES];
-        let mut n = 0;
-        for (m, (x, &needed)) in points.iter().zip(need).enumerate() {
-            if needed {
-                xs[n] = *x;
-                index[n] = m;
-                n += 1;
-            }
-        }
-        let mut g = [0.0; LANES];
-        q.values(&xs[..n], &mut g);
-        for k in 0..n {
-            out[index[k]] = if negative {
-                g[k] <= 1.0 || g[k].is_nan()
-            } else {
-                g[k] < 1.0
-            };
+        if let Some(q) = q {
+            q.each_value(
+                points,
+                |m| need[m],
+                |m, g| {
+                    out[m] = if negative { g <= 1.0 || g.is_nan() } else { g < 1.0 };
+                },
+            );
         }
         out
     }
@@ -608,7 +614,6 @@ impl<'a> Tally<'a> {
     fn change(&mut self, i: usize, c: Option<&Primitive>, commit: bool) -> [i64; 2] {
         let negative = i >= self.positives;
         let old = self.prims[i];
-        let (old_screen, new_screen) = (old.as_ref().map(Screen::new), c.map(Screen::new));
         if self.cached != Some(i) {
             // The flags are set only in the box of the cached primitive.
             if let Some(prev) = self.cached {
@@ -620,6 +625,7 @@ impl<'a> Tally<'a> {
                     [0, 0]
                 });
             }
+            let old_screen = old.as_ref().map(Screen::new);
             self.walk(&[old.as_ref()], |chunk, slots| {
                 let held = Self::holds(old_screen.as_ref(), negative, chunk.points, &[true; LANES]);
                 for (k, h) in slots.iter_mut().zip(held) {
@@ -632,6 +638,7 @@ impl<'a> Tally<'a> {
         let grid = self.inside.grid;
         let j = usize::from(negative);
         let member = |k: [u32; 2]| k[0] > 0 && k[1] == 0;
+        let new_screen = c.map(Screen::new);
         let delta = self.walk(&[old.as_ref(), c], |chunk, slots| {
             // The others' counts, and the points whose membership they leave
             // open (all of them, to commit).
@@ -1045,11 +1052,7 @@ impl<'a> Growth<'a> {
         for p in positives {
             let screen = Screen::new(p);
             in_box_chunks(grid, 1, &mut held, p.world_aabb(), |chunk, slots| {
-                let mut g = [0.0; LANES];
-                screen.values(chunk.points, &mut g);
-                for (h, g) in slots.iter_mut().zip(g) {
-                    *h = *h || g < 1.0;
-                }
+                screen.each_value(chunk.points, |_| true, |j, g| slots[j] = slots[j] || g < 1.0);
                 [0, 0]
             });
         }
@@ -1151,12 +1154,14 @@ impl Carve for Growth<'_> {
         let held = &self.held;
         self.before.fill(false);
         in_box_chunks(grid, 1, &mut self.before, q.world_aabb(), |chunk, slots| {
-            let mut g = [0.0; LANES];
-            screen.values(chunk.points, &mut g);
-            for (j, (b, v)) in slots.iter_mut().zip(g).enumerate() {
-                let [ix, iy, iz] = chunk.at(j);
-                *b = held[grid.index(ix, iy, iz)] && (v < 1.0 || v.is_nan());
-            }
+            screen.each_value(
+                chunk.points,
+                |_| true,
+                |j, v| {
+                    let [ix, iy, iz] = chunk.at(j);
+                    slots[j] = held[grid.index(ix, iy, iz)] && (v < 1.0 || v.is_nan());
+                },
+            );
             [0, 0]
         });
     }
@@ -1164,29 +1169,24 @@ impl Carve for Growth<'_> {
     fn count(&mut self, _: &Primitive, grown: &Primitive) -> [u64; 2] {
         let (grid, held, before, screen) = (self.grid, &self.held, &self.before, Screen::new(grown));
         let [part, carved] = in_box_chunks(grid, 1, &mut self.after, grown.world_aabb(), |chunk, slots| {
+            slots.fill(false);
             // The grown negative's values where a positive holds the point.
-            let mut xs = [[0.0; 3]; LANES];
-            let mut index = [0usize; LANES];
-            let mut n = 0;
-            for (j, (a, x)) in slots.iter_mut().zip(chunk.points).enumerate() {
-                *a = false;
+            let index = |j: usize| {
                 let [ix, iy, iz] = chunk.at(j);
-                if held[grid.index(ix, iy, iz)] {
-                    xs[n] = *x;
-                    index[n] = j;
-                    n += 1;
-                }
-            }
-            let mut g = [0.0; LANES];
-            screen.values(&xs[..n], &mut g);
+                grid.index(ix, iy, iz)
+            };
             let mut d = [0i64; 2];
-            for (&j, &v) in index[..n].iter().zip(&g) {
-                let [ix, iy, iz] = chunk.at(j);
-                slots[j] = v < 1.0 || v.is_nan();
-                let c = v < 1.0 && !before[grid.index(ix, iy, iz)];
-                d[0] += i64::from(c && grid.get(ix, iy, iz) < 0.0);
-                d[1] += i64::from(c);
-            }
+            screen.each_value(
+                chunk.points,
+                |j| held[index(j)],
+                |j, v| {
+                    slots[j] = v < 1.0 || v.is_nan();
+                    let c = v < 1.0 && !before[index(j)];
+                    let [ix, iy, iz] = chunk.at(j);
+                    d[0] += i64::from(c && grid.get(ix, iy, iz) < 0.0);
+                    d[1] += i64::from(c);
+                },
+            );
             d
         });
         [part, carved].map(|v| v.unsigned_abs())
@@ -2579,7 +2579,7 @@ mod tests {
         assert!(beyond > 0);
     }
 
-    /// [`Screen::values`] compares with 1 (`<`, `<=`, NaN) as
+    /// [`Screen::each_value`] compares with 1 (`<`, `<=`, NaN) as
     /// [`gauge_or_beyond`] does, point for point, at random points about
     /// random primitives of every type: some beyond the local box, some on
     /// its faces, and a quarter on the surface moved by less than the
@@ -2613,8 +2613,8 @@ mod tests {
                     pose.to_world(l)
                 })
                 .collect();
-            let mut v = [0.0; LANES];
-            screen.values(&xs, &mut v);
+            let mut v = [f64::INFINITY; LANES];
+            screen.each_value(&xs, |_| true, |m, g| v[m] = g);
             for (x, v) in xs.iter().zip(v) {
                 let b = gauge_or_beyond(&p, &pose, *x);
                 assert_eq!(

@@ -35,7 +35,7 @@ pub use raster::{rasterize, Camera, Frame, View, MAX_SIDE};
 
 use crate::error::{Error, Result};
 use crate::io::gltf::base_color;
-use crate::model::{Model, Primitive, Solid, TriMesh};
+use crate::model::{Model, Pose, Primitive, Solid, TriMesh};
 use crate::tess::{solid_pieces, MeshBuffers, TessOptions, Tessellator};
 use raster::{dot, normalize};
 use rayon::prelude::*;
@@ -123,8 +123,11 @@ impl Scene {
                 ));
             }
             let base = scene.positions.len() as u32;
-            let owners: Vec<usize> = std::iter::once(piece.positive)
+            // Each owner's pose built once (`radial_distance_world` builds it
+            // per call).
+            let owners: Vec<(usize, Pose)> = std::iter::once(piece.positive)
                 .chain(piece.negatives.iter().copied())
+                .map(|i| (i, prims[i].pose()))
                 .collect();
             let colours: Vec<[f32; 3]> = piece
                 .mesh
@@ -137,8 +140,8 @@ impl Scene {
                     let c =
                         [0, 1, 2].map(|k| t.iter().map(|&v| f64::from(positions[v as usize][k])).sum::<f64>() / 3.0);
                     let mut best = (f64::INFINITY, piece.positive);
-                    for &i in &owners {
-                        let d = prims[i].radial_distance_world(c).abs();
+                    for &(i, ref pose) in &owners {
+                        let d = prims[i].radial_distance_local(pose.to_local(c)).abs();
                         if d < best.0 {
                             best = (d, i);
                         }

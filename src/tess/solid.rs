@@ -68,9 +68,8 @@ pub fn solid_boundary(solid: Solid<'_>, options: &TessOptions) -> Result<TriMesh
     options.validate()?;
     let mut positives = Vec::new();
     let mut negatives = Vec::new();
-    for (i, p) in solid.primitives().iter().enumerate() {
-        let mesh = tessellate(p, options)?;
-        let Some(bounds) = mesh.bounds() else { continue };
+    for (i, m) in tessellations(solid, options)?.into_iter().enumerate() {
+        let Some((mesh, bounds)) = m else { continue };
         let part = (manifold(&mesh)?, bounds);
         if solid.is_negative(i) {
             negatives.push(part);
@@ -142,13 +141,7 @@ pub struct SolidPiece {
 pub fn solid_pieces(solid: Solid<'_>, options: &TessOptions) -> Result<Vec<SolidPiece>> {
     options.validate()?;
     let prims = solid.primitives();
-    let meshes: Vec<Option<(TriMesh, Bounds)>> = prims
-        .par_iter()
-        .map(|p| {
-            let mesh = tessellate(p, options)?;
-            Ok(mesh.bounds().map(|b| (mesh, b)))
-        })
-        .collect::<Result<_>>()?;
+    let meshes = tessellations(solid, options)?;
     let negatives: Vec<usize> = (0..prims.len()).filter(|&i| solid.is_negative(i)).collect();
     let cut_of: Vec<Option<Manifold>> = meshes
         .par_iter()
@@ -189,6 +182,19 @@ pub fn solid_pieces(solid: Solid<'_>, options: &TessOptions) -> Result<Vec<Solid
 }
 
 type Bounds = ([f64; 3], [f64; 3]);
+
+/// Every primitive of `solid` tessellated with `options`, with its box;
+/// `None` for one that tessellates to nothing. In parallel, in order.
+fn tessellations(solid: Solid<'_>, options: &TessOptions) -> Result<Vec<Option<(TriMesh, Bounds)>>> {
+    solid
+        .primitives()
+        .par_iter()
+        .map(|p| {
+            let mesh = tessellate(p, options)?;
+            Ok(mesh.bounds().map(|b| (mesh, b)))
+        })
+        .collect()
+}
 
 fn overlap(a: Bounds, b: Bounds) -> bool {
     (0..3).all(|k| a.0[k] <= b.1[k] && b.0[k] <= a.1[k])
