@@ -484,39 +484,21 @@ fn die_sdf(p: [f64; 3]) -> f64 {
 // Issue 16 §3 / §5: the rounded die imports with no primitive reaching more
 // than one voxel outside the die.
 #[test]
-#[ignore = "not met, measured 17 Dec 2026 (b633413): the default stray rule (10 % of the volume, no depth bound) leaves 25 of 58 primitives more than a voxel outside the die, the deepest 4.3 voxels (a cuboid over a pip); with the one-voxel depth bound (--stray-bound 0.1,1) 4 of 59, the deepest 1.27, at IoU 0.937 against 0.973. The depth is read on the TSDF, truncated at 1.2 voxels, and the pips are concavities a union can only tile (issue 18: the die as a difference)"]
+#[ignore = "not met by the default import, measured 18 Dec 2026: the default stray rule (10 % of the volume, no depth bound) leaves 21 of 58 primitives more than 1.1 voxels outside the die, the deepest 4.3 voxels (a cuboid over a pip). A depth bound meets it at a cost in IoU (0.973 → 0.940 at --stray-bound 0.1,0.8, under_a_depth_bound_the_rounded_die_keeps_its_faces_inside) and costs the chair and ketchup bottle of the corpus more, so it is not the default. The pips are concavities a union can only tile (issue 18: the die as a difference)"]
 fn the_rounded_die_has_no_stray_primitive() {
     let m = marching_tetrahedra(die_sdf, -0.6, 0.6, 40);
     let out = import(&m);
     let prims = out.model.primitives();
     assert!(!prims.is_empty());
-    // One voxel of the 100³ grid over the normalized [−1, 1]³, in the die's
-    // units (its longest edge, 1, is 1.6 there).
-    let voxel = 2.0 / 99.0 / 1.6;
-    let mut rng = Rng(21);
-    for (i, p) in prims.iter().enumerate() {
-        let pose = p.pose();
-        let s = p.size().map(f64::from);
-        let mut worst = f64::NEG_INFINITY;
-        let mut tried = 0;
-        while tried < 4000 {
-            let local = [0; 3].map(|_| 2.0 * rng.next() - 1.0);
-            let q = [0, 1, 2].map(|k| local[k] * s[k]);
-            let w = apply(&pose.r, q);
-            let w = [w[0] + pose.t[0], w[1] + pose.t[1], w[2] + pose.t[2]];
-            if !p.contains(w) {
-                continue;
-            }
-            tried += 1;
-            worst = worst.max(die_sdf(w));
-        }
-        // The issue asks for one voxel; measured 16 Dec: 1.008 voxels with
-        // the stray rule (its TSDF-interpolated depth is not the exact die's),
-        // 1.17 without it. 1.1 voxels holds the measured state and fails the
-        // state before the rule; the last 0.008 voxel is open.
+    // The issue asks for one voxel; measured 16 Dec: 1.008 voxels with
+    // the stray rule (its TSDF-interpolated depth is not the exact die's),
+    // 1.17 without it. 1.1 voxels holds the measured state and fails the
+    // state before the rule; the last 0.008 voxel is open.
+    for (i, r) in die_reaches(prims).iter().enumerate() {
         assert!(
-            worst <= 1.1 * voxel,
-            "primitive {i} reaches {worst:.4} outside the die (a voxel is {voxel:.4}): {p:?}"
+            *r <= 1.1,
+            "primitive {i} reaches {r:.2} voxels outside the die: {:?}",
+            prims[i]
         );
     }
 }
@@ -549,4 +531,63 @@ fn the_stray_bound_flag_is_recorded_and_checked() {
         text.contains("\"import.strays\": \"outside_share 0.3 depth 1.2\""),
         "{text}"
     );
+}
+
+/// The deepest reach of each primitive outside the exact die, in voxels of
+/// the import's 100³ grid: the largest `die_sdf` over 4000 points drawn
+/// inside it.
+fn die_reaches(prims: &[Primitive]) -> Vec<f64> {
+    // One voxel of the 100³ grid over the normalized [−1, 1]³, in the die's
+    // units (its longest edge, 1, is 1.6 there).
+    let voxel = 2.0 / 99.0 / 1.6;
+    let mut rng = Rng(21);
+    prims
+        .iter()
+        .map(|p| {
+            let pose = p.pose();
+            let s = p.size().map(f64::from);
+            let (mut worst, mut tried) = (f64::NEG_INFINITY, 0);
+            while tried < 4000 {
+                let local = [0; 3].map(|_| 2.0 * rng.next() - 1.0);
+                let w = apply(&pose.r, [0, 1, 2].map(|k| local[k] * s[k]));
+                let w = [w[0] + pose.t[0], w[1] + pose.t[1], w[2] + pose.t[2]];
+                if p.contains(w) {
+                    tried += 1;
+                    worst = worst.max(die_sdf(w));
+                }
+            }
+            worst / voxel
+        })
+        .collect()
+}
+
+// Issue 16 §3: under a depth bound the stray rule draws in the faces that
+// reach out (`faces_drawn_in`) before it shrinks a primitive about its
+// centre. At 0.8 voxel (the TSDF's depth is interpolated, the test's is the
+// exact die's) no primitive of the rounded die reaches more than 1.1 voxels
+// out, at IoU 0.938; shrinking alone met the depth too, at IoU 0.925
+// (measured 18 Dec 2026), which this test refuses.
+#[test]
+fn under_a_depth_bound_the_rounded_die_keeps_its_faces_inside() {
+    let m = marching_tetrahedra(die_sdf, -0.6, 0.6, 40);
+    let mut opts = ImportOptions::DEFAULT;
+    opts.strays = Some(prim::import::StrayBound {
+        outside_share: 0.1,
+        depth: 0.8,
+    });
+    let out = import_mesh(&m, &opts, &|_, _, _| {}).unwrap();
+    let prims = out.model.primitives();
+    assert!(out.strays.iter().any(|r| r.action == "faces"), "{:?}", out.strays);
+    let reaches = die_reaches(prims);
+    for (i, r) in reaches.iter().enumerate() {
+        assert!(
+            *r <= 1.1,
+            "primitive {i} reaches {r:.2} voxels outside the die: {:?}",
+            prims[i]
+        );
+    }
+    let iou = iou(prims, |p| die_sdf(p) < 0.0, -0.6, 0.6);
+    let deepest = reaches.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    eprintln!("{} primitives, deepest {deepest:.2} voxels, IoU {iou:.4}", prims.len());
+    assert!(iou >= 0.933, "IoU {iou:.4}");
 }

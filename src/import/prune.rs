@@ -11,6 +11,7 @@
 
 use super::matching::{refit_in_union, shell, MatchOptions, State, Union};
 use super::options::ImportOptions;
+use super::state::move_face;
 use crate::error::Result;
 use crate::fit::prune::{
     lattice_gauges, lattice_point, prune_by_evidence as evidence, prune_unique, union_misfit as misfit, Signed, LATTICE,
@@ -186,13 +187,24 @@ fn tsdf_at(grid: &Tsdf, p: [f64; 3]) -> f64 {
 
 /// [`Stray`] of one primitive (grid frame) on `grid`.
 pub(crate) fn measure_stray(p: &Primitive, grid: &Tsdf) -> Stray {
+    measure_beyond(p, grid, f64::INFINITY).0
+}
+
+/// [`Stray`] of one primitive (grid frame) on `grid`, and the share of the
+/// lattice's rays whose surface point reaches deeper than `depth_bound`
+/// voxels outside. The depth is one largest value, which a face drawn in
+/// lowers only when it was the farthest; this share falls with every face
+/// that reaches out, so a search can follow it.
+fn measure_beyond(p: &Primitive, grid: &Tsdf, depth_bound: f64) -> (Stray, f64) {
     let pose = p.pose();
     let s = p.size().map(f64::from);
     let world = |q: [f64; 3]| [0, 1, 2].map(|i| pose.t[i] + (0..3).map(|j| pose.r[i][j] * q[j]).sum::<f64>());
     // `p.gauge_local` at each q below, bit for bit, from one octant.
     let gauges = lattice_gauges(p);
     let (mut inside, mut outside) = (0usize, 0usize);
+    let (mut rays, mut beyond) = (0usize, 0usize);
     let mut depth = f64::NEG_INFINITY;
+    let h = grid.spacing();
     for a in 0..LATTICE {
         for b in 0..LATTICE {
             for c in 0..LATTICE {
@@ -206,18 +218,71 @@ pub(crate) fn measure_stray(p: &Primitive, grid: &Tsdf) -> Stray {
                     outside += (tsdf_at(grid, world(q)) > 0.0) as usize;
                 }
                 // The surface point on the ray through q (spec §5.6).
-                depth = depth.max(tsdf_at(grid, world(q.map(|v| v / g))));
+                let reach = tsdf_at(grid, world(q.map(|v| v / g)));
+                depth = depth.max(reach);
+                rays += 1;
+                beyond += usize::from(reach.max(0.0) / h > depth_bound);
             }
         }
     }
-    Stray {
+    let stray = Stray {
         outside_share: if inside > 0 {
             outside as f64 / inside as f64
         } else {
             0.0
         },
-        depth: depth.max(0.0) / grid.spacing(),
+        depth: depth.max(0.0) / h,
+    };
+    (stray, beyond as f64 / rays.max(1) as f64)
+}
+
+/// How far `m` (with `beyond`, [`measure_beyond`]'s share of rays past the
+/// depth bound) is from `bound`: the outside share over the bound plus the
+/// share of rays past it; 0 within the bound.
+fn excess(m: &Stray, beyond: f64, bound: StrayBound) -> f64 {
+    (m.outside_share - bound.outside_share).max(0.0) + beyond
+}
+
+/// Steps of [`faces_drawn_in`], a voxel each.
+const FACE_STEPS: usize = 24;
+
+/// `p` (grid frame) with its faces drawn in, a voxel at a time, each step
+/// on the face whose move lowers the [`excess`] over `bound` most (the
+/// first face on a tie), until it is within the bound. `None` when no face
+/// move lowers the excess (the TSDF is flat at its truncation, so a face
+/// more than the truncation out is left to the shrink), or after
+/// [`FACE_STEPS`] steps. No semi-axis goes below a voxel. A cuboid laid
+/// over a die's pip reaches out of one face, and the shrink about its
+/// centre took the material of all six.
+fn faces_drawn_in(p: &Primitive, grid: &Tsdf, bound: StrayBound) -> Result<Option<(Primitive, Stray)>> {
+    let h = grid.spacing();
+    let (mut cur, (mut m, mut beyond)) = (*p, measure_beyond(p, grid, bound.depth));
+    for _ in 0..FACE_STEPS {
+        let now = excess(&m, beyond, bound);
+        if now <= 0.0 {
+            return Ok(Some((cur, m)));
+        }
+        let mut best: Option<(f64, Primitive, Stray, f64)> = None;
+        for face in 0..6 {
+            let (axis, side) = (face / 2, if face % 2 == 0 { 1.0 } else { -1.0 });
+            if f64::from(cur.size()[axis]) - 0.5 * h < h {
+                continue;
+            }
+            let Some(c) = move_face(&cur, axis, side, -h)? else {
+                continue;
+            };
+            let (mc, bc) = measure_beyond(&c, grid, bound.depth);
+            let e = excess(&mc, bc, bound);
+            if e < now && best.as_ref().is_none_or(|b| e < b.0) {
+                best = Some((e, c, mc, bc));
+            }
+        }
+        let Some((_, c, mc, bc)) = best else {
+            return Ok(None);
+        };
+        (cur, m, beyond) = (c, mc, bc);
     }
+    Ok(bound.allows(&m).then_some((cur, m)))
 }
 
 /// The primitives a stage keeps, each with its input index and its new
@@ -233,7 +298,7 @@ pub struct StrayRecord {
     pub before: Stray,
     /// Its measure after, `None` when it was dropped.
     pub after: Option<Stray>,
-    /// `refit`, `shrunk` or `dropped`.
+    /// `refit`, `faces` (drawn in), `shrunk` or `dropped`.
     pub action: &'static str,
 }
 
@@ -244,8 +309,10 @@ const STRAY_OUTSIDE_WEIGHT: f64 = 16.0;
 /// that breaks it is refitted against the union of the others with the
 /// samples outside the shape weighted [`STRAY_OUTSIDE_WEIGHT`] times; if
 /// the refit still breaks it, the primitive is shrunk about its centre by
-/// the largest factor in [0.5, 1] (bisection) that keeps it within; if
-/// none does, it is dropped. In index order, each against the others'
+/// the largest factor in [0.5, 1] (bisection) that keeps it within, or,
+/// under a finite depth bound, has its faces drawn in ([`faces_drawn_in`])
+/// where the union then fits the TSDF better; if neither passes, it is
+/// dropped. In index order, each against the others'
 /// latest state. Returns the primitives kept with their input index, and
 /// what was done.
 pub(crate) fn fix_strays(
@@ -308,6 +375,28 @@ pub(crate) fn fix_strays(
                     }
                 }
                 fixed = Some((best.0, best.1, "shrunk"));
+            }
+            // A finite depth bound asks for the surface, and what reaches
+            // out is often a face or two (a cuboid over a die's pip):
+            // drawing those in keeps the rest of the primitive. Of the two
+            // fixes, the one under which the union (the others as they are
+            // now) fits the TSDF better is taken: the faces alone lost a
+            // chair's slats more than the shrink did. Under the share bound
+            // alone (the default) the faces measured no better over the
+            // corpus (cabinet, plane, tea set, CSG), so that path is left
+            // as it was.
+            if bound.depth.is_finite() {
+                if let Some((p, m)) = faces_drawn_in(&prims[i], grid, bound)? {
+                    let misfit_with = |q: &Primitive| {
+                        let all: Vec<Primitive> = (0..prims.len())
+                            .filter_map(|j| if j == i { Some(*q) } else { out[j] })
+                            .collect();
+                        union_misfit(&all, grid, opts.first_order)
+                    };
+                    if fixed.as_ref().is_none_or(|(q, ..)| misfit_with(&p) < misfit_with(q)) {
+                        fixed = Some((p, m, "faces"));
+                    }
+                }
             }
         }
         match fixed {
@@ -425,6 +514,27 @@ pub(crate) mod tests {
 
     pub(crate) fn cuboid(c: [f32; 3], e: [f32; 3]) -> Primitive {
         Primitive::new(PrimType::Cuboid, e, [0.1, 0.1], c, [0.0; 3]).unwrap()
+    }
+
+    /// A cuboid whose +x face reaches 1.5 voxels out of the box it was
+    /// fitted to (within the TSDF's truncation of two voxels) has that face
+    /// drawn back in under a one-voxel depth bound; the other five stay.
+    #[test]
+    fn a_face_reaching_out_is_drawn_in_and_the_others_stay() {
+        let grid = boxes_tsdf(41, &[([0.0; 3], [0.5, 0.4, 0.3])]);
+        let h = grid.spacing() as f32;
+        let p = cuboid([0.75 * h, 0.0, 0.0], [0.5 + 0.75 * h, 0.4, 0.3]);
+        let bound = StrayBound {
+            outside_share: 0.1,
+            depth: 1.0,
+        };
+        assert!(!bound.allows(&measure_stray(&p, &grid)));
+        let (q, m) = faces_drawn_in(&p, &grid, bound).unwrap().unwrap();
+        assert!(bound.allows(&m), "{m:?}");
+        let (t, s) = (q.translation(), q.size());
+        assert!((t[0] - s[0] + 0.5).abs() < 1e-5, "the −x face moved: {q:?}");
+        assert!(t[0] + s[0] < 0.5 + 1.5 * h - 0.5 * h, "the +x face: {q:?}");
+        assert_eq!((s[1], s[2], t[1], t[2]), (0.4, 0.3, 0.0, 0.0), "{q:?}");
     }
 
     #[test]

@@ -25,7 +25,7 @@ use super::Stage;
 use crate::error::Result;
 use crate::fit::FitReport;
 use crate::io::MeshGroup;
-use crate::model::{Primitive, TriMesh};
+use crate::model::{rotation_matrix, Primitive, TriMesh};
 use crate::sdf::{Normalization, Tsdf};
 
 /// A part of the input (`import/parts.rs`) and what the stages made of it.
@@ -262,4 +262,20 @@ pub fn map_primitive(p: &Primitive, norm: &Normalization, forward: bool) -> Resu
         t2.map(|v| v as f32),
         p.rotation(),
     )
+}
+
+/// `q` with its face on local axis `axis`, side `side` (±1), moved out by
+/// `d` (in when negative); `None` when the semi-axis would not stay
+/// positive. The face moves of the subtraction stage and the stray rule.
+pub(crate) fn move_face(q: &Primitive, axis: usize, side: f64, d: f64) -> Result<Option<Primitive>> {
+    let mut size = q.size();
+    let a = f64::from(size[axis]) + 0.5 * d;
+    if a <= 0.0 {
+        return Ok(None);
+    }
+    size[axis] = a as f32;
+    let r = rotation_matrix(q.rotation());
+    let t = q.translation();
+    let t = [0, 1, 2].map(|k| (f64::from(t[k]) + side * 0.5 * d * r[k][axis]) as f32);
+    Primitive::new(q.kind(), size, q.eps(), t, q.rotation()).map(Some)
 }

@@ -105,7 +105,7 @@ use super::fit::moved;
 use super::matching::{match_primitives, refine_solid, State as Fitted, Union};
 use super::options::ImportOptions;
 use super::pipeline::import_grid;
-use super::state::{map_primitive, Placed, State};
+use super::state::{map_primitive, move_face, Placed, State};
 use crate::error::{ErrorKind, Result};
 use crate::fit::prune::SCREEN_MARGIN;
 use crate::fit::symmetric_eigen;
@@ -969,22 +969,6 @@ fn apply_move(q: &Primitive, m: usize, step: f64, h: f64) -> Result<Option<Primi
 
 /// Sweeps of [`tighten`].
 const TIGHTEN_SWEEPS: usize = 2;
-
-/// `q` with its face on local axis `axis`, side `side` (±1), moved out by
-/// `d` (in when negative); `None` when the semi-axis would not stay
-/// positive.
-fn move_face(q: &Primitive, axis: usize, side: f64, d: f64) -> Result<Option<Primitive>> {
-    let mut size = q.size();
-    let a = f64::from(size[axis]) + 0.5 * d;
-    if a <= 0.0 {
-        return Ok(None);
-    }
-    size[axis] = a as f32;
-    let r = rotation_matrix(q.rotation());
-    let t = q.translation();
-    let t = [0, 1, 2].map(|k| (f64::from(t[k]) + side * 0.5 * d * r[k][axis]) as f32);
-    Primitive::new(q.kind(), size, q.eps(), t, q.rotation()).map(Some)
-}
 
 /// Grows each negative (grid frame) out of its own faces, a voxel at a time
 /// and at most [`GROW_STEPS`] voxels per face, while a step takes from the
