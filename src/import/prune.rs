@@ -380,8 +380,9 @@ pub(crate) fn fix_strays(
             // out is often a face or two (a cuboid over a die's pip):
             // drawing those in keeps the rest of the primitive. Of the two
             // fixes, the one under which the union (the others as they are
-            // now) fits the TSDF better is taken: the faces alone lost a
-            // chair's slats more than the shrink did. Under the share bound
+            // now) fits the TSDF better is taken: taking the faces whenever
+            // they passed cost the chair precision (0.860 → 0.739 at a
+            // one-voxel bound), which the shrink did not. Under the share bound
             // alone (the default) the faces measured no better over the
             // corpus (cabinet, plane, tea set, CSG), so that path is left
             // as it was.
